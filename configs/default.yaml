@@ -1,0 +1,43 @@
+# topomap default settings. Every number has its unit in the key or the comment.
+# A file passed with --config may hold any subset of these keys; --set SECTION.KEY=VALUE
+# overrides one. The values in topomap/config.py are the same (a test checks it).
+
+map:
+  max_cells: 50000000        # largest map accepted (width × height cells)
+  unknown_blocks_beams: true # unknown cells stop simulated beams, like walls
+
+scan:
+  n_beams: 360               # beams per 360° scan, beam k at 2πk/n counter-clockwise from +x
+  max_range_m: 30.0          # beam length cap (m)
+  block_size: 16384          # scans simulated at once; bounds memory
+
+features:
+  clip_thresholds_m: [1.0, 2.0, 4.0, 8.0]  # beams clipped at θ before mean/std of Δ (m)
+  gap_thresholds_m: [0.25, 0.5, 1.0, 2.0]  # a gap is Δ_i > θ (m)
+  relative_gap_taus: [0.5, 0.75]           # a relative gap is ρ_i < τ (unitless)
+
+boosting:
+  n_rounds: 200              # T, weak classifiers per binary classifier
+  order: exhaustive          # exhaustive (try every class order) | heuristic (paper's)
+  validation_fraction: 0.2   # share of samples held out to choose the order
+  weak: [threshold, interval]
+
+training:
+  n_samples: 100000          # training samples in all, stratified over the classes
+  seed: 0
+  noise_std_m: 0.0           # Gaussian range noise on training scans (m)
+  hmm_observations: 50       # h: observations per class averaged into z̄(l)
+  hmm_runs: 1000             # simulated moves per map for the Move transition matrix
+  hmm_step_min_m: 0.2        # length of a simulated move (m)
+  hmm_step_max_m: 0.5
+
+relaxation:
+  iterations: 50             # at most this many updates
+  tolerance: 0.0001          # stop when no probability changes by more than this
+
+regions:
+  min_room_area_m2: 1.0      # smaller room/corridor regions take their main neighbour's label
+  min_door_area_m2: 0.1      # smaller doorway regions do the same
+
+hmm:
+  stay_below_m: 0.05         # a step shorter than this is the action Stay

@@ -1,0 +1,1 @@
+../topomap/data/legend.yaml

@@ -1,0 +1,259 @@
+"""Settings: one frozen dataclass per stage, loaded from YAML and validated once.
+
+The defaults here are the source of truth; ``configs/default.yaml`` documents them with
+units and a test checks that the two agree. A user overrides them with ``--config CFG``
+(a YAML file with the same shape, any subset of keys) and ``--set section.key=value``.
+Every model and every output records the settings it was made with.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from topomap.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class MapSettings:
+    """How maps are read."""
+
+    max_cells: int = 50_000_000  # largest map accepted, in cells (width × height)
+    unknown_blocks_beams: bool = True  # unknown cells stop simulated beams like walls
+
+
+@dataclass(frozen=True)
+class ScanSettings:
+    """Simulated laser scans (DESIGN §2)."""
+
+    n_beams: int = 360  # beams per 360° scan
+    max_range_m: float = 30.0  # beams longer than this are cut here (metres)
+    block_size: int = 16384  # scans simulated at once (bounds memory)
+
+
+@dataclass(frozen=True)
+class FeatureSettings:
+    """Parameters of the parameterised feature families (DESIGN §3)."""
+
+    clip_thresholds_m: tuple[float, ...] = (1.0, 2.0, 4.0, 8.0)
+    gap_thresholds_m: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0)
+    relative_gap_taus: tuple[float, ...] = (0.5, 0.75)
+
+
+@dataclass(frozen=True)
+class BoostingSettings:
+    """AdaBoost and the decision list (DESIGN §4–§5)."""
+
+    n_rounds: int = 200  # T, weak classifiers per binary classifier
+    order: str = "exhaustive"  # exhaustive | heuristic
+    validation_fraction: float = 0.2  # share of samples held out to choose the order
+    weak: tuple[str, ...] = ("threshold", "interval")
+
+
+@dataclass(frozen=True)
+class TrainingSettings:
+    """Samples and statistics taken from labelled maps (DESIGN §6, §9)."""
+
+    n_samples: int = 100_000  # training samples in all, stratified over the classes
+    seed: int = 0
+    noise_std_m: float = 0.0  # Gaussian range noise on training scans (metres)
+    hmm_observations: int = 50  # h: observations per class averaged into z̄(l)
+    hmm_runs: int = 1000  # simulated moves per map for the Move transition matrix
+    hmm_step_min_m: float = 0.2
+    hmm_step_max_m: float = 0.5
+
+
+@dataclass(frozen=True)
+class RelaxationSettings:
+    """Probabilistic relaxation labelling (DESIGN §7)."""
+
+    iterations: int = 50  # at most this many updates
+    tolerance: float = 1e-4  # stop when no probability changes by more than this
+
+
+@dataclass(frozen=True)
+class RegionSettings:
+    """Correction of small regions (DESIGN §8)."""
+
+    min_room_area_m2: float = 1.0  # smaller room/corridor regions take a neighbour's label
+    min_door_area_m2: float = 0.1  # smaller doorway regions do the same
+
+
+@dataclass(frozen=True)
+class HmmSettings:
+    """Trajectory filtering (DESIGN §9)."""
+
+    stay_below_m: float = 0.05  # a step shorter than this is the action Stay
+
+
+@dataclass(frozen=True)
+class Config:
+    """All settings."""
+
+    map: MapSettings = field(default_factory=MapSettings)
+    scan: ScanSettings = field(default_factory=ScanSettings)
+    features: FeatureSettings = field(default_factory=FeatureSettings)
+    boosting: BoostingSettings = field(default_factory=BoostingSettings)
+    training: TrainingSettings = field(default_factory=TrainingSettings)
+    relaxation: RelaxationSettings = field(default_factory=RelaxationSettings)
+    regions: RegionSettings = field(default_factory=RegionSettings)
+    hmm: HmmSettings = field(default_factory=HmmSettings)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Plain, JSON-able nested dict (tuples become lists)."""
+        out: dict[str, dict[str, Any]] = {}
+        for f in dataclasses.fields(self):
+            section = getattr(self, f.name)
+            out[f.name] = {
+                k: list(v) if isinstance(v, tuple) else v
+                for k, v in dataclasses.asdict(section).items()
+            }
+        return out
+
+
+_CHOICES = {("boosting", "order"): ("exhaustive", "heuristic")}
+_POSITIVE = {
+    ("map", "max_cells"),
+    ("scan", "n_beams"),
+    ("scan", "max_range_m"),
+    ("scan", "block_size"),
+    ("boosting", "n_rounds"),
+    ("training", "n_samples"),
+    ("training", "hmm_observations"),
+    ("training", "hmm_runs"),
+    ("training", "hmm_step_min_m"),
+    ("training", "hmm_step_max_m"),
+}
+_NON_NEGATIVE = {
+    ("training", "noise_std_m"),
+    ("training", "seed"),
+    ("relaxation", "iterations"),
+    ("relaxation", "tolerance"),
+    ("regions", "min_room_area_m2"),
+    ("regions", "min_door_area_m2"),
+    ("hmm", "stay_below_m"),
+}
+
+
+def _coerce(where: str, key: str, value: Any, default: Any) -> Any:
+    """Convert ``value`` to the type of ``default`` or raise ConfigError."""
+    name = f"{where}: {key}"
+    if isinstance(default, bool):
+        if isinstance(value, bool):
+            return value
+        raise ConfigError(f"{name} must be true or false, found {value!r}")
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{name} must be an integer, found {value!r}")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{name} must be a number, found {value!r}")
+        value = float(value)
+        if value != value or value in (float("inf"), float("-inf")):
+            raise ConfigError(f"{name} must be finite, found {value!r}")
+        return value
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{name} must be a string, found {value!r}")
+        return value
+    if isinstance(default, tuple):
+        if not isinstance(value, (list, tuple)) or not value:
+            raise ConfigError(f"{name} must be a non-empty list, found {value!r}")
+        item = default[0] if default else 0.0
+        return tuple(_coerce(where, f"{key}[{i}]", v, item) for i, v in enumerate(value))
+    raise AssertionError(f"unhandled setting type for {key}")  # pragma: no cover
+
+
+def _check(where: str, section: str, key: str, value: Any) -> None:
+    name = f"{where}: {section}.{key}"
+    values = value if isinstance(value, tuple) else (value,)
+    if (section, key) in _POSITIVE and any(v <= 0 for v in values):
+        raise ConfigError(f"{name} must be > 0, found {value!r}")
+    if (section, key) in _NON_NEGATIVE and any(v < 0 for v in values):
+        raise ConfigError(f"{name} must be >= 0, found {value!r}")
+    if (section, key) in _CHOICES and value not in _CHOICES[(section, key)]:
+        allowed = " | ".join(_CHOICES[(section, key)])
+        raise ConfigError(f"{name} must be one of {allowed}, found {value!r}")
+    if (section, key) == ("boosting", "validation_fraction") and not 0.0 < value < 1.0:
+        raise ConfigError(f"{name} must be in (0, 1), found {value!r}")
+    if (section, key) == ("boosting", "weak"):
+        bad = [v for v in value if v not in ("threshold", "interval")]
+        if bad or len(set(value)) != len(value):
+            raise ConfigError(f"{name} must list threshold and/or interval, found {list(value)}")
+
+
+def merge(config: Config, data: Any, *, where: str) -> Config:
+    """Return ``config`` with the nested mapping ``data`` applied (validated)."""
+    if data is None:
+        return config
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a mapping of sections, found {type(data).__name__}")
+    sections = {f.name: getattr(config, f.name) for f in dataclasses.fields(config)}
+    for name, values in data.items():
+        if name not in sections:
+            known = ", ".join(sections)
+            raise ConfigError(f"{where}: unknown section {name!r} (known: {known})")
+        if values is None:
+            continue
+        if not isinstance(values, dict):
+            raise ConfigError(f"{where}: section {name!r} must be a mapping")
+        current = sections[name]
+        defaults = dataclasses.asdict(current)
+        changes = {}
+        for key, value in values.items():
+            if key not in defaults:
+                known = ", ".join(defaults)
+                raise ConfigError(f"{where}: unknown setting {name}.{key} (known: {known})")
+            value = _coerce(where, f"{name}.{key}", value, defaults[key])
+            _check(where, name, key, value)
+            changes[key] = value
+        sections[name] = dataclasses.replace(current, **changes)
+    new = Config(**sections)
+    t = new.training
+    if t.hmm_step_min_m > t.hmm_step_max_m:
+        raise ConfigError(f"{where}: training.hmm_step_min_m must be <= training.hmm_step_max_m")
+    return new
+
+
+def parse_override(text: str) -> dict[str, dict[str, Any]]:
+    """``"section.key=value"`` → ``{section: {key: value}}`` (value parsed as YAML)."""
+    key, sep, raw = text.partition("=")
+    parts = key.strip().split(".")
+    if not sep or len(parts) != 2 or not all(parts):
+        raise ConfigError(f"--set {text!r}: expected SECTION.KEY=VALUE, e.g. relaxation.iterations=20")
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError:
+        value = raw
+    if isinstance(value, str):
+        try:  # YAML 1.1 reads "1e-3" as a string; a user means a number
+            value = float(value)
+        except ValueError:
+            pass
+    return {parts[0]: {parts[1]: value}}
+
+
+def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = ()) -> Config:
+    """Defaults, then the YAML file ``path`` (if any), then each ``--set`` override."""
+    config = Config()
+    if path is not None:
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"{path}: cannot read config ({exc.__class__.__name__})") from None
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            line = getattr(getattr(exc, "problem_mark", None), "line", None)
+            at = f" at line {line + 1}" if line is not None else ""
+            raise ConfigError(f"{path}: not valid YAML{at}") from None
+        config = merge(config, data, where=str(path))
+    for text in overrides:
+        config = merge(config, parse_override(text), where=f"--set {text}")
+    return config
