@@ -554,3 +554,15 @@ def test_real_office_c(tmp_path):
     assert g.n_free == int(np.count_nonzero(arr >= 250))
     np.testing.assert_array_equal(g.free, arr >= 250)
     assert g.summary()["n_unknown"] == 0
+
+
+def test_world_to_cell_float_inverts_cell_to_world():
+    from topomap.grid import grid_from_state
+
+    g = grid_from_state(np.zeros((5, 7), dtype=np.uint8), resolution=0.1, origin=(1.0, -2.0, 0.3))
+    rows = np.array([0.0, 2.25, 4.0])
+    cols = np.array([0.0, 3.5, 6.75])
+    x, y = g.cell_to_world(rows, cols)
+    r2, c2 = g.world_to_cell_float(x, y)
+    np.testing.assert_allclose(r2, rows, atol=1e-12)
+    np.testing.assert_allclose(c2, cols, atol=1e-12)

@@ -424,6 +424,21 @@ class Grid:
             return float(x), float(y)
         return np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
 
+    def world_to_cell_float(self, x, y):
+        """Fractional (row, col) of a map-frame point: integers are cell centres.
+
+        The exact inverse of :meth:`cell_to_world` (for drawing; :meth:`world_to_cell`
+        gives the containing cell).
+        """
+        dx = np.asarray(x, dtype=np.float64) - self.origin[0]
+        dy = np.asarray(y, dtype=np.float64) - self.origin[1]
+        yaw = self.origin[2]
+        if yaw != 0.0:
+            cs, sn = math.cos(yaw), math.sin(yaw)
+            dx, dy = cs * dx + sn * dy, -sn * dx + cs * dy
+        res = self.resolution
+        return (self.shape[0] - 0.5) - dy / res, dx / res - 0.5
+
     def world_to_cell(self, x, y):
         """The cell containing a map-frame point.
 

@@ -1,0 +1,339 @@
+import io
+import json
+import math
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from topomap.errors import LabelError
+from topomap.graph import build_graph, read_graphml, to_geojson, to_graphml, to_json
+from topomap.regions import find_regions
+
+CLASSES = ["room", "corridor", "doorway"]
+ROOM, CORR, DOOR = 0, 1, 2
+RES = 0.1
+
+
+def make_to_world(shape, res=RES, origin=(0.0, 0.0, 0.0)):
+    """The map_server cell → world formula (DESIGN §1), yaw about the origin."""
+    H = shape[0]
+    ox, oy, yaw = origin
+    cy, sy = math.cos(yaw), math.sin(yaw)
+
+    def to_world(rows, cols):
+        u = (np.asarray(cols, float) + 0.5) * res
+        v = (H - 1 - np.asarray(rows, float) + 0.5) * res
+        return ox + cy * u - sy * v, oy + sy * u + cy * v
+
+    return to_world
+
+
+def room_door_corridor():
+    """Room (left) – doorway (4 cells in the wall) – corridor (right)."""
+    lab = np.full((12, 21), -1)
+    lab[1:11, 1:10] = ROOM
+    lab[4:8, 10] = DOOR
+    lab[1:11, 11:20] = CORR
+    return lab
+
+
+def two_rooms_and_corridor():
+    lab = np.full((14, 24), -1)
+    lab[1:6, 1:23] = CORR
+    lab[8:13, 1:11] = ROOM
+    lab[8:13, 12:23] = ROOM
+    lab[6:8, 4:7] = DOOR
+    lab[6:8, 15:19] = DOOR
+    lab[7, 12] = ROOM  # the right room touches the corridor through a one-cell gap too
+    lab[6, 12] = ROOM
+    return lab
+
+
+def build(lab, *, origin=(0.0, 0.0, 0.0), conf=None, **kw):
+    reg = find_regions(lab)
+    if conf is None:
+        conf = np.where(lab >= 0, 0.75, 0.0)
+    G = build_graph(reg, lab, classes=CLASSES, confidence=conf, resolution=RES,
+                    to_world=make_to_world(lab.shape, origin=origin), **kw)
+    return reg, G
+
+
+def random_lab(seed, shape=(20, 30)):
+    rng = np.random.default_rng(seed)
+    lab = rng.integers(0, 3, size=shape)
+    lab[rng.random(shape) < 0.2] = -1
+    # Blobs rather than salt: upsample a coarse grid.
+    return np.kron(lab[: shape[0] // 3, : shape[1] // 3], np.ones((3, 3), int))
+
+
+def test_nodes_and_attributes_are_plain_and_correct():
+    lab = room_door_corridor()
+    reg, G = build(lab)
+    assert sorted(G.nodes) == list(range(1, reg.n + 1))
+    tw = make_to_world(lab.shape)
+    for v, d in G.nodes(data=True):
+        cells = reg.ids == v
+        assert d["label"] == CLASSES[int(reg.label[v - 1])]
+        assert d["n_cells"] == cells.sum()
+        assert d["area_m2"] == pytest.approx(cells.sum() * RES**2)
+        r, c = np.nonzero(cells)
+        x, y = tw(r, c)
+        assert d["x"] == pytest.approx(x.mean(), abs=1e-4)
+        assert d["y"] == pytest.approx(y.mean(), abs=1e-4)
+        # bbox = extent of the cells' corners (yaw 0)
+        assert d["min_x"] == pytest.approx(x.min() - RES / 2)
+        assert d["max_x"] == pytest.approx(x.max() + RES / 2)
+        assert d["min_y"] == pytest.approx(y.min() - RES / 2)
+        assert d["max_y"] == pytest.approx(y.max() + RES / 2)
+        assert d["mean_confidence"] == pytest.approx(0.75)
+        for val in d.values():
+            assert type(val) in (int, float, str, bool, list)
+    door = next(v for v, d in G.nodes(data=True) if d["label"] == "doorway")
+    assert G.degree[door] == 2
+    for u in G.adj[door]:
+        e = G.edges[door, u]
+        assert e["border_m"] == pytest.approx(4 * RES)  # four shared cell edges
+        assert type(e["x"]) is float and type(e["border_m"]) is float
+
+
+def test_node_areas_sum_to_free_area_and_centroids_with_yaw():
+    lab = random_lab(3)
+    origin = (1.5, -2.0, 0.4)
+    reg, G = build(lab, origin=origin)
+    total = sum(d["area_m2"] for _, d in G.nodes(data=True))
+    assert total == pytest.approx((lab >= 0).sum() * RES**2, abs=1e-5)
+    tw = make_to_world(lab.shape, origin=origin)
+    for v, d in G.nodes(data=True):
+        r, c = np.nonzero(reg.ids == v)
+        x, y = tw(r, c)
+        assert (d["x"], d["y"]) == pytest.approx((x.mean(), y.mean()), abs=1e-4)
+        # bbox contains every cell centre, also when rotated
+        assert d["min_x"] <= x.min() + 1e-4 and x.max() - 1e-4 <= d["max_x"]
+        assert d["min_y"] <= y.min() + 1e-4 and y.max() - 1e-4 <= d["max_y"]
+
+
+def test_mean_confidence_is_region_mean():
+    lab = room_door_corridor()
+    conf = np.random.default_rng(0).random(lab.shape)
+    reg, G = build(lab, conf=conf)
+    for v, d in G.nodes(data=True):
+        assert d["mean_confidence"] == pytest.approx(conf[reg.ids == v].mean(), abs=1e-6)
+
+
+def shoelace(ring):
+    p = np.asarray(ring)
+    return 0.5 * np.sum(p[:-1, 0] * p[1:, 1] - p[1:, 0] * p[:-1, 1])
+
+
+def test_outlines_closed_ccw_inside_bbox():
+    lab = random_lab(7)
+    _, G = build(lab)
+    for _, d in G.nodes(data=True):
+        ring = d["outline"]
+        assert len(ring) >= 4 and ring[0] == ring[-1]
+        assert shoelace(ring) > 0
+        assert 0 < shoelace(ring) < 2 * d["max_x"] * d["max_y"]
+        xs, ys = [p[0] for p in ring], [p[1] for p in ring]
+        assert d["min_x"] - 1e-4 <= min(xs) and max(xs) <= d["max_x"] + 1e-4
+        assert d["min_y"] - 1e-4 <= min(ys) and max(ys) <= d["max_y"] + 1e-4
+
+
+def test_unsimplified_outline_area_matches_filled_region():
+    from scipy import ndimage
+    lab = random_lab(8)
+    reg, G = build(lab, outline_tolerance_m=0.0)
+    for v, d in G.nodes(data=True):
+        filled = ndimage.binary_fill_holes(reg.ids == v).sum() * RES**2
+        # each corner of the cell-edge boundary is cut by a 1/8-cell triangle, in or out
+        slack = 0.125 * RES**2 * (len(d["outline"]) - 1)
+        assert abs(shoelace(d["outline"]) - filled) <= slack + 1e-9
+
+
+def test_rectangle_outline_area():
+    lab = np.full((12, 12), -1)
+    lab[2:10, 3:9] = ROOM  # 8 x 6 cells
+    _, G = build(lab)
+    (d,) = (d for _, d in G.nodes(data=True))
+    # cell-edge rectangle minus four half-cell corner chamfers
+    assert shoelace(d["outline"]) == pytest.approx((48 - 4 * 0.125) * RES**2)
+
+
+def test_doors_as_edges_room_door_corridor():
+    lab = room_door_corridor()
+    reg, G = build(lab, doors_as_edges=True)
+    door_id = int(reg.ids[4, 10])
+    labels = sorted(d["label"] for _, d in G.nodes(data=True))
+    assert labels == ["corridor", "room"]
+    assert G.number_of_edges() == 1
+    (u, v, e), = G.edges(data=True)
+    door_cells = np.argwhere(lab == DOOR)
+    tw = make_to_world(lab.shape)
+    dx, dy = tw(door_cells[:, 0], door_cells[:, 1])
+    assert e["door"] == door_id and e["doors"] == [door_id]
+    assert e["door_width_m"] == pytest.approx(4 * RES)
+    assert (e["door_x"], e["door_y"]) == pytest.approx((dx.mean(), dy.mean()))
+    assert e["border_m"] == 0.0
+    assert G.graph["doors_as_edges"] is True
+
+
+def test_doors_as_edges_merges_with_direct_connection_and_keeps_lone_doors():
+    lab = two_rooms_and_corridor()
+    lab[10, 5] = DOOR  # a doorway inside the left room: one neighbour, stays a node
+    reg, G0 = build(lab)
+    _, G = build(lab, doors_as_edges=True)
+    doors0 = [v for v, d in G0.nodes(data=True) if d["label"] == "doorway"]
+    lone = [v for v in doors0 if G0.degree[v] == 1]
+    assert len(doors0) == 3 and len(lone) == 1
+    assert [v for v, d in G.nodes(data=True) if d["label"] == "doorway"] == lone
+    corr = next(v for v, d in G.nodes(data=True) if d["label"] == "corridor")
+    rooms = sorted(v for v, d in G.nodes(data=True) if d["label"] == "room")
+    assert sorted(G.adj[corr]) == rooms
+    right = max(rooms, key=lambda v: G.nodes[v]["x"])
+    e = G.edges[corr, right]
+    assert e["border_m"] > 0 and "door" in e  # direct contact and a door
+    left = min(rooms, key=lambda v: G.nodes[v]["x"])
+    assert G.edges[corr, left]["border_m"] == 0.0
+
+
+def test_graph_attrs_numpy_values_become_plain():
+    lab = room_door_corridor()
+    _, G = build(lab, graph_attrs={"model_id": "abc", "n": np.int64(3),
+                                   "settings": {"t": np.float32(0.5), "v": (1, 2)}})
+    assert G.graph["n"] == 3 and type(G.graph["n"]) is int
+    assert G.graph["settings"] == {"t": 0.5, "v": [1, 2]}
+    assert G.graph["classes"] == CLASSES
+
+
+def test_graphml_round_trip():
+    lab = two_rooms_and_corridor()
+    _, G = build(lab, doors_as_edges=True, graph_attrs={"model_id": "m1",
+                                                        "settings": {"a": 1}})
+    data = to_graphml(G)
+    H = read_graphml(data)
+    assert sorted(H.nodes) == sorted(G.nodes)
+    assert {tuple(sorted(e)) for e in H.edges} == {tuple(sorted(e)) for e in G.edges}
+
+    def decode(v):
+        return json.loads(v) if isinstance(v, str) and v[:1] in "[{" else v
+
+    for v in G.nodes:
+        assert {k: decode(x) for k, x in H.nodes[v].items()} == G.nodes[v]
+        assert type(H.nodes[v]["n_cells"]) is int
+    for u, v in G.edges:
+        assert {k: decode(x) for k, x in H.edges[u, v].items()} == G.edges[u, v]
+    assert {k: decode(x) for k, x in H.graph.items()} == G.graph
+
+
+def test_json_round_trip():
+    lab = two_rooms_and_corridor()
+    _, G = build(lab, graph_attrs={"model_id": "m1", "topomap_version": "0.1.0"})
+    data = json.loads(to_json(G))
+    assert set(data) >= {"nodes", "edges", "graph", "directed", "multigraph"}
+    H = nx.node_link_graph(data, edges="edges")
+    assert sorted(H.nodes) == sorted(G.nodes)
+    for v in G.nodes:
+        assert H.nodes[v] == G.nodes[v]
+        assert isinstance(H.nodes[v]["outline"], list)
+    assert {tuple(sorted(e)) for e in H.edges} == {tuple(sorted(e)) for e in G.edges}
+    for u, v in G.edges:
+        assert H.edges[u, v] == G.edges[u, v]
+    assert H.graph == G.graph
+    assert [e["source"] < e["target"] for e in data["edges"]] == [True] * len(data["edges"])
+
+
+def test_geojson_structure():
+    lab = two_rooms_and_corridor()
+    _, G = build(lab, graph_attrs={"model_id": "m1"})
+    fc = json.loads(to_geojson(G))
+    assert fc["type"] == "FeatureCollection"
+    nodes = [f for f in fc["features"] if f["geometry"]["type"] == "Point"]
+    edges = [f for f in fc["features"] if f["geometry"]["type"] == "MultiLineString"]
+    assert len(nodes) + len(edges) == len(fc["features"])
+    node_ids = [f["properties"]["id"] for f in nodes]
+    assert sorted(node_ids) == sorted(G.nodes)
+    all_ids = node_ids + [f["properties"]["id"] for f in edges]
+    assert len(set(all_ids)) == len(all_ids)  # Nav2: unique across nodes and edges
+    assert len(edges) == 2 * G.number_of_edges()  # both directions
+    directed = set()
+    for f in edges:
+        p = f["properties"]
+        assert p["startid"] in node_ids and p["endid"] in node_ids
+        directed.add((p["startid"], p["endid"]))
+        line = f["geometry"]["coordinates"][0]
+        s, t = G.nodes[p["startid"]], G.nodes[p["endid"]]
+        assert line[0] == [s["x"], s["y"]] and line[-1] == [t["x"], t["y"]]
+        assert "border_m" in p["metadata"]
+    assert directed == {(u, v) for u, v in G.edges} | {(v, u) for u, v in G.edges}
+    for f in nodes:
+        p = f["properties"]
+        d = G.nodes[p["id"]]
+        assert p["frame"] == "map"
+        assert f["geometry"]["coordinates"] == [d["x"], d["y"]]
+        meta = p["metadata"]
+        assert meta["label"] == d["label"] and meta["area_m2"] == d["area_m2"]
+        region = meta["region"]
+        assert [[x, y] for x, y in zip(region["x_values"], region["y_values"])] == d["outline"]
+
+        def scalars_only(m):  # what nav2's loader accepts
+            for val in m.values():
+                if isinstance(val, dict):
+                    scalars_only(val)
+                elif isinstance(val, list):
+                    assert all(isinstance(x, (int, float, str, bool)) for x in val)
+                else:
+                    assert isinstance(val, (int, float, str, bool))
+
+        scalars_only(meta)
+
+
+def test_writers_are_deterministic():
+    lab = random_lab(11)
+    outs = []
+    for _ in range(2):
+        _, G = build(lab.copy(), doors_as_edges=True, graph_attrs={"k": [1, 2]})
+        outs.append((to_graphml(G), to_json(G), to_geojson(G)))
+    assert outs[0] == outs[1]
+    # Insertion order of the graph must not matter either.
+    _, G = build(lab)
+    H = nx.Graph()
+    H.graph.update(G.graph)
+    for v in reversed(list(G.nodes)):
+        H.add_node(v, **dict(reversed(list(G.nodes[v].items()))))
+    for u, v in reversed(list(G.edges)):
+        H.add_edge(v, u, **G.edges[u, v])
+    assert to_json(H) == to_json(G)
+    assert to_graphml(H) == to_graphml(G)
+    assert to_geojson(H) == to_geojson(G)
+
+
+def test_graphml_readable_by_plain_networkx():
+    _, G = build(room_door_corridor())
+    H = nx.read_graphml(io.BytesIO(to_graphml(G)))
+    assert H.number_of_nodes() == G.number_of_nodes()
+
+
+def test_build_graph_rejects_mismatched_input():
+    lab = room_door_corridor()
+    reg = find_regions(lab)
+    tw = make_to_world(lab.shape)
+    with pytest.raises(LabelError, match="same shape"):
+        build_graph(reg, lab, classes=CLASSES, confidence=np.ones((2, 2)), resolution=RES,
+                    to_world=tw)
+    other = lab.copy()
+    other[0, 0] = ROOM
+    with pytest.raises(LabelError, match="free cells"):
+        build_graph(reg, other, classes=CLASSES, confidence=np.ones(lab.shape),
+                    resolution=RES, to_world=tw)
+    with pytest.raises(LabelError, match="outside"):
+        build_graph(reg, lab, classes=CLASSES[:2], confidence=np.ones(lab.shape),
+                    resolution=RES, to_world=tw)
+
+
+def test_empty_map_gives_empty_graph():
+    lab = np.full((4, 4), -1)
+    _, G = build(lab)
+    assert G.number_of_nodes() == 0
+    assert json.loads(to_geojson(G))["features"] == []
+    assert json.loads(to_json(G))["nodes"] == []
+    assert read_graphml(to_graphml(G)).number_of_nodes() == 0

@@ -1,0 +1,217 @@
+import numpy as np
+import pytest
+
+from topomap.errors import ConfigError, LabelError
+from topomap.regions import correct_labels, find_regions
+from tests.naive_regions import (naive_connections, naive_contact_candidates,
+                                 naive_region_partition)
+
+CLASSES = ["room", "corridor", "doorway"]
+ROOM, CORR, DOOR = 0, 1, 2
+RES = 0.1  # 1 cell = 0.01 m²
+
+
+def random_labels(rng, shape, k=3, p_free=0.7):
+    lab = rng.integers(0, k, size=shape)
+    lab[rng.random(shape) > p_free] = -1
+    return lab
+
+
+def same_partition(a, b):
+    """True if integer rasters a and b group the cells identically (0 ↔ 0)."""
+    if not np.array_equal(a == 0, b == 0):
+        return False
+    pa, pb = a[a > 0], b[b > 0]
+    pairs = np.unique(np.stack([pa, pb], axis=1), axis=0)
+    return (len(np.unique(pairs[:, 0])) == len(pairs)
+            and len(np.unique(pairs[:, 1])) == len(pairs))
+
+
+# ------------------------------------------------------------------ find_regions
+
+@pytest.mark.parametrize("seed", range(12))
+def test_regions_match_scipy_label(seed):
+    rng = np.random.default_rng(seed)
+    shape = tuple(rng.integers(1, 25, size=2))
+    lab = random_labels(rng, shape, k=int(rng.integers(1, 4)), p_free=rng.uniform(0.3, 1))
+    reg = find_regions(lab)
+    assert reg.ids.dtype == np.int32
+    assert same_partition(reg.ids, naive_region_partition(lab))
+    assert reg.n == len(np.unique(reg.ids[reg.ids > 0]))
+    for i in range(reg.n):
+        cells = reg.ids == i + 1
+        assert reg.n_cells[i] == cells.sum()
+        assert np.all(lab[cells] == reg.label[i])
+
+
+def test_region_ids_follow_raster_order():
+    rng = np.random.default_rng(5)
+    reg = find_regions(random_labels(rng, (30, 30)))
+    flat = reg.ids.ravel()
+    firsts = [np.flatnonzero(flat == i)[0] for i in range(1, reg.n + 1)]
+    assert firsts == sorted(firsts)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_connections_match_brute_force(seed):
+    rng = np.random.default_rng(100 + seed)
+    shape = tuple(rng.integers(1, 14, size=2))
+    reg = find_regions(random_labels(rng, shape, p_free=rng.uniform(0.4, 1)))
+    ref = naive_connections(reg.ids)
+    got = {tuple(p): j for j, p in enumerate(reg.pairs.tolist())}
+    assert set(got) == set(ref)
+    assert reg.pairs.tolist() == sorted(reg.pairs.tolist())
+    for key, j in got.items():
+        border, contacts, mids = ref[key]
+        assert reg.border[j] == border
+        assert reg.contacts[j] == contacts
+        cand = naive_contact_candidates(mids)
+        assert np.any(np.all(np.isclose(cand, reg.contact_rc[j]), axis=1))
+
+
+def test_diagonal_only_contact_has_zero_border():
+    lab = np.array([[0, -1], [-1, 1]])
+    reg = find_regions(lab)
+    assert reg.pairs.tolist() == [[1, 2]]
+    assert reg.border.tolist() == [0] and reg.contacts.tolist() == [1]
+    assert reg.contact_rc.tolist() == [[0.5, 0.5]]
+
+
+def test_straight_border_and_contact_point():
+    lab = np.full((5, 6), ROOM)
+    lab[:, 3:] = CORR
+    reg = find_regions(lab)
+    assert reg.border.tolist() == [5]           # five shared cell edges
+    assert reg.contacts.tolist() == [5 + 2 * 4]  # plus the diagonals
+    assert reg.contact_rc.tolist() == [[2.0, 2.5]]
+
+
+def test_edge_cases():
+    assert find_regions(np.full((3, 4), -1)).n == 0
+    one = find_regions(np.array([[2]]))
+    assert one.n == 1 and one.label.tolist() == [2] and one.pairs.shape == (0, 2)
+    assert find_regions(np.zeros((0, 5), int)).n == 0
+
+
+def test_find_regions_does_not_mutate_and_rejects_bad_input():
+    lab = np.array([[0, 1], [1, 0]])
+    before = lab.copy()
+    find_regions(lab)
+    assert np.array_equal(lab, before)
+    with pytest.raises(LabelError, match="2-D"):
+        find_regions(np.zeros(4, int))
+    with pytest.raises(LabelError, match="integer"):
+        find_regions(np.zeros((2, 2)))
+    with pytest.raises(LabelError, match=">= 0 or -1"):
+        find_regions(np.array([[-2, 0]]))
+
+
+# ------------------------------------------------------------------ correct_labels
+
+def correct(lab, **kw):
+    return correct_labels(lab, classes=CLASSES, resolution=RES, **kw)
+
+
+def test_tiny_room_island_in_corridor_flips():
+    lab = np.full((10, 20), CORR)
+    lab[4:6, 8:10] = ROOM  # 0.04 m² < 1 m²
+    out = correct(lab)
+    assert np.all(out == CORR)
+
+
+def test_doorway_with_one_neighbour_becomes_that_neighbour():
+    lab = np.full((20, 20), ROOM)
+    lab[5:9, 5:9] = DOOR  # 0.16 m² > 0.1 m², but only one neighbour
+    assert np.all(correct(lab) == ROOM)
+
+
+def test_small_doorway_between_two_rooms_flips_and_rooms_merge():
+    lab = np.full((12, 25), -1)
+    lab[:, 0:12] = ROOM
+    lab[:, 13:25] = ROOM
+    lab[5:8, 12] = DOOR  # 3 cells = 0.03 m² < 0.1 m²
+    out = correct(lab)
+    assert np.all(out[lab >= 0] == ROOM) and np.all(out[lab < 0] == -1)
+    assert find_regions(out).n == 1
+
+
+def test_big_doorway_between_room_and_corridor_stays():
+    lab = np.full((12, 25), -1)
+    lab[:, 0:12] = ROOM
+    lab[:, 13:25] = CORR
+    lab[4:8, 12] = DOOR
+    lab[4:8, 11] = DOOR  # 8 cells = 0.08 m²: too small at 0.1 ...
+    out = correct(lab, min_door_area_m2=0.05)  # ... but kept with a 0.05 m² threshold
+    assert np.array_equal(out, lab)
+    assert not np.array_equal(correct(lab), lab)  # and flipped with the paper's 0.1 m²
+
+
+def test_small_region_takes_label_of_longest_border():
+    lab = np.full((10, 10), -1)
+    lab[:, :5] = CORR
+    lab[:, 7:] = ROOM
+    lab[2:7, 5:7] = DOOR
+    lab[0:2, 5] = ROOM  # small room: 2 edges with the corridor, 1 with the door
+    out = correct(lab, min_room_area_m2=0.05, min_door_area_m2=0.0)
+    assert np.all(out[0:2, 5] == CORR)
+    out[0:2, 5] = ROOM
+    assert np.array_equal(out, lab)  # nothing else changed
+
+
+def test_region_without_neighbours_keeps_label():
+    lab = np.full((6, 6), -1)
+    lab[2:4, 2:4] = ROOM
+    assert np.array_equal(correct(lab), lab)
+    lab[2:4, 2:4] = DOOR
+    assert np.array_equal(correct(lab), lab)
+
+
+def test_two_tiny_neighbours_do_not_oscillate():
+    lab = np.array([[ROOM, CORR]])
+    out = correct(lab, max_passes=5)
+    assert len(np.unique(out)) == 1
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_fixed_point_reached_on_noise(seed):
+    rng = np.random.default_rng(seed)
+    lab = random_labels(rng, (30, 40), p_free=0.9)
+    before = lab.copy()
+    out = correct(lab)
+    assert np.array_equal(lab, before)
+    assert np.array_equal(out == -1, lab == -1)
+    assert np.array_equal(correct(out), out)
+    # No region left that a rule would flip.
+    reg = find_regions(out)
+    n_nb = np.bincount(reg.pairs.ravel(), minlength=reg.n + 1)[1:]
+    area = reg.n_cells * RES ** 2
+    door = reg.label == DOOR
+    bad = np.where(door, (area < 0.1) | (n_nb < 2), area < 1.0) & (n_nb > 0)
+    assert not bad.any()
+
+
+def test_correction_is_deterministic():
+    rng = np.random.default_rng(42)
+    lab = random_labels(rng, (25, 25), p_free=0.85)
+    assert np.array_equal(correct(lab), correct(lab.copy()))
+
+
+def test_no_door_class_treats_everything_as_rooms():
+    lab = np.full((10, 10), 0)
+    lab[4, 4] = 1
+    out = correct_labels(lab, classes=["room", "corridor"], resolution=RES)
+    assert np.all(out == 0)
+
+
+def test_correct_labels_errors():
+    lab = np.zeros((3, 3), int)
+    with pytest.raises(ConfigError, match="min_room_area_m2"):
+        correct(lab, min_room_area_m2=-1)
+    with pytest.raises(ConfigError, match="min_door_area_m2"):
+        correct(lab, min_door_area_m2=float("nan"))
+    with pytest.raises(ConfigError, match="resolution"):
+        correct_labels(lab, classes=CLASSES, resolution=0)
+    with pytest.raises(ConfigError, match="max_passes"):
+        correct(lab, max_passes=0)
+    with pytest.raises(LabelError, match="class index 3"):
+        correct(np.full((2, 2), 3))

@@ -1,0 +1,215 @@
+"""Tests of topomap.relaxation against explicit-loop references and known properties."""
+
+import numpy as np
+import pytest
+
+from tests.naive_relaxation import (
+    naive_compatibility,
+    naive_initial,
+    naive_pair_counts,
+    naive_relax_step,
+)
+from topomap.errors import LabelError
+from topomap.relaxation import (
+    compatibilities,
+    label_pair_counts,
+    label_statistics,
+    relax,
+    statistics_from_counts,
+)
+
+
+def _random_case(rng, H, W, K, p_free=0.7):
+    free = rng.random((H, W)) < p_free
+    z = rng.dirichlet(np.ones(K), size=(H, W))
+    labels = np.where(free, rng.integers(0, K, (H, W)), -1)
+    p, pc = label_statistics(labels, K) if free.any() else (None, None)
+    if p is None:
+        R = rng.uniform(-1, 1, (K + 1, K + 1))
+    else:
+        R = compatibilities(p, pc)
+    return z, free, R
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_one_and_three_steps_match_naive(seed):
+    rng = np.random.default_rng(seed)
+    H, W = rng.integers(1, 9, size=2)
+    K = int(rng.integers(1, 4))
+    z, free, R = _random_case(rng, H, W, K)
+    if seed % 2:
+        R = rng.uniform(-0.99, 0.99, R.shape)  # any R in (-1, 1), not symmetric
+    ref = naive_initial(z, free)
+    for n in (1, 3):
+        res = relax(z, free, R, n_iter=n, tol=0.0)
+        assert res.n_iter == n
+        expect = ref
+        for _ in range(n):
+            expect = naive_relax_step(expect, free, R)
+        np.testing.assert_allclose(res.p, expect, rtol=1e-12, atol=1e-12)
+
+
+def test_edge_cases_all_walls_and_single_cell():
+    R = np.full((3, 3), 0.3)
+    z = np.full((4, 5, 2), 0.5)
+    res = relax(z, np.zeros((4, 5), bool), R)
+    assert res.n_iter == 0
+    assert np.all(res.p[..., 2] == 1.0) and np.all(res.p[..., :2] == 0.0)
+    free = np.zeros((1, 1), bool)
+    free[0, 0] = True
+    z1 = np.array([[[0.25, 0.75]]])
+    R = np.array([[0.5, -0.2, -0.9], [0.1, 0.5, 0.3], [0.0, 0.0, 1.0]])
+    res = relax(z1, free, R, n_iter=1, tol=0.0)
+    np.testing.assert_allclose(res.p, naive_relax_step(naive_initial(z1, free), free, R))
+
+
+def test_rows_sum_to_one_and_walls_stay_walls():
+    rng = np.random.default_rng(3)
+    z, free, R = _random_case(rng, 30, 40, 3)
+    res = relax(z, free, R, n_iter=20, tol=0.0)
+    np.testing.assert_allclose(res.p.sum(axis=2), 1.0, atol=1e-12)
+    assert np.all(res.p[~free, 3] == 1.0)
+    assert np.all(res.p[free, 3] == 0.0)
+    assert np.all(res.p >= 0)
+    z_copy = z.copy()
+    relax(z, free, R, n_iter=2)
+    np.testing.assert_array_equal(z, z_copy)
+
+
+def test_uniform_field_stays_uniform_away_from_walls():
+    # All cells free and equal: after n iterations every cell farther than n from the map
+    # border (where the off-map wall acts) still has exactly the same distribution.
+    rng = np.random.default_rng(5)
+    K = 3
+    R = rng.uniform(-0.9, 0.9, (K + 1, K + 1))
+    z = np.broadcast_to(np.array([0.5, 0.3, 0.2]), (15, 17, K)).copy()
+    free = np.ones((15, 17), bool)
+    n = 4
+    res = relax(z, free, R, n_iter=n, tol=0.0)
+    interior = res.p[n:-n, n:-n].reshape(-1, K + 1)
+    np.testing.assert_allclose(interior, interior[:1].repeat(len(interior), 0), atol=1e-14)
+    # ...and it is the single-cell update with all neighbours equal to it.
+    p0 = np.array([0.5, 0.3, 0.2, 0.0])
+    p = p0
+    for _ in range(n):
+        u = p * (1 + R @ p)
+        p = u / u.sum()
+    np.testing.assert_allclose(interior[0], p, atol=1e-12)
+    assert not np.allclose(res.p[0, 0], p)  # the border does feel the wall
+
+
+def _room_corridor_labels():
+    labels = np.full((40, 60), -1)
+    labels[1:30, 1:59] = 0          # a big room
+    labels[31:39, 1:59] = 1         # a corridor below a wall
+    labels[30, 28:32] = 2           # a doorway through the wall
+    return labels
+
+
+def test_single_wrong_cell_flips_to_room():
+    labels = _room_corridor_labels()
+    p, pc = label_statistics(labels, 3)
+    R = compatibilities(p, pc)
+    free = labels >= 0
+    z = np.zeros(labels.shape + (3,))
+    z[labels == 0] = [0.7, 0.2, 0.1]
+    z[labels == 1] = [0.2, 0.7, 0.1]
+    z[labels == 2] = [0.1, 0.2, 0.7]
+    z[15, 20] = [0.3, 0.6, 0.1]     # a corridor vote in the middle of the room
+    assert np.argmax(z[15, 20]) == 1
+    res = relax(z, free, R, n_iter=50)
+    lab = np.argmax(res.p, axis=2)
+    assert lab[15, 20] == 0
+    # The correct labels elsewhere survive.
+    assert np.all(lab[labels == 0] == 0)
+    assert np.all(lab[labels == 1] == 1)
+
+
+def test_early_stop_and_iteration_count():
+    labels = _room_corridor_labels()
+    R = compatibilities(*label_statistics(labels, 3))
+    z = np.zeros(labels.shape + (3,))
+    z[...] = [0.8, 0.1, 0.1]
+    res = relax(z, labels >= 0, R, n_iter=500, tol=1e-3)
+    assert 1 <= res.n_iter < 500 and res.max_change < 1e-3
+    res1 = relax(z, labels >= 0, R, n_iter=500, tol=10.0)
+    assert res1.n_iter == 1
+    res0 = relax(z, labels >= 0, R, n_iter=0)
+    assert res0.n_iter == 0
+    np.testing.assert_allclose(res0.p[labels >= 0, :3], z[labels >= 0])
+
+
+def test_compatibilities_hand_computed():
+    p = np.array([0.2, 0.8])
+    pc = np.array([[0.6, 0.1], [0.4, 0.9]])  # columns sum to 1
+    R = compatibilities(p, pc)
+    expected = np.array(
+        [[(1 - 0.2 / 0.6) / 0.8, 0.1 / 0.2 - 1], [0.4 / 0.8 - 1, (1 - 0.8 / 0.9) / 0.2]]
+    )
+    np.testing.assert_allclose(R, expected)
+    np.testing.assert_allclose(R, [[0.8333333333333334, -0.5], [-0.5, 0.5555555555555556]])
+    # Equal probabilities take the "otherwise" branch and give exactly 0.
+    assert compatibilities(np.array([0.3, 0.7]), np.array([[0.3, 0.3], [0.7, 0.7]]))[0, 0] == 0
+
+
+def test_compatibilities_match_scalar_formula_and_range():
+    rng = np.random.default_rng(1)
+    labels = np.where(rng.random((20, 20)) < 0.8, rng.integers(0, 3, (20, 20)), -1)
+    p, pc = label_statistics(labels, 3)
+    R = compatibilities(p, pc)
+    for a in range(4):
+        for b in range(4):
+            assert R[a, b] == pytest.approx(naive_compatibility(p[a], pc[a, b]), rel=1e-12)
+    assert np.all(R >= -1) and np.all(R <= 1)
+
+
+def test_compatibilities_reject_zero():
+    with pytest.raises(ValueError, match="smooth"):
+        compatibilities(np.array([0.0, 1.0]), np.full((2, 2), 0.5))
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_pair_counts_match_brute_force(seed):
+    rng = np.random.default_rng(seed)
+    H, W = rng.integers(1, 12, size=2)
+    K = int(rng.integers(1, 4))
+    labels = np.where(rng.random((H, W)) < 0.6, rng.integers(0, K, (H, W)), -1)
+    cells, pairs = label_pair_counts(labels, K, crop=False)
+    c_ref, p_ref = naive_pair_counts(labels, K)
+    np.testing.assert_array_equal(cells, c_ref)
+    np.testing.assert_array_equal(pairs, p_ref)
+    if (labels >= 0).any():
+        # crop=True counts exactly the window: labelled bounding box grown by one cell.
+        rows, cols = np.nonzero(labels >= 0)
+        win = labels[max(rows.min() - 1, 0) : rows.max() + 2, max(cols.min() - 1, 0) : cols.max() + 2]
+        c2, p2 = label_pair_counts(labels, K)
+        c2_ref, p2_ref = naive_pair_counts(win, K)
+        np.testing.assert_array_equal(c2, c2_ref)
+        np.testing.assert_array_equal(p2, p2_ref)
+
+
+def test_statistics_pooling_and_smoothing():
+    a = _room_corridor_labels()
+    b = np.pad(a[:, :30], 3, constant_values=-1)
+    ca, pa = label_pair_counts(a, 3)
+    cb, pb = label_pair_counts(b, 3)
+    p, pc = statistics_from_counts(ca + cb, pa + pb, smoothing=0.5)
+    assert p.sum() == pytest.approx(1.0)
+    np.testing.assert_allclose(pc.sum(axis=0), 1.0)
+    assert np.all(p > 0) and np.all(pc > 0)
+    # room and corridor never touch: p(corridor | room) is only the smoothing
+    total_room_pairs = (pa + pb)[:, 0].sum() + 4 * 0.5
+    assert pc[1, 0] == pytest.approx(0.5 / total_room_pairs)
+    # label_statistics is statistics_from_counts of one map
+    np.testing.assert_allclose(label_statistics(a, 3)[1], statistics_from_counts(ca, pa)[1])
+
+
+def test_label_errors():
+    with pytest.raises(LabelError, match="outside -1..2"):
+        label_pair_counts(np.array([[0, 3]]), 3)
+    with pytest.raises(LabelError, match="no labelled"):
+        label_pair_counts(np.full((3, 3), -1), 2)
+    with pytest.raises(ValueError, match="R must be"):
+        relax(np.ones((2, 2, 2)) / 2, np.ones((2, 2), bool), np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="free must be"):
+        relax(np.ones((2, 2, 2)) / 2, np.ones((3, 2), bool), np.zeros((3, 3)))

@@ -1,0 +1,260 @@
+"""Synthetic labelled buildings: determinism, invariants of the labels, files on disk."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+from PIL import Image
+from scipy import ndimage as ndi
+
+from topomap.errors import ConfigError
+from topomap.synth import (
+    CLASSES,
+    DEFAULT_COLOURS,
+    KINDS,
+    SynthBuilding,
+    generate_building,
+    synth_buildings,
+    write_building,
+)
+
+# Small buildings keep the test fast: at most 20 m across, 0.1 m cells (≈ 200 × 200).
+SMALL = dict(max_extent_m=20.0, resolution_m=0.1)
+N8 = np.ones((3, 3), dtype=bool)
+ROOM, CORRIDOR, DOORWAY = 0, 1, 2
+
+
+def _build(kind, seed, **kw):
+    return generate_building(np.random.default_rng([seed, KINDS.index(kind)]), name=f"t_{kind}", kind=kind,
+                             **{**SMALL, **kw})
+
+
+@pytest.fixture(scope="module")
+def noisy():
+    """One building of each type, with furniture, rotation and noise as drawn."""
+    return [_build(k, 11) for k in KINDS]
+
+
+@pytest.fixture(scope="module")
+def clean():
+    """One building of each type, axis-aligned and noise-free (furniture always on)."""
+    return [_build(k, 5, noise_prob=0.0, rotate_prob=0.0, furniture_prob=1.0) for k in KINDS]
+
+
+def _both(noisy, clean):
+    return list(noisy) + list(clean)
+
+
+# --------------------------------------------------------------------------- determinism
+
+
+def test_same_seed_same_arrays():
+    a = generate_building(123, name="x", **SMALL)
+    b = generate_building(np.random.default_rng(123), name="x", **SMALL)
+    for f in ("occupancy", "labels", "gt_segmentation"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    assert a.resolution == b.resolution
+    c = generate_building(124, name="x", **SMALL)
+    assert a.occupancy.shape != c.occupancy.shape or not np.array_equal(a.occupancy, c.occupancy)
+
+
+def test_same_seed_same_bytes_on_disk(tmp_path):
+    d1, d2, d3 = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    synth_buildings(d1, count=2, seed=3, **SMALL)
+    synth_buildings(d2, count=2, seed=3, **SMALL)
+    synth_buildings(d3, count=2, seed=4, **SMALL)
+    names = sorted(p.name for p in d1.iterdir())
+    assert names == sorted(p.name for p in d2.iterdir())
+    assert len(names) == 8 and not any(n.endswith(".tmp") for n in names)
+    for n in names:
+        assert (d1 / n).read_bytes() == (d2 / n).read_bytes(), n
+    differ = [n for n in names if not n.endswith(".yaml") and (d1 / n).read_bytes() != (d3 / n).read_bytes()]
+    assert len(differ) == 6
+
+
+def test_building_i_does_not_depend_on_count(tmp_path):
+    one = synth_buildings(tmp_path / "a", count=1, seed=7, **SMALL)
+    three = synth_buildings(tmp_path / "b", count=3, seed=7, **SMALL)
+    np.testing.assert_array_equal(one[0].labels, three[0].labels)
+    assert (tmp_path / "a" / "synth_000.pgm").read_bytes() == (tmp_path / "b" / "synth_000.pgm").read_bytes()
+
+
+def test_synth_buildings_varies_types_and_reports(tmp_path):
+    lines = []
+    out = synth_buildings(tmp_path, count=len(KINDS), seed=0, progress=lines.append, **SMALL)
+    assert [b.name for b in out] == [f"synth_{i:03d}" for i in range(len(KINDS))]
+    assert len(lines) == len(KINDS)
+    kinds = {line.split(":")[1].split(",")[0].strip() for line in lines}
+    assert kinds == set(KINDS)
+
+
+# --------------------------------------------------------------------------- invariants
+
+
+def test_values_and_labels_agree_with_free(noisy, clean):
+    for b in _both(noisy, clean):
+        assert isinstance(b, SynthBuilding)
+        assert b.occupancy.dtype == np.uint8 and b.labels.dtype == np.int8 and b.gt_segmentation.dtype == np.uint8
+        assert b.occupancy.shape == b.labels.shape == b.gt_segmentation.shape
+        assert max(b.occupancy.shape) <= 1000
+        assert set(np.unique(b.occupancy)) <= {0, 205, 254}
+        assert set(np.unique(b.labels)) <= {-1, 0, 1, 2}
+        assert set(np.unique(b.gt_segmentation)) <= {0, 255}
+        free = b.occupancy == 254
+        np.testing.assert_array_equal(b.labels >= 0, free, err_msg=b.name)
+        assert (b.labels == ROOM).any() and (b.labels == CORRIDOR).any() and (b.labels == DOORWAY).any(), b.name
+
+
+def test_outside_unknown_and_border_closed(noisy, clean):
+    for b in _both(noisy, clean):
+        occ = b.occupancy
+        border = np.concatenate([occ[0], occ[-1], occ[:, 0], occ[:, -1]])
+        assert (border == 205).all(), b.name
+        assert (occ == 0).any()
+    # Without sensor noise the outer wall is closed: no free cell touches unknown.
+    for b in clean:
+        near_unknown = ndi.binary_dilation(b.occupancy == 205, N8)
+        assert not (near_unknown & (b.occupancy == 254)).any(), b.name
+
+
+def test_free_space_is_one_component_and_every_room_survives(noisy, clean):
+    for b in _both(noisy, clean):
+        _, n = ndi.label(b.occupancy == 254, structure=N8)
+        assert n == 1, b.name
+        # No room was cut off (the generator turns unreachable pockets into walls): every
+        # ground-truth room keeps most of its cells free.
+        gt, m = ndi.label(b.gt_segmentation == 255, structure=N8)
+        free = np.bincount(gt[b.labels >= 0], minlength=m + 1)[1:]
+        size = np.bincount(gt.ravel(), minlength=m + 1)[1:]
+        assert m >= 3
+        assert (free / size > 0.5).all(), (b.name, (free / size).min())
+
+
+def _regions(labels):
+    """8-connected regions of each non-doorway class, with ids unique across classes."""
+    out = np.zeros(labels.shape, dtype=np.int64)
+    top = 0
+    for c in (ROOM, CORRIDOR):
+        lab, n = ndi.label(labels == c, structure=N8)
+        out[lab > 0] = lab[lab > 0] + top
+        top += n
+    return out
+
+
+def test_every_doorway_joins_two_regions(noisy, clean):
+    for b in _both(noisy, clean):
+        regions = _regions(b.labels)
+        doors, n = ndi.label(b.labels == DOORWAY, structure=N8)
+        assert n >= 2
+        for k in range(1, n + 1):
+            ring = ndi.binary_dilation(doors == k, N8) & (doors != k)
+            touched = set(np.unique(regions[ring])) - {0}
+            classes = set(np.unique(b.labels[ring & (regions > 0)]))
+            assert len(touched) >= 2 or classes == {ROOM, CORRIDOR}, (b.name, k, touched)
+
+
+def test_doors_are_07_to_15_m_and_squares(clean):
+    n_doors = 0
+    for b in clean:
+        # The ground truth closes each opening with a line two cells thick: the free cells
+        # that the ground truth blanks out.
+        line, n = ndi.label((b.labels >= 0) & (b.gt_segmentation == 0))
+        assert n >= 2, b.name
+        for sl in ndi.find_objects(line):
+            h, w = sl[0].stop - sl[0].start, sl[1].stop - sl[1].start
+            assert min(h, w) == 2, (b.name, h, w)
+            assert 0.7 - 1e-9 <= max(h, w) * b.resolution <= 1.5 + 1e-9, (b.name, max(h, w))
+            n_doors += 1
+        # Each doorway square is about as deep as the opening is wide.
+        doors, m = ndi.label(b.labels == DOORWAY, structure=N8)
+        ratios = []
+        for sl in ndi.find_objects(doors):
+            h, w = sl[0].stop - sl[0].start, sl[1].stop - sl[1].start
+            ratios.append(max(h, w) / min(h, w))
+        assert np.median(ratios) < 1.6, (b.name, ratios)
+    assert n_doors >= 20
+
+
+def test_gt_components_are_single_class(noisy, clean):
+    for b in _both(noisy, clean):
+        gt, m = ndi.label(b.gt_segmentation == 255, structure=N8)
+        assert not (gt.astype(bool) & (b.occupancy == 205)).any(), b.name
+        for k in range(1, m + 1):
+            lab = b.labels[(gt == k) & (b.labels >= 0) & (b.labels != DOORWAY)]
+            if lab.size == 0:
+                continue
+            counts = np.bincount(lab, minlength=2)
+            assert counts.max() / lab.size >= 0.99, (b.name, k, counts)
+        # Each room region lies in one ground-truth room, and no ground-truth room holds two.
+        rooms, nr = ndi.label(b.labels == ROOM, structure=N8)
+        owner = {}
+        for r in range(1, nr + 1):
+            g = gt[rooms == r]
+            g = g[g > 0]
+            if g.size < 1.0 / b.resolution**2:  # a pocket behind furniture or a jagged-edge sliver
+                continue
+            main = np.bincount(g).argmax()
+            assert (g == main).mean() > 0.95, (b.name, r)
+            assert main not in owner, (b.name, r, owner[main])
+            owner[main] = r
+
+
+def test_realistic_sizes():
+    # Full-size buildings (the default settings): metric sizes like the real floor plans.
+    for i, kind in enumerate(("spine", "ring")):
+        b = generate_building(np.random.default_rng([0, i]), name="x", kind=kind, noise_prob=0.0,
+                              furniture_prob=0.0, rotate_prob=0.0)
+        assert 0.025 <= b.resolution <= 0.1 and max(b.labels.shape) <= 1000
+        dt = ndi.distance_transform_edt(b.labels >= 0) * b.resolution
+        half = np.percentile(dt[b.labels == CORRIDOR], 95)  # about half the corridor width
+        assert 0.6 <= half <= 1.6, (kind, half)
+        frac = [(b.labels == c).sum() / (b.labels >= 0).sum() for c in range(3)]
+        assert frac[ROOM] > 0.4 and 0.05 < frac[CORRIDOR] < 0.5 and 0.01 < frac[DOORWAY] < 0.1, frac
+
+
+# --------------------------------------------------------------------------- files
+
+
+def test_files_map_server_yaml_pgm_and_labels(tmp_path, clean):
+    b = clean[0]
+    paths = write_building(b, tmp_path, legend_colours=DEFAULT_COLOURS)
+    assert [p.name for p in paths] == [f"{b.name}.pgm", f"{b.name}.yaml", f"{b.name}_labels.png",
+                                       f"{b.name}_gt_segmentation.png"]
+    meta = yaml.safe_load(paths[1].read_text())
+    assert meta == {"image": f"{b.name}.pgm", "resolution": b.resolution, "origin": [0.0, 0.0, 0.0], "negate": 0,
+                    "occupied_thresh": 0.65, "free_thresh": 0.196, "mode": "trinary"}
+    raw = paths[0].read_bytes()
+    H, W = b.occupancy.shape
+    header = b"P5\n%d %d\n255\n" % (W, H)
+    assert raw.startswith(header) and len(raw) == len(header) + H * W
+    np.testing.assert_array_equal(np.array(Image.open(paths[0])), b.occupancy)
+    # map_server trinary reading of the PGM gives back free / occupied / unknown.
+    p = (255.0 - b.occupancy) / 255.0
+    np.testing.assert_array_equal(p < meta["free_thresh"], b.occupancy == 254)
+    np.testing.assert_array_equal(p > meta["occupied_thresh"], b.occupancy == 0)
+    img = Image.open(paths[2])
+    assert img.mode == "RGB"
+    rgb = np.array(img)
+    colours = {tuple(c) for c in rgb.reshape(-1, 3)}
+    assert colours <= set(DEFAULT_COLOURS.values())
+    for i, c in enumerate(CLASSES):
+        np.testing.assert_array_equal((rgb == DEFAULT_COLOURS[c]).all(axis=2), b.labels == i)
+    gt = np.array(Image.open(paths[3]))
+    assert Image.open(paths[3]).mode == "L"
+    np.testing.assert_array_equal(gt, b.gt_segmentation)
+
+
+def test_custom_legend_and_errors(tmp_path, clean):
+    b = clean[1]
+    legend = {"room": (1, 2, 3), "corridor": (4, 5, 6), "doorway": (7, 8, 9), "wall": (10, 11, 12)}
+    rgb = np.array(Image.open(write_building(b, tmp_path, legend_colours=legend)[2]))
+    assert {tuple(c) for c in rgb.reshape(-1, 3)} == set(legend.values())
+    with pytest.raises(ConfigError, match="no colour for class doorway"):
+        write_building(b, tmp_path, legend_colours={"room": (1, 1, 1), "corridor": (2, 2, 2)})
+    with pytest.raises(ConfigError, match="unknown building type 'castle'"):
+        generate_building(0, kind="castle")
+    with pytest.raises(ConfigError, match="door_width_m"):
+        generate_building(0, door_width_m=(1.2, 0.8))
+    with pytest.raises(ConfigError, match="count"):
+        synth_buildings(tmp_path, count=0)

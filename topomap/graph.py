@@ -1,0 +1,356 @@
+"""Regions → topological graph (paper §1.4.2), and its writers.
+
+:func:`build_graph` makes a :class:`networkx.Graph` with a node per region and an edge per
+connection; every attribute is a plain Python ``int``/``float``/``str``/``bool`` or a list
+of them, in metres and square metres, in the map frame. Coordinates are rounded to
+``COORD_DECIMALS`` (0.1 mm) and other floats to ``VALUE_DECIMALS`` so that outputs are
+short and byte-identical across runs.
+
+Writers return bytes (the caller writes files atomically):
+
+* :func:`to_graphml` — GraphML; lists and dicts become JSON strings.
+* :func:`to_json` — networkx node-link data (``edges="edges"``), sorted keys.
+* :func:`to_geojson` — a FeatureCollection in the shape of the Nav2 route-graph GeoJSON
+  (``nav2_route`` ``GeoJsonGraphFileLoader``): nodes are ``Point`` features with
+  ``properties`` ``id``, ``frame``, ``metadata``; edges are ``MultiLineString`` features
+  with ``id``, ``startid``, ``endid``, ``metadata``. Nav2 edges are directed, so each
+  undirected connection is written twice (u→v and v→u). Ids are unique across nodes and
+  edges: nodes keep their region id (1..n), edges are numbered from ``max(node id) + 1``.
+  The region outline goes into ``metadata.region`` as ``x_values``/``y_values`` (the
+  loader accepts arrays of scalars only, not arrays of pairs).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from typing import Callable
+
+import networkx as nx
+import numpy as np
+from scipy import ndimage
+from skimage.measure import approximate_polygon, find_contours
+
+from topomap.errors import LabelError, OutputError
+from topomap.regions import Regions
+
+__all__ = ["build_graph", "to_graphml", "to_json", "to_geojson", "read_graphml"]
+
+COORD_DECIMALS = 4  # metres: 0.1 mm
+VALUE_DECIMALS = 6  # areas (m²), lengths (m), confidences
+
+
+def _rc(v: float) -> float:
+    return round(float(v), COORD_DECIMALS) + 0.0  # + 0.0 turns -0.0 into 0.0
+
+
+def _rv(v: float) -> float:
+    return round(float(v), VALUE_DECIMALS) + 0.0
+
+
+def _world(to_world, rows, cols):
+    x, y = to_world(np.asarray(rows, dtype=np.float64), np.asarray(cols, dtype=np.float64))
+    return np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+
+
+def _outline(mask: np.ndarray, r0: int, c0: int, tol_cells: float, to_world) -> list:
+    """Outer boundary of one region as a closed counter-clockwise ring of [x, y]."""
+    padded = np.pad(mask.astype(np.float64), 1)
+    # Level 0.5 between cell centres; 'high' keeps diagonal-only cells joined (8-connected).
+    contours = find_contours(padded, 0.5, fully_connected="high")
+    if not contours:
+        return []
+
+    def shoelace(c):
+        return 0.5 * float(np.dot(c[:-1, 0], c[1:, 1]) - np.dot(c[1:, 0], c[:-1, 1]))
+
+    # The outer ring encloses every hole, so it has the largest area.
+    ring = max(contours, key=lambda c: (abs(shoelace(c)), c.shape[0]))
+    if tol_cells > 0:
+        ring = approximate_polygon(ring, tolerance=tol_cells)
+    x, y = _world(to_world, ring[:, 0] + r0 - 1, ring[:, 1] + c0 - 1)
+    pts = np.stack([x, y], axis=1)
+    signed = 0.5 * float(np.dot(pts[:-1, 0], pts[1:, 1]) - np.dot(pts[1:, 0], pts[:-1, 1]))
+    if signed < 0:
+        pts = pts[::-1]
+    return [[_rc(px), _rc(py)] for px, py in pts]
+
+
+def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
+                to_world: Callable, doors_as_edges=False, door_class="doorway",
+                graph_attrs=None, outline_tolerance_m=0.025) -> nx.Graph:
+    """Topological graph: a node per region, an edge per connection.
+
+    Parameters
+    ----------
+    regions : Regions
+        From :func:`topomap.regions.find_regions` on ``labels``.
+    labels : (H, W) array_like of int
+        The labels the regions were found in (checked against ``regions.ids``).
+    classes : sequence of str
+        Class names indexed by the labels.
+    confidence : (H, W) array_like of float
+        Probability of the final label per cell; averaged per region.
+    resolution : float
+        Cell size in metres.
+    to_world : callable
+        ``to_world(rows, cols) -> (x, y)`` in metres (map frame); accepts float rows/cols
+        (cell centres at integers, corners at ±0.5).
+    doors_as_edges : bool
+        Replace each ``door_class`` node with two or more non-door neighbours by edges
+        between those neighbours (all pairs) carrying the door's attributes.
+    door_class : str
+        Name of the doorway class.
+    graph_attrs : dict, optional
+        Graph attributes (map metadata, model id, version, settings); numpy values are
+        converted to plain Python.
+    outline_tolerance_m : float
+        Douglas–Peucker tolerance (m) for simplifying region outlines; 0 keeps them whole.
+
+    Returns
+    -------
+    networkx.Graph
+        Nodes keyed by region id (1..n) with ``label`` (str), ``class_index``,
+        ``area_m2``, ``n_cells``, ``x``, ``y`` (centroid), ``min_x``, ``min_y``,
+        ``max_x``, ``max_y`` (bounding box of the cells), ``mean_confidence`` and
+        ``outline`` (closed CCW ring, list of [x, y]). Edges carry ``border_m`` (shared
+        cell-edge length, m) and ``x``, ``y`` (contact point). Door edges also carry
+        ``door`` (id of the widest door), ``door_width_m`` (the narrower of the door's two
+        borders, i.e. the passage width), ``door_x``, ``door_y`` and ``doors`` (all door
+        ids joining the pair); ``border_m`` is 0 when the pair only meets through doors.
+        Graph attributes: ``classes``, ``resolution_m``, ``doors_as_edges``, then
+        ``graph_attrs``.
+
+    Raises
+    ------
+    LabelError
+        If shapes disagree or a class index is outside ``classes``.
+
+    Notes
+    -----
+    With yaw ≠ 0 the bounding box is that of the rotated cell-index box, a little larger
+    than the tightest one.
+    """
+    ids = regions.ids
+    lab = np.asarray(labels)
+    conf = np.asarray(confidence, dtype=np.float64)
+    classes = [str(c) for c in classes]
+    if lab.shape != ids.shape or conf.shape != ids.shape:
+        raise LabelError(f"labels {lab.shape}, confidence {conf.shape} and regions "
+                         f"{ids.shape} must have the same shape")
+    if not np.array_equal(lab >= 0, ids > 0):
+        raise LabelError("labels: free cells do not match the regions' cells")
+    if regions.n and (regions.label.min() < 0 or regions.label.max() >= len(classes)):
+        raise LabelError(f"labels: class index outside the {len(classes)} classes {classes}")
+    res = float(resolution)
+    n = regions.n
+    flat = ids.ravel()
+    rows, cols = np.indices(ids.shape)
+    cnt = regions.n_cells.astype(np.float64)
+    mean_r = np.bincount(flat, weights=rows.ravel(), minlength=n + 1)[1:] / np.maximum(cnt, 1)
+    mean_c = np.bincount(flat, weights=cols.ravel(), minlength=n + 1)[1:] / np.maximum(cnt, 1)
+    mean_conf = np.bincount(flat, weights=conf.ravel(), minlength=n + 1)[1:] / np.maximum(cnt, 1)
+    cx, cy = _world(to_world, mean_r, mean_c)
+    slices = ndimage.find_objects(ids, max_label=n) if n else []
+    tol = float(outline_tolerance_m) / res
+
+    G = nx.Graph()
+    G.graph.update({"classes": classes, "resolution_m": res,
+                    "doors_as_edges": bool(doors_as_edges)})
+    if graph_attrs:
+        G.graph.update({str(k): _plain(v) for k, v in graph_attrs.items()})
+    for i in range(n):
+        rid = i + 1
+        sr, sc = slices[i]
+        br = np.array([sr.start, sr.start, sr.stop, sr.stop], np.float64) - 0.5
+        bc = np.array([sc.start, sc.stop, sc.start, sc.stop], np.float64) - 0.5
+        bx, by = _world(to_world, br, bc)
+        k = int(regions.label[i])
+        G.add_node(rid, **{
+            "label": classes[k],
+            "class_index": k,
+            "area_m2": _rv(regions.n_cells[i] * res * res),
+            "n_cells": int(regions.n_cells[i]),
+            "x": _rc(cx[i]), "y": _rc(cy[i]),
+            "min_x": _rc(bx.min()), "min_y": _rc(by.min()),
+            "max_x": _rc(bx.max()), "max_y": _rc(by.max()),
+            "mean_confidence": _rv(mean_conf[i]),
+            "outline": _outline(ids[sr, sc] == rid, sr.start, sc.start, tol, to_world),
+        })
+    if regions.pairs.shape[0]:
+        px, py = _world(to_world, regions.contact_rc[:, 0], regions.contact_rc[:, 1])
+        for j, (a, b) in enumerate(regions.pairs.tolist()):
+            G.add_edge(int(a), int(b), border_m=_rv(regions.border[j] * res),
+                       x=_rc(px[j]), y=_rc(py[j]))
+    if doors_as_edges and door_class in classes:
+        _doors_to_edges(G, door_class)
+    return G
+
+
+def _doors_to_edges(G: nx.Graph, door_class: str) -> None:
+    doors = sorted(v for v, d in G.nodes(data=True) if d["label"] == door_class)
+    for d in doors:
+        others = sorted(v for v in G.adj[d] if G.nodes[v]["label"] != door_class)
+        if len(others) < 2:
+            continue
+        dd = G.nodes[d]
+        for i, u in enumerate(others):
+            for v in others[i + 1:]:
+                width = _rv(min(G.edges[d, u]["border_m"], G.edges[d, v]["border_m"]))
+                door = {"door": int(d), "door_width_m": width,
+                        "door_x": dd["x"], "door_y": dd["y"]}
+                if not G.has_edge(u, v):
+                    G.add_edge(u, v, border_m=0.0, x=dd["x"], y=dd["y"], doors=[int(d)],
+                               **door)
+                    continue
+                e = G.edges[u, v]
+                e["doors"] = sorted(e.get("doors", []) + [int(d)])
+                # Keep the widest door's attributes (doors visited by id: ties keep the lower).
+                if "door" not in e or width > e["door_width_m"]:
+                    e.update(door)
+        G.remove_node(d)
+
+
+# --------------------------------------------------------------------------- writers
+
+def _plain(v):
+    """Convert numpy scalars/arrays and tuples into plain JSON-able Python values."""
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v)
+    if isinstance(v, str) or v is None:
+        return v
+    if isinstance(v, dict):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return [_plain(x) for x in (v.tolist() if isinstance(v, np.ndarray) else v)]
+    return str(v)
+
+
+def _dumps(obj, **kw) -> str:
+    try:
+        return json.dumps(obj, sort_keys=True, ensure_ascii=False, allow_nan=False, **kw)
+    except ValueError as exc:
+        raise OutputError(f"graph: cannot write a non-finite number as JSON ({exc})") from None
+
+
+def _canonical(G: nx.Graph, scalar_only: bool) -> nx.Graph:
+    """Copy with sorted nodes, edges and keys; plain values (JSON strings if scalar_only)."""
+
+    def conv(attrs):
+        out = {}
+        for k in sorted(attrs, key=str):
+            v = _plain(attrs[k])
+            if scalar_only:
+                if v is None:
+                    continue
+                if isinstance(v, (list, dict)):
+                    v = _dumps(v, separators=(",", ":"))
+            out[str(k)] = v
+        return out
+
+    H = nx.Graph()
+    H.graph.update(conv(G.graph))
+    for v in sorted(G.nodes):
+        H.add_node(v, **conv(G.nodes[v]))
+    for u, v in sorted((min(a, b), max(a, b)) for a, b in G.edges):
+        H.add_edge(u, v, **conv(G.edges[u, v]))
+    return H
+
+
+def to_graphml(G: nx.Graph) -> bytes:
+    """GraphML bytes; scalar attributes only, lists/dicts as JSON strings (sorted keys)."""
+    H = _canonical(G, scalar_only=True)
+    text = "\n".join(nx.generate_graphml(H, encoding="utf-8", prettyprint=True))
+    return (text + "\n").encode("utf-8")
+
+
+def to_json(G: nx.Graph) -> bytes:
+    """networkx node-link JSON (``edges="edges"``), graph attributes included, sorted keys."""
+    H = _canonical(G, scalar_only=False)
+    data = nx.node_link_data(H, edges="edges")
+    data["nodes"].sort(key=lambda d: d["id"])
+    for e in data["edges"]:
+        if e["source"] > e["target"]:
+            e["source"], e["target"] = e["target"], e["source"]
+    data["edges"].sort(key=lambda d: (d["source"], d["target"]))
+    return (_dumps(data, indent=1) + "\n").encode("utf-8")
+
+
+def _nav2_meta(attrs: dict, skip=()) -> dict:
+    """Metadata the Nav2 loader accepts: scalars, arrays of scalars, nested objects."""
+    out = {}
+    for k in sorted(attrs, key=str):
+        if k in skip:
+            continue
+        v = _plain(attrs[k])
+        if v is None:
+            continue
+        if isinstance(v, dict):
+            v = _nav2_meta(v)
+        elif isinstance(v, list) and any(isinstance(x, (list, dict)) or x is None for x in v):
+            v = _dumps(v, separators=(",", ":"))
+        out[str(k)] = v
+    return out
+
+
+def to_geojson(G: nx.Graph, *, frame="map") -> bytes:
+    """Nav2 route-graph style GeoJSON FeatureCollection (see module docstring).
+
+    Parameters
+    ----------
+    G : networkx.Graph
+        From :func:`build_graph`; integer node ids >= 0 (Nav2 ids are unsigned).
+    frame : str
+        Frame id written on every node (``properties.frame``).
+    """
+    H = _canonical(G, scalar_only=False)
+    nodes = sorted(H.nodes)
+    if any(not isinstance(v, int) or v < 0 for v in nodes):
+        raise OutputError("graph: GeoJSON (Nav2) node ids must be integers >= 0")
+    features = []
+    for v in nodes:
+        d = H.nodes[v]
+        meta = _nav2_meta(d, skip=("outline",))
+        ring = d.get("outline") or []
+        meta["region"] = {"x_values": [_rc(p[0]) for p in ring],
+                          "y_values": [_rc(p[1]) for p in ring]}
+        features.append({
+            "type": "Feature",
+            "geometry": {"type": "Point", "coordinates": [_rc(d["x"]), _rc(d["y"])]},
+            "properties": {"id": v, "frame": str(frame), "metadata": meta},
+        })
+    next_id = (max(nodes) + 1) if nodes else 0
+    for u, v in sorted(H.edges):
+        e = H.edges[u, v]
+        meta = _nav2_meta(e)
+        for s, t in ((u, v), (v, u)):
+            pts = [[_rc(H.nodes[s]["x"]), _rc(H.nodes[s]["y"])]]
+            # Through the door for door edges, else through the contact point.
+            if "door_x" in e and "door_y" in e:
+                pts.append([_rc(e["door_x"]), _rc(e["door_y"])])
+            elif "x" in e and "y" in e:
+                pts.append([_rc(e["x"]), _rc(e["y"])])
+            pts.append([_rc(H.nodes[t]["x"]), _rc(H.nodes[t]["y"])])
+            features.append({
+                "type": "Feature",
+                "geometry": {"type": "MultiLineString", "coordinates": [pts]},
+                "properties": {"id": next_id, "startid": s, "endid": t, "metadata": meta},
+            })
+            next_id += 1
+    fc = {"type": "FeatureCollection", "name": "graph",
+          "metadata": _nav2_meta(H.graph), "features": features}
+    return (_dumps(fc, indent=1) + "\n").encode("utf-8")
+
+
+def read_graphml(data: bytes) -> nx.Graph:
+    """Read :func:`to_graphml` output back (integer node ids; JSON strings stay strings)."""
+    G = nx.read_graphml(io.BytesIO(data), node_type=int)
+    # networkx's reader adds these bookkeeping entries; to_graphml never writes them.
+    for key in ("node_default", "edge_default"):
+        if G.graph.get(key) == {}:
+            del G.graph[key]
+    return G

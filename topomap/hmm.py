@@ -1,0 +1,828 @@
+"""Place labels along a trajectory: the HMM of paper §1.3 and the trajectory inputs it needs.
+
+* Observation model P(z | l) = exp(−KL(z ‖ z̄(l))) (eq. 1.6), z̄(l) the mean classifier
+  histogram of class l.
+* Transition models for the two actions Move and Stay: Move learned from simulated 20–50 cm
+  runs in a labelled map, Stay the (smoothed) identity.
+* The forward filter of eq. (1.3) with a uniform Bel(l₀).
+* Inputs: pose CSV files (``x,y[,theta]``, metres and degrees, map frame), CARMEN laser logs
+  (``FLASER`` and ``ROBOTLASER1`` lines, the format of the public Radish logs), random
+  trajectories through free space.
+
+Coordinates: ``free``/``labels`` rasters have row 0 at the top of the map. Inside this module
+continuous positions are in cell units, (row, col) with integers at cell centres, so cell
+(i, j) covers [i − ½, i + ½) × [j − ½, j + ½). A heading θ is counter-clockwise from +x (the
+column direction), so a step of length d moves by (−d sin θ, d cos θ) in (row, col).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from topomap.errors import LabelError, TrajectoryError
+
+__all__ = [
+    "LaserReading",
+    "observation_likelihood",
+    "move_transition_counts",
+    "transitions_from_counts",
+    "learn_move_transitions",
+    "stay_transitions",
+    "forward_filter",
+    "actions_from_poses",
+    "parse_carmen",
+    "resample_scan",
+    "read_poses_csv",
+    "write_poses_csv",
+    "random_trajectory",
+]
+
+# Histogram entries below this are clipped before the logarithm: KL then stays below
+# log(1 / _KL_EPS) ≈ 13.8, so no likelihood underflows to exactly zero.
+_KL_EPS = 1e-6
+
+
+# --------------------------------------------------------------------------- observation
+
+
+def observation_likelihood(z, zbar, *, eps=_KL_EPS):
+    """P(z | l) = exp(−KL(z ‖ z̄(l))) for every observation and class (eq. 1.6).
+
+    Parameters
+    ----------
+    z : (N, K) or (K,) array_like of float
+        Classifier histograms (rows are renormalised to sum to 1).
+    zbar : (K_l, K) array_like of float
+        Mean histogram z̄(l) of each class l (rows renormalised).
+    eps : float, keyword-only
+        Both distributions are clipped to at least ``eps`` (then renormalised) before the
+        logarithm, so a zero bin of z̄ does not give an infinite divergence.
+
+    Returns
+    -------
+    (N, K_l) ndarray of float64 (or (K_l,) for a single z)
+        Likelihoods in (0, 1]; exactly 1 where z = z̄(l).
+    """
+    z = np.asarray(z, dtype=np.float64)
+    zbar = np.asarray(zbar, dtype=np.float64)
+    single = z.ndim == 1
+    z2 = np.atleast_2d(z)
+    if z2.ndim != 2 or zbar.ndim != 2 or zbar.shape[1] != z2.shape[1]:
+        raise ValueError(f"z (N, K) and zbar (K_l, K) do not fit: {z.shape}, {zbar.shape}")
+    for name, a in (("z", z2), ("zbar", zbar)):
+        if not np.all(np.isfinite(a)) or (a < 0).any() or (a.sum(axis=1) <= 0).any():
+            raise ValueError(f"{name} rows must be non-negative, finite and not all zero")
+    zc = _clip_normalise(z2, eps)
+    zb = _clip_normalise(zbar, eps)
+    # KL(z || zb) = sum_k z_k log z_k - sum_k z_k log zb_k
+    neg_entropy = np.sum(zc * np.log(zc), axis=1, keepdims=True)
+    cross = zc @ np.log(zb).T
+    kl = np.maximum(neg_entropy - cross, 0.0)
+    out = np.exp(-kl)
+    return out[0] if single else out
+
+
+def _clip_normalise(a, eps):
+    a = a / a.sum(axis=1, keepdims=True)
+    a = np.maximum(a, eps)
+    return a / a.sum(axis=1, keepdims=True)
+
+
+# --------------------------------------------------------------------------- transitions
+
+
+def _segment_clear(blocked, r0, c0, r1, c1):
+    """True when the straight segment between two points crosses no blocked cell.
+
+    Exact grid traversal (Amanatides & Woo) in cell-centre coordinates; off the map counts
+    as blocked. Passing exactly through a cell corner also tests the two cells that share
+    that corner (conservative: a segment may not squeeze between two diagonal walls).
+    """
+    H, W = blocked.shape
+    # shift to cell-edge coordinates: cell (i, j) covers [i, i+1) x [j, j+1)
+    y0, x0, y1, x1 = r0 + 0.5, c0 + 0.5, r1 + 0.5, c1 + 0.5
+
+    def bad(i, j):
+        return i < 0 or j < 0 or i >= H or j >= W or blocked[i, j]
+
+    i, j = math.floor(y0), math.floor(x0)
+    ie, je = math.floor(y1), math.floor(x1)
+    if bad(i, j):
+        return False
+    dy, dx = y1 - y0, x1 - x0
+    si = 1 if dy > 0 else -1
+    sj = 1 if dx > 0 else -1
+    t_dy = abs(1.0 / dy) if dy != 0 else math.inf
+    t_dx = abs(1.0 / dx) if dx != 0 else math.inf
+    t_my = ((i + 1 - y0) if dy > 0 else (y0 - i)) * t_dy if dy != 0 else math.inf
+    t_mx = ((j + 1 - x0) if dx > 0 else (x0 - j)) * t_dx if dx != 0 else math.inf
+    for _ in range(abs(ie - i) + abs(je - j) + 2):
+        if i == ie and j == je:
+            return True
+        if abs(t_my - t_mx) < 1e-12:
+            if min(t_my, t_mx) > 1.0:
+                return True
+            if bad(i + si, j) or bad(i, j + sj):
+                return False
+            i += si
+            j += sj
+            t_my += t_dy
+            t_mx += t_dx
+        elif t_my < t_mx:
+            if t_my > 1.0:
+                return True
+            i += si
+            t_my += t_dy
+        else:
+            if t_mx > 1.0:
+                return True
+            j += sj
+            t_mx += t_dx
+        if bad(i, j):
+            return False
+    return True
+
+
+def _check_steps(step_min_m, step_max_m, resolution):
+    if not (resolution > 0):
+        raise ValueError(f"resolution must be > 0 m, got {resolution}")
+    if not (0 < step_min_m <= step_max_m):
+        raise ValueError(
+            f"step lengths must satisfy 0 < step_min_m <= step_max_m, got {step_min_m}, {step_max_m}"
+        )
+
+
+def move_transition_counts(
+    labels, *, resolution, n_classes, n_runs=1000, step_min_m=0.2, step_max_m=0.5, rng,
+    max_tries_per_run=100,
+):
+    """Count label before → after of simulated short runs in a labelled map (paper §1.3).
+
+    Each run starts at a uniformly random point of a uniformly random labelled cell, picks a
+    uniform heading and a distance uniform in [step_min_m, step_max_m], and goes straight.
+    A run whose segment touches a non-labelled cell (wall, unknown, off the map) is drawn
+    again from scratch.
+
+    Parameters
+    ----------
+    labels : (H, W) array_like of int
+        Class per cell, −1 = not free.
+    resolution : float, keyword-only
+        Metres per cell.
+    n_classes : int, keyword-only
+    n_runs : int, keyword-only
+        Number of accepted runs.
+    step_min_m, step_max_m : float, keyword-only
+        Run length range in metres.
+    rng : numpy.random.Generator or int, keyword-only
+    max_tries_per_run : int, keyword-only
+        Give up (LabelError) after ``n_runs * max_tries_per_run`` rejected draws.
+
+    Returns
+    -------
+    (K, K) ndarray of int64
+        ``counts[a, b]`` = runs from class a ending in class b. Add the counts of several maps
+        and normalise with :func:`transitions_from_counts`.
+    """
+    labels = np.asarray(labels)
+    _check_steps(step_min_m, step_max_m, resolution)
+    K = int(n_classes)
+    if labels.ndim != 2 or not np.issubdtype(labels.dtype, np.integer):
+        raise ValueError(f"labels must be a 2-D integer array, got {labels.shape} {labels.dtype}")
+    if labels.size and (labels.min() < -1 or labels.max() >= K):
+        raise LabelError(f"label raster has values outside -1..{K - 1}")
+    rng = np.random.default_rng(rng)
+    blocked = labels < 0
+    cells = np.argwhere(~blocked)
+    if len(cells) == 0:
+        raise LabelError("label raster has no labelled cells to simulate moves in")
+    counts = np.zeros((K, K), dtype=np.int64)
+    accepted = 0
+    tries = 0
+    budget = int(n_runs) * int(max_tries_per_run)
+    batch = 256
+    while accepted < n_runs:
+        idx = rng.integers(0, len(cells), batch)
+        start = cells[idx] + rng.uniform(-0.5, 0.5, (batch, 2))
+        theta = rng.uniform(0.0, 2 * math.pi, batch)
+        dist = rng.uniform(step_min_m, step_max_m, batch) / resolution
+        end = start + np.stack([-dist * np.sin(theta), dist * np.cos(theta)], axis=1)
+        for b in range(batch):
+            if accepted >= n_runs:
+                break
+            tries += 1
+            if tries > budget:
+                raise LabelError(
+                    f"only {accepted} of {n_runs} simulated moves of {step_min_m}-{step_max_m} m "
+                    "fit in the free space of the labelled map"
+                )
+            (r0, c0), (r1, c1) = start[b], end[b]
+            if not _segment_clear(blocked, r0, c0, r1, c1):
+                continue
+            a = labels[cells[idx[b], 0], cells[idx[b], 1]]
+            e = labels[int(math.floor(r1 + 0.5)), int(math.floor(c1 + 0.5))]
+            counts[a, e] += 1
+            accepted += 1
+    return counts
+
+
+def transitions_from_counts(counts, *, smoothing=1.0):
+    """Row-stochastic transition matrix from before → after counts.
+
+    Parameters
+    ----------
+    counts : (K, K) array_like
+        Pooled counts, ``[a, b]`` = from class a to class b.
+    smoothing : float, keyword-only
+        Pseudo-count added to every entry so none is exactly zero (> 0). A class that never
+        started a run gets a uniform row.
+
+    Returns
+    -------
+    (K, K) ndarray of float64
+        ``T[a, b]`` = P(l_t = b | l_{t−1} = a, Move); rows sum to 1.
+    """
+    c = np.asarray(counts, dtype=np.float64)
+    if c.ndim != 2 or c.shape[0] != c.shape[1] or (c < 0).any():
+        raise ValueError(f"counts must be a non-negative (K, K) array, got {c.shape}")
+    if not (smoothing > 0):
+        raise ValueError(f"smoothing must be > 0, got {smoothing}")
+    c = c + smoothing
+    return c / c.sum(axis=1, keepdims=True)
+
+
+def learn_move_transitions(
+    labels, *, resolution, n_classes, n_runs=1000, step_min_m=0.2, step_max_m=0.5, rng,
+    smoothing=1.0,
+):
+    """P(l_t | l_{t−1}, Move) of one labelled map: :func:`move_transition_counts` normalised.
+
+    Returns
+    -------
+    (K, K) ndarray of float64, rows sum to 1, no zero entry.
+    """
+    counts = move_transition_counts(
+        labels, resolution=resolution, n_classes=n_classes, n_runs=n_runs,
+        step_min_m=step_min_m, step_max_m=step_max_m, rng=rng,
+    )
+    return transitions_from_counts(counts, smoothing=smoothing)
+
+
+def stay_transitions(n_classes, *, smoothing=0.01):
+    """P(l_t | l_{t−1}, Stay): the identity, lightly smoothed.
+
+    ``T = (1 − smoothing) I + smoothing / K``; rows sum to 1.
+    """
+    K = int(n_classes)
+    if K < 1:
+        raise ValueError(f"n_classes must be >= 1, got {K}")
+    if not (0 <= smoothing <= 1):
+        raise ValueError(f"smoothing must be in [0, 1], got {smoothing}")
+    return (1.0 - smoothing) * np.eye(K) + smoothing / K
+
+
+# --------------------------------------------------------------------------- filter
+
+
+def forward_filter(z_seq, moved, *, zbar, move, stay):
+    """Belief over place classes along a trajectory (eq. 1.3), uniform Bel(l₀).
+
+    Bel(l_t) = α P(z_t | l_t) Σ_{l_{t−1}} P(l_t | l_{t−1}, u_{t−1}) Bel(l_{t−1}).
+
+    Parameters
+    ----------
+    z_seq : (T, K) array_like of float
+        Classifier histograms along the trajectory.
+    moved : (T,) array_like of bool
+        ``moved[t]`` is the action u_{t−1} between pose t−1 and t: True = Move, False = Stay.
+        ``moved[0]`` is ignored (the first belief is α P(z_0 | l) · uniform).
+    zbar : (K, K) array_like
+        Mean histogram per class for :func:`observation_likelihood`.
+    move, stay : (K, K) array_like
+        Row-stochastic transition matrices, ``[a, b]`` = P(b | a, action).
+
+    Returns
+    -------
+    (T, K) ndarray of float64
+        Bel(l_t); rows sum to 1.
+    """
+    z_seq = np.asarray(z_seq, dtype=np.float64)
+    moved = np.asarray(moved, dtype=bool)
+    move = np.asarray(move, dtype=np.float64)
+    stay = np.asarray(stay, dtype=np.float64)
+    if z_seq.ndim != 2:
+        raise ValueError(f"z_seq must be (T, K), got {z_seq.shape}")
+    T, _ = z_seq.shape
+    if moved.shape != (T,):
+        raise ValueError(f"moved must be ({T},), got {moved.shape}")
+    lik = observation_likelihood(z_seq, zbar) if T else np.zeros((0, np.shape(zbar)[0]))
+    K = lik.shape[1]
+    for name, m in (("move", move), ("stay", stay)):
+        if m.shape != (K, K):
+            raise ValueError(f"{name} must be ({K}, {K}), got {m.shape}")
+    bel = np.empty((T, K))
+    prior = np.full(K, 1.0 / K)
+    for t in range(T):
+        if t > 0:
+            prior = bel[t - 1] @ (move if moved[t] else stay)
+        b = lik[t] * prior
+        s = b.sum()
+        # Only reachable with a degenerate transition matrix; keep the prediction.
+        bel[t] = b / s if s > 0 else prior / prior.sum()
+    return bel
+
+
+def actions_from_poses(xy, *, stay_below_m=0.05):
+    """Move/Stay per step from consecutive positions.
+
+    Parameters
+    ----------
+    xy : (T, 2) array_like of float
+        Positions in metres.
+    stay_below_m : float, keyword-only
+        A step shorter than this is Stay (rotations in place are Stay).
+
+    Returns
+    -------
+    (T,) ndarray of bool
+        ``moved[t]`` = |xy[t] − xy[t−1]| ≥ stay_below_m; ``moved[0]`` = False.
+    """
+    xy = np.asarray(xy, dtype=np.float64)
+    if xy.ndim != 2 or xy.shape[1] != 2:
+        raise ValueError(f"xy must be (T, 2), got {xy.shape}")
+    moved = np.zeros(len(xy), dtype=bool)
+    if len(xy) > 1:
+        moved[1:] = np.hypot(*(np.diff(xy, axis=0).T)) >= stay_below_m
+    return moved
+
+
+# --------------------------------------------------------------------------- CARMEN logs
+
+
+@dataclass(frozen=True)
+class LaserReading:
+    """One laser scan of a CARMEN log.
+
+    Attributes
+    ----------
+    ranges : (n,) ndarray of float64
+        Metres; beam i at angle ``start_angle + i * angular_resolution`` from the laser's
+        heading, counter-clockwise.
+    start_angle, fov, angular_resolution : float
+        Radians.
+    max_range : float
+        Metres (80 m for ``FLASER``, which does not record it — CARMEN's own default).
+    pose : (float, float, float)
+        Laser pose x, y (metres), theta (radians) in the map frame: the scan's origin.
+    robot_pose : (float, float, float)
+        The robot (odometry) pose stored on the same line.
+    line_no : int
+        1-based line of the log.
+    kind : str
+        ``"FLASER"`` or ``"ROBOTLASER1"``.
+    timestamp : float
+        The line's ipc timestamp (seconds).
+    """
+
+    ranges: np.ndarray
+    start_angle: float
+    fov: float
+    angular_resolution: float
+    max_range: float
+    pose: tuple
+    robot_pose: tuple
+    line_no: int
+    kind: str
+    timestamp: float
+
+
+def _flaser_geometry(n):
+    # CARMEN's carmen_laser_guess_fov / carmen_laser_guess_angle_increment for old logs.
+    deg = math.pi / 180.0
+    fov = {181: 180.0, 180: 179.0, 361: 180.0, 360: 179.5, 401: 100.0, 400: 99.75}.get(n)
+    fov = math.pi if fov is None else fov * deg
+    if n in (181, 180):
+        res = deg
+    elif n in (361, 360):
+        res = deg / 2
+    elif n in (401, 400):
+        res = deg / 4
+    else:
+        res = fov / (n - 1) if n > 1 else fov
+    return -math.pi / 2, fov, res
+
+
+def _floats(tokens, where, what):
+    try:
+        vals = [float(t) for t in tokens]
+    except ValueError:
+        bad = next(t for t in tokens if not _is_float(t))
+        raise TrajectoryError(f"{where}: {what}: '{bad}' is not a number") from None
+    return vals
+
+
+def _is_float(t):
+    try:
+        float(t)
+        return True
+    except ValueError:
+        return False
+
+
+def _count(tok, where, what):
+    try:
+        n = int(tok)
+    except ValueError:
+        raise TrajectoryError(f"{where}: {what} '{tok}' is not an integer") from None
+    if n < 1:
+        raise TrajectoryError(f"{where}: {what} must be >= 1, found {n}")
+    return n
+
+
+def _parse_flaser(tok, where, line_no):
+    if len(tok) < 2:
+        raise TrajectoryError(f"{where}: FLASER line has no reading count")
+    n = _count(tok[1], where, "FLASER num_readings")
+    need = 2 + n + 7  # ranges, x y theta, odom x y theta, ipc timestamp
+    if len(tok) < need:
+        raise TrajectoryError(
+            f"{where}: FLASER line with {n} readings needs at least {need} fields, found {len(tok)}"
+        )
+    ranges = np.array(_floats(tok[2 : 2 + n], where, "FLASER range"))
+    x, y, th, ox, oy, oth, ts = _floats(tok[2 + n : 2 + n + 7], where, "FLASER pose")
+    start, fov, res = _flaser_geometry(n)
+    return LaserReading(
+        ranges=ranges, start_angle=start, fov=fov, angular_resolution=res, max_range=80.0,
+        pose=(x, y, th), robot_pose=(ox, oy, oth), line_no=line_no, kind="FLASER",
+        timestamp=ts,
+    )
+
+
+def _parse_robotlaser(tok, where, line_no):
+    head = 8  # name, laser_type, start, fov, res, max_range, accuracy, remission_mode
+    if len(tok) < head + 1:
+        raise TrajectoryError(f"{where}: ROBOTLASER1 line is too short ({len(tok)} fields)")
+    start, fov, res, max_range, _acc = _floats(tok[2:7], where, "ROBOTLASER1 laser settings")
+    n = _count(tok[head], where, "ROBOTLASER1 num_readings")
+    pos = head + 1
+    if len(tok) < pos + n + 1:
+        raise TrajectoryError(
+            f"{where}: ROBOTLASER1 line with {n} readings is too short ({len(tok)} fields)"
+        )
+    ranges = np.array(_floats(tok[pos : pos + n], where, "ROBOTLASER1 range"))
+    pos += n
+    try:
+        n_rem = int(tok[pos])
+    except ValueError:
+        raise TrajectoryError(
+            f"{where}: ROBOTLASER1 num_remissions '{tok[pos]}' is not an integer"
+        ) from None
+    if n_rem < 0:
+        raise TrajectoryError(f"{where}: ROBOTLASER1 num_remissions must be >= 0, found {n_rem}")
+    pos += 1 + n_rem
+    need = pos + 12  # laser pose 3, robot pose 3, tv rv fsd ssd turn_axis, timestamp
+    if len(tok) < need:
+        raise TrajectoryError(
+            f"{where}: ROBOTLASER1 line needs at least {need} fields, found {len(tok)}"
+        )
+    vals = _floats(tok[pos : pos + 12], where, "ROBOTLASER1 pose")
+    if not (max_range > 0 and fov > 0 and res > 0):
+        raise TrajectoryError(
+            f"{where}: ROBOTLASER1 needs positive field_of_view, angular_resolution and "
+            f"maximum_range, found {fov}, {res}, {max_range}"
+        )
+    return LaserReading(
+        ranges=ranges, start_angle=start, fov=fov, angular_resolution=res,
+        max_range=max_range, pose=tuple(vals[0:3]), robot_pose=tuple(vals[3:6]),
+        line_no=line_no, kind="ROBOTLASER1", timestamp=vals[11],
+    )
+
+
+def parse_carmen(path):
+    """Read the laser scans of a CARMEN log (``.clf``, the format of the Radish logs).
+
+    ``FLASER num_readings r1..rn x y theta odom_x odom_y odom_theta ipc_timestamp host
+    logger_timestamp`` (front laser; its geometry is guessed from the reading count the way
+    CARMEN does: 181 or 180 readings = 1° steps from −90°, 361/360 = 0.5°, 401/400 = 0.25°,
+    otherwise 180° spread evenly; max range 80 m) and ``ROBOTLASER1 laser_type start_angle
+    field_of_view angular_resolution maximum_range accuracy remission_mode num_readings r…
+    num_remissions rem… laser_x laser_y laser_theta robot_x robot_y robot_theta tv rv
+    forward_safety_dist side_safety_dist turn_axis timestamp host logger_timestamp``.
+    Other message types (ODOM, PARAM, RLASER, …), blank lines and ``#`` comments are skipped.
+    The host and logger timestamp at the end are optional.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    list of LaserReading
+        In file order.
+
+    Raises
+    ------
+    TrajectoryError
+        ``path:line: …`` for a malformed FLASER/ROBOTLASER1 line, or when the file cannot be
+        read or holds no scan.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError as e:
+        raise TrajectoryError(f"{path}: cannot read the log ({e.strerror})") from None
+    readings = []
+    for line_no, line in enumerate(text.splitlines(), start=1):
+        tok = line.split()
+        if not tok or tok[0].startswith("#"):
+            continue
+        where = f"{path}:{line_no}"
+        if tok[0] == "FLASER":
+            readings.append(_parse_flaser(tok, where, line_no))
+        elif tok[0] == "ROBOTLASER1":
+            readings.append(_parse_robotlaser(tok, where, line_no))
+    if not readings:
+        raise TrajectoryError(f"{path}: no FLASER or ROBOTLASER1 line in the log")
+    return readings
+
+
+def resample_scan(reading, n_beams, *, fill="max_range"):
+    """Resample a recorded scan onto the simulated beam layout.
+
+    Target beam k points at 2πk/n_beams counter-clockwise from the laser's heading (the
+    robot's heading for a front laser; the features are rotation-invariant, so only the
+    coverage matters). Each target beam within half an angular step of a recorded beam takes
+    the nearest recorded one (the recorded beams are ``start_angle + i * angular_resolution``,
+    i < n; ``fov`` is not consulted). Readings that are not finite, ≤ 0 or above the maximum range become the maximum
+    range (CARMEN writes "no return" as the maximum).
+
+    Parameters
+    ----------
+    reading : LaserReading
+    n_beams : int
+    fill : {"max_range", "nearest"}, keyword-only
+        Beams outside the field of view: the maximum range (default: "nothing seen there";
+        biases towards open space) or the range of the nearest edge beam of the scan.
+
+    Returns
+    -------
+    ranges : (n_beams,) ndarray of float64
+        Metres.
+    covered : float
+        Fraction of the target beams inside the recorded field of view (1.0 for 360°); the
+        CLI should warn when it is below 1.
+    """
+    n_beams = int(n_beams)
+    if n_beams < 1:
+        raise ValueError(f"n_beams must be >= 1, got {n_beams}")
+    if fill not in ("max_range", "nearest"):
+        raise ValueError(f"fill must be 'max_range' or 'nearest', got {fill!r}")
+    r = np.asarray(reading.ranges, dtype=np.float64)
+    n = r.size
+    mr = float(reading.max_range)
+    r = np.where(np.isfinite(r) & (r > 0) & (r <= mr), r, mr)
+    res = float(reading.angular_resolution)
+    span = (n - 1) * res  # angle between first and last beam
+    angles = 2 * math.pi * np.arange(n_beams) / n_beams
+    rel = np.mod(angles - reading.start_angle, 2 * math.pi)
+    # A target beam is covered when it lies within half a step of a recorded beam.
+    half = 0.5 * res
+    idx = np.rint(rel / res).astype(np.int64)
+    # rel just below 2π is within half a step before the first beam.
+    near_start = (2 * math.pi - rel) <= half + 1e-12
+    idx = np.where(near_start, 0, idx)
+    covered_mask = (rel <= span + half + 1e-12) | near_start
+    out = np.full(n_beams, mr)
+    out[covered_mask] = r[np.clip(idx[covered_mask], 0, n - 1)]
+    if fill == "nearest" and not covered_mask.all():
+        gap = ~covered_mask
+        # distance (angle) past the last beam vs before the first beam
+        past_end = rel[gap] - span
+        before_start = 2 * math.pi - rel[gap]
+        out[gap] = np.where(past_end <= before_start, r[n - 1], r[0])
+    return out, float(covered_mask.mean())
+
+
+# --------------------------------------------------------------------------- pose files
+
+
+def read_poses_csv(path, *, free, to_cell):
+    """Read a trajectory CSV ``x,y[,theta]`` (metres, degrees, map frame).
+
+    A first line whose first field is not a number is a header; blank lines and lines
+    starting with ``#`` are skipped. All data lines must have the column count of the first
+    one (2 or 3).
+
+    Parameters
+    ----------
+    path : str or Path
+    free : (H, W) ndarray of bool
+        Free cells of the map.
+    to_cell : callable
+        ``to_cell(x, y) -> (row, col)`` integer cell indices of a point in metres (may be out
+        of range for points off the map).
+
+    Returns
+    -------
+    xy : (T, 2) ndarray of float64
+        Metres.
+    theta : (T,) ndarray of float64 or None
+        Radians (converted from the file's degrees), None without a theta column.
+
+    Raises
+    ------
+    TrajectoryError
+        ``path:line: …`` for text in a number field, NaN/inf, a wrong column count, a pose off
+        the map or in a non-free cell, or a file without poses.
+    """
+    path = Path(path)
+    free = np.asarray(free, dtype=bool)
+    H, W = free.shape
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except OSError as e:
+        raise TrajectoryError(f"{path}: cannot read the pose file ({e.strerror})") from None
+    except UnicodeDecodeError:
+        raise TrajectoryError(f"{path}: not a text file (UTF-8)") from None
+    names = ("x", "y", "theta")
+    rows = []
+    n_cols = None
+    first = True
+    for line_no, fields in _csv_lines(text):
+        where = f"{path}:{line_no}"
+        fields = [f.strip() for f in fields]
+        if first:
+            first = False
+            if fields and not _is_float(fields[0]):
+                header = [f.lower() for f in fields]
+                if header[:2] != ["x", "y"] or len(header) > 3 or (
+                    len(header) == 3 and header[2] not in ("theta", "theta_deg", "yaw", "yaw_deg")
+                ):
+                    raise TrajectoryError(
+                        f"{where}: header must be 'x,y' or 'x,y,theta', found '{','.join(fields)}'"
+                    )
+                n_cols = len(header)
+                continue
+        if n_cols is None:
+            if len(fields) not in (2, 3):
+                raise TrajectoryError(
+                    f"{where}: expected 2 or 3 columns (x,y[,theta]), found {len(fields)}"
+                )
+            n_cols = len(fields)
+        if len(fields) != n_cols:
+            raise TrajectoryError(f"{where}: expected {n_cols} columns, found {len(fields)}")
+        vals = []
+        for name, f in zip(names, fields):
+            try:
+                v = float(f)
+            except ValueError:
+                raise TrajectoryError(f"{where}: {name} '{f}' is not a number") from None
+            if not math.isfinite(v):
+                raise TrajectoryError(f"{where}: {name} is {f}, must be a finite number")
+            vals.append(v)
+        x, y = vals[0], vals[1]
+        r, c = to_cell(x, y)
+        r, c = int(r), int(c)
+        if not (0 <= r < H and 0 <= c < W):
+            raise TrajectoryError(f"{where}: pose ({x:g}, {y:g}) is outside the map")
+        if not free[r, c]:
+            raise TrajectoryError(
+                f"{where}: pose ({x:g}, {y:g}) is in an occupied or unknown cell"
+            )
+        rows.append(vals)
+    if not rows:
+        raise TrajectoryError(f"{path}: no poses in the file")
+    data = np.array(rows, dtype=np.float64)
+    theta = np.deg2rad(data[:, 2]) if n_cols == 3 else None
+    return data[:, :2].copy(), theta
+
+
+def _csv_lines(text):
+    for line_no, line in enumerate(text.splitlines(), start=1):
+        s = line.strip()
+        if not s or s.startswith("#"):
+            continue
+        yield line_no, next(csv.reader([line]))
+
+
+def write_poses_csv(xy, theta=None):
+    """CSV text ``x,y,theta`` (metres, degrees) of a trajectory.
+
+    Parameters
+    ----------
+    xy : (T, 2) array_like of float
+        Metres.
+    theta : (T,) array_like of float or None
+        Radians. None: the direction of travel to the next pose (the last pose keeps the
+        previous heading; 0 for a single pose).
+
+    Returns
+    -------
+    str
+        Header line then one line per pose, 4 decimals for metres, 2 for degrees.
+    """
+    xy = np.asarray(xy, dtype=np.float64)
+    if xy.ndim != 2 or xy.shape[1] != 2:
+        raise ValueError(f"xy must be (T, 2), got {xy.shape}")
+    if theta is None:
+        theta = np.zeros(len(xy))
+        if len(xy) > 1:
+            d = np.diff(xy, axis=0)
+            theta[:-1] = np.arctan2(d[:, 1], d[:, 0])
+            theta[-1] = theta[-2]
+    theta = np.asarray(theta, dtype=np.float64)
+    if theta.shape != (len(xy),):
+        raise ValueError(f"theta must be ({len(xy)},), got {theta.shape}")
+    deg = (np.rad2deg(theta) + 180.0) % 360.0 - 180.0
+    buf = io.StringIO()
+    buf.write("x,y,theta\n")
+    for (x, y), t in zip(xy, deg):
+        buf.write(f"{x:.4f},{y:.4f},{t:.2f}\n")
+    return buf.getvalue()
+
+
+# --------------------------------------------------------------------------- random walks
+
+
+def random_trajectory(
+    free, *, resolution, to_world, length_m, step_min_m=0.2, step_max_m=0.5, rng,
+    turn_sd_deg=15.0, max_tries=100,
+):
+    """A random walk through free space, as a robot trajectory for ``topomap trajectory``.
+
+    Starts at the centre of a uniformly random free cell with a uniform heading. Each step
+    has a length uniform in [step_min_m, step_max_m] and keeps the heading up to a normal
+    turn of ``turn_sd_deg``; a step whose straight segment would touch a non-free cell is
+    redrawn with a uniformly random heading (up to ``max_tries`` times). Stops once the
+    walked length reaches ``length_m``.
+
+    Parameters
+    ----------
+    free : (H, W) array_like of bool
+    resolution : float, keyword-only
+        Metres per cell.
+    to_world : callable, keyword-only
+        ``to_world(row, col) -> (x, y)`` metres, for fractional (row, col) with integers at
+        cell centres (an affine map).
+    length_m : float, keyword-only
+        Path length to walk, metres.
+    step_min_m, step_max_m : float, keyword-only
+    rng : numpy.random.Generator or int, keyword-only
+    turn_sd_deg : float, keyword-only
+        Standard deviation of the heading change of an unblocked step, degrees.
+    max_tries : int, keyword-only
+        Draws per step before restarting from another random cell (a pocket where no step
+        fits); after ``max_tries`` restarts, TrajectoryError.
+
+    Returns
+    -------
+    (T, 2) ndarray of float64
+        Poses in metres, T ≥ 2 (the start and at least one step).
+    """
+    free = np.asarray(free, dtype=bool)
+    _check_steps(step_min_m, step_max_m, resolution)
+    if not (length_m > 0):
+        raise ValueError(f"length_m must be > 0, got {length_m}")
+    rng = np.random.default_rng(rng)
+    cells = np.argwhere(free)
+    if len(cells) == 0:
+        raise TrajectoryError("the map has no free cell to walk in")
+    blocked = ~free
+    turn_sd = math.radians(turn_sd_deg)
+
+    def start():
+        r, c = cells[rng.integers(len(cells))]
+        return float(r), float(c), rng.uniform(0, 2 * math.pi)
+
+    for _restart in range(max_tries):
+        r, c, heading = start()
+        path = [(r, c)]
+        walked = 0.0
+        stuck = False
+        while walked < length_m:
+            for attempt in range(max_tries):
+                th = heading + rng.normal(0.0, turn_sd) if attempt == 0 else rng.uniform(0, 2 * math.pi)
+                d = rng.uniform(step_min_m, step_max_m)
+                dc = d / resolution
+                r1, c1 = r - dc * math.sin(th), c + dc * math.cos(th)
+                if _segment_clear(blocked, r, c, r1, c1):
+                    r, c, heading = r1, c1, th
+                    path.append((r, c))
+                    walked += d
+                    break
+            else:
+                stuck = True
+                break
+        if not stuck:
+            return np.array([to_world(pr, pc) for pr, pc in path], dtype=np.float64)
+        # Walked into a pocket where no step fits: start again somewhere else.
+    raise TrajectoryError(
+        f"could not walk {length_m} m with {step_min_m}-{step_max_m} m steps through the free "
+        "space (too little room)"
+    )

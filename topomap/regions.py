@@ -1,0 +1,365 @@
+"""Regions, their connections, and the region correction of the paper's §1.4.2.
+
+A *region* is a maximal 8-connected set of free cells with the same class label
+(paper §1.4.2, after Rosenfeld and Pfaltz). Two regions are *connected* when any
+cell of one is an 8-neighbour of any cell of the other. Everything here works in
+cells (rows, columns); metres appear only through ``resolution`` in
+:func:`correct_labels`. :mod:`topomap.graph` turns :class:`Regions` into a graph.
+
+Definitions fixed here (the paper leaves them open):
+
+* **Region ids** are 1..n, numbered in raster order (row-major) of each region's first
+  cell; 0 marks a cell that is not free. Region ``i`` (0-based in the arrays) has id
+  ``i + 1``.
+* **Border length** of a connected pair is the number of shared cell *edges*: the
+  4-adjacent cell pairs (a, b) with a in one region and b in the other. Multiplied by the
+  resolution it is the length in metres of the boundary drawn along cell edges (a door
+  ``w`` cells wide in a straight wall has border ``w``). Regions that touch only at
+  corners are connected with border 0; ``contacts`` (the number of 8-adjacent cell
+  pairs) tells such pairs apart.
+* **Contact point** of a pair: the mean of the midpoints of all its 8-adjacent cell pairs,
+  snapped to the midpoint of the touching pair nearest to that mean (ties: the pair found
+  first in raster order), so it always lies on the border.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from topomap.errors import ConfigError, LabelError
+
+__all__ = ["Regions", "find_regions", "correct_labels"]
+
+logger = logging.getLogger(__name__)
+
+# Forward neighbour offsets (drow, dcol): each unordered 8-neighbour pair of cells is
+# visited exactly once. The first entry and the third are the 4-neighbours.
+_FORWARD = ((0, 1), (1, -1), (1, 0), (1, 1))
+_IS_EDGE = (True, False, True, False)
+
+
+@dataclass(frozen=True)
+class Regions:
+    """Regions of a label raster and the connections between them.
+
+    Attributes
+    ----------
+    ids : (H, W) ndarray of int32
+        Region id per cell, 1..n; 0 where the cell is not free (label -1).
+    label : (n,) ndarray of int64
+        Class index of each region; ``label[i]`` belongs to id ``i + 1``.
+    n_cells : (n,) ndarray of int64
+        Number of cells of each region.
+    pairs : (m, 2) ndarray of int32
+        Connected region ids ``(a, b)`` with ``a < b``, sorted lexicographically.
+    border : (m,) ndarray of int64
+        Border length of each pair in cells (shared cell edges, see module docstring).
+    contacts : (m,) ndarray of int64
+        Number of 8-adjacent cell pairs across each pair (>= 1).
+    contact_rc : (m, 2) ndarray of float64
+        Contact point (row, col) in cell coordinates; halves occur (midpoint of two cells).
+    """
+
+    ids: np.ndarray
+    label: np.ndarray
+    n_cells: np.ndarray
+    pairs: np.ndarray
+    border: np.ndarray
+    contacts: np.ndarray
+    contact_rc: np.ndarray
+
+    @property
+    def n(self) -> int:
+        """Number of regions."""
+        return int(self.label.shape[0])
+
+    def neighbours(self, region_id: int) -> np.ndarray:
+        """Sorted ids of the regions connected to ``region_id``."""
+        a, b = self.pairs[:, 0], self.pairs[:, 1]
+        return np.sort(np.concatenate([b[a == region_id], a[b == region_id]]))
+
+
+@njit(cache=True)
+def _find(parent, i):
+    # Path halving keeps the trees flat without recursion.
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+@njit(cache=True)
+def _label_components(labels):
+    """8-connected components of equal labels >= 0 (two-pass union-find).
+
+    Returns ids (H, W) int32, numbered 1..n in raster order of first cells, and n.
+    """
+    H, W = labels.shape
+    parent = np.arange(H * W, dtype=np.int64)
+    for r in range(H):
+        for c in range(W):
+            v = labels[r, c]
+            if v < 0:
+                continue
+            i = r * W + c
+            # Backward neighbours: left, up-left, up, up-right.
+            for k in range(4):
+                if k == 0:
+                    rr, cc = r, c - 1
+                else:
+                    rr, cc = r - 1, c + k - 2
+                if rr < 0 or cc < 0 or cc >= W:
+                    continue
+                if labels[rr, cc] != v:
+                    continue
+                ri = _find(parent, i)
+                rj = _find(parent, rr * W + cc)
+                if ri != rj:
+                    # Link the larger root under the smaller: roots stay first cells.
+                    if ri < rj:
+                        parent[rj] = ri
+                    else:
+                        parent[ri] = rj
+    ids = np.zeros((H, W), dtype=np.int32)
+    comp = np.zeros(H * W, dtype=np.int32)
+    n = 0
+    for r in range(H):
+        for c in range(W):
+            if labels[r, c] < 0:
+                continue
+            root = _find(parent, r * W + c)
+            if comp[root] == 0:
+                n += 1
+                comp[root] = n
+            ids[r, c] = comp[root]
+    return ids, n
+
+
+def _check_labels(labels, name="labels") -> np.ndarray:
+    arr = np.asarray(labels)
+    if arr.ndim != 2:
+        raise LabelError(f"{name}: expected a 2-D (H, W) array, found shape {arr.shape}")
+    if arr.size and not np.issubdtype(arr.dtype, np.integer):
+        raise LabelError(f"{name}: expected integer class indices, found dtype {arr.dtype}")
+    arr = np.ascontiguousarray(arr, dtype=np.int64)
+    if arr.size and arr.min() < -1:
+        raise LabelError(f"{name}: values must be class indices >= 0 or -1 (not free), "
+                         f"found {int(arr.min())}")
+    return arr
+
+
+def _connections(ids: np.ndarray, n: int):
+    """Connected pairs, border lengths, contact counts and contact points."""
+    H, W = ids.shape
+    codes, mid_r, mid_c, edge = [], [], [], []
+    rows, cols = np.indices((H, W))
+    for (dr, dc), is_edge in zip(_FORWARD, _IS_EDGE):
+        # p = (r, c), q = (r + dr, c + dc), both inside the grid.
+        r0, r1 = 0, H - dr
+        c0, c1 = max(0, -dc), W - max(0, dc)
+        if r1 <= r0 or c1 <= c0:
+            continue
+        p = ids[r0:r1, c0:c1]
+        q = ids[r0 + dr:r1 + dr, c0 + dc:c1 + dc]
+        m = (p > 0) & (q > 0) & (p != q)
+        if not m.any():
+            continue
+        a = np.minimum(p[m], q[m]).astype(np.int64)
+        b = np.maximum(p[m], q[m]).astype(np.int64)
+        codes.append(a * (n + 1) + b)
+        rr = rows[r0:r1, c0:c1][m]
+        cc = cols[r0:r1, c0:c1][m]
+        mid_r.append(rr + 0.5 * dr)
+        mid_c.append(cc + 0.5 * dc)
+        edge.append(np.full(a.shape, is_edge))
+    if not codes:
+        return (np.zeros((0, 2), np.int32), np.zeros(0, np.int64), np.zeros(0, np.int64),
+                np.zeros((0, 2), np.float64))
+    code = np.concatenate(codes)
+    mr = np.concatenate(mid_r)
+    mc = np.concatenate(mid_c)
+    is_edge = np.concatenate(edge)
+    # Raster order of the touching pairs (by midpoint) makes the snap tie-break stable.
+    order = np.lexsort((mc, mr))
+    code, mr, mc, is_edge = code[order], mr[order], mc[order], is_edge[order]
+    uniq, inv, counts = np.unique(code, return_inverse=True, return_counts=True)
+    border = np.bincount(inv, weights=is_edge, minlength=uniq.size).astype(np.int64)
+    mean_r = np.bincount(inv, weights=mr, minlength=uniq.size) / counts
+    mean_c = np.bincount(inv, weights=mc, minlength=uniq.size) / counts
+    d2 = (mr - mean_r[inv]) ** 2 + (mc - mean_c[inv]) ** 2
+    # Per group, the nearest touching pair; lexsort is stable so ties keep raster order.
+    best = np.lexsort((d2, inv))
+    first = np.r_[0, np.cumsum(counts)[:-1]]
+    pick = best[first]
+    contact = np.stack([mr[pick], mc[pick]], axis=1)
+    pairs = np.stack([uniq // (n + 1), uniq % (n + 1)], axis=1).astype(np.int32)
+    return pairs, border, counts.astype(np.int64), contact
+
+
+def find_regions(labels) -> Regions:
+    """Split a label raster into regions and find their connections.
+
+    Parameters
+    ----------
+    labels : (H, W) array_like of int
+        Class index >= 0 per free cell, -1 for cells that are not free.
+
+    Returns
+    -------
+    Regions
+        Region ids (raster order of first cells), class and size per region, and per
+        connected pair the border length (cells), contact count and contact point.
+
+    Raises
+    ------
+    LabelError
+        If ``labels`` is not a 2-D integer array with values >= -1.
+
+    References
+    ----------
+    Paper §1.4.2: regions are 8-connected sets of cells with the same label.
+    """
+    lab = _check_labels(labels)
+    if lab.size == 0:
+        ids = np.zeros(lab.shape, np.int32)
+        n = 0
+    else:
+        ids, n = _label_components(lab)
+    flat = ids.ravel()
+    n_cells = np.bincount(flat, minlength=n + 1)[1:].astype(np.int64)
+    label = np.zeros(n, np.int64)
+    if n:
+        # Index of the first cell of each id (ids are numbered in raster order).
+        nz = np.flatnonzero(flat)
+        _, first = np.unique(flat[nz], return_index=True)
+        label = lab.ravel()[nz[first]].astype(np.int64)
+    pairs, border, contacts, contact = _connections(ids, n)
+    return Regions(ids=ids, label=label, n_cells=n_cells, pairs=pairs, border=border,
+                   contacts=contacts, contact_rc=contact)
+
+
+def _best_neighbour(reg: Regions) -> np.ndarray:
+    """For every region the id of the neighbour it shares most border with (0: none).
+
+    Tie-breaking, in order: larger border, more 8-adjacent contacts, larger neighbour
+    (more cells), smaller neighbour id.
+    """
+    best = np.zeros(reg.n + 1, np.int64)
+    if reg.pairs.shape[0] == 0:
+        return best
+    a = reg.pairs[:, 0].astype(np.int64)
+    b = reg.pairs[:, 1].astype(np.int64)
+    src = np.concatenate([a, b])
+    dst = np.concatenate([b, a])
+    border = np.concatenate([reg.border, reg.border])
+    contacts = np.concatenate([reg.contacts, reg.contacts])
+    size = reg.n_cells[dst - 1]
+    # lexsort: last key is primary. Within each source, best candidate first.
+    order = np.lexsort((dst, -size, -contacts, -border, src))
+    s = src[order]
+    first = np.r_[True, s[1:] != s[:-1]]
+    best[s[first]] = dst[order][first]
+    return best
+
+
+def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
+                   min_door_area_m2=0.1, door_class="doorway", max_passes=100) -> np.ndarray:
+    """Region correction (paper §1.4.2), repeated until nothing changes.
+
+    In each pass the regions are recomputed from the current labels, then:
+
+    1. a region of any class other than ``door_class`` with area below
+       ``min_room_area_m2`` takes the label of the neighbour it shares most border with;
+    2. a ``door_class`` region with area below ``min_door_area_m2`` or with fewer than two
+       neighbour regions does the same.
+
+    Same-label neighbours merge because the next pass recomputes the regions. Regions
+    without any neighbour keep their label.
+
+    Determinism and termination: candidates are visited smallest first (ties: lower
+    region id). The neighbour chosen is the one with the largest border, then most
+    contacts, then most cells, then lowest id. Within a pass a region does not flip if
+    another region has already flipped into it, and does not flip into a region that has
+    itself flipped, so every flip merges the region into an unchanged neighbour and the
+    number of regions strictly drops each pass. The loop therefore ends after at most
+    ``n`` passes; ``max_passes`` is a safety cap (a warning is logged when it is hit).
+
+    Parameters
+    ----------
+    labels : (H, W) array_like of int
+        Class index per free cell, -1 where not free. Not modified.
+    classes : sequence of str
+        Class names; ``labels`` values index into it.
+    resolution : float
+        Cell size in metres.
+    min_room_area_m2 : float
+        Non-doorway regions smaller than this (m²) are absorbed (paper: 1 m²).
+    min_door_area_m2 : float
+        Doorway regions smaller than this (m²) are absorbed (paper: 0.1 m²).
+    door_class : str
+        Name of the doorway class; if absent from ``classes``, rule 2 never applies.
+    max_passes : int
+        Upper bound on the number of passes.
+
+    Returns
+    -------
+    (H, W) ndarray of int64
+        Corrected labels (a new array).
+
+    Raises
+    ------
+    ConfigError
+        If a threshold or the resolution is not a positive/non-negative number.
+    LabelError
+        If ``labels`` is malformed or has a class index outside ``classes``.
+    """
+    lab = _check_labels(labels).copy()
+    classes = list(classes)
+    if not (np.isfinite(resolution) and resolution > 0):
+        raise ConfigError(f"resolution must be a positive number of metres, found {resolution}")
+    for key, val in (("min_room_area_m2", min_room_area_m2),
+                     ("min_door_area_m2", min_door_area_m2)):
+        if not (np.isfinite(val) and val >= 0):
+            raise ConfigError(f"{key} must be a number >= 0, found {val}")
+    if int(max_passes) < 1:
+        raise ConfigError(f"max_passes must be >= 1, found {max_passes}")
+    if lab.size and lab.max() >= len(classes):
+        raise LabelError(f"labels: class index {int(lab.max())} outside the "
+                         f"{len(classes)} classes {classes}")
+    door = classes.index(door_class) if door_class in classes else -1
+    cell_area = float(resolution) ** 2
+
+    for _ in range(int(max_passes)):
+        reg = find_regions(lab)
+        if reg.n == 0:
+            return lab
+        area = reg.n_cells * cell_area
+        n_nb = np.bincount(reg.pairs.ravel(), minlength=reg.n + 1)[1:]
+        is_door = reg.label == door
+        small = np.where(is_door, area < min_door_area_m2, area < min_room_area_m2)
+        bad = (small | (is_door & (n_nb < 2))) & (n_nb > 0)
+        cand = np.flatnonzero(bad) + 1
+        if cand.size == 0:
+            return lab
+        best = _best_neighbour(reg)
+        cand = cand[np.lexsort((cand, reg.n_cells[cand - 1]))]
+        new_label = reg.label.copy()
+        flipped = np.zeros(reg.n + 1, bool)
+        target = np.zeros(reg.n + 1, bool)
+        for rid in cand:
+            nb = best[rid]
+            if target[rid] or flipped[nb]:
+                continue
+            flipped[rid] = True
+            target[nb] = True
+            new_label[rid - 1] = reg.label[nb - 1]
+        # Paint the new labels through the id raster (id 0 keeps -1).
+        lut = np.concatenate([[-1], new_label])
+        lab = lut[reg.ids]
+    logger.warning("region correction stopped after max_passes=%d passes without converging",
+                   max_passes)
+    return lab

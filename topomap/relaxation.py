@@ -1,0 +1,360 @@
+"""Probabilistic relaxation labelling on the 8-connected grid (paper §1.4.1, eqs. 1.7–1.10).
+
+Labels are the model's K classes plus ``wall`` (index K, so L = K + 1 labels). Every cell of
+the grid is a node; its eight neighbours (eq. 1.10) are equally weighted, c_ij = 1/8, and
+neighbours off the map count as wall. Occupied and unknown cells are walls with certainty and
+stay so. The compatibilities r(l, l′) come from Yamamoto's formula (eq. 1.9) applied to the
+label statistics p(l) and p(l | l′) of the training maps.
+
+Because c_ij and r do not depend on the cell, the support q_i(l) of eq. (1.8) is the
+8-neighbour mean of p times Rᵀ; one sweep of a small numba kernel per iteration computes it
+for every free cell inside the bounding box of the free cells (everything outside is wall and
+never changes).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from topomap.errors import LabelError
+
+__all__ = [
+    "RelaxationResult",
+    "label_pair_counts",
+    "statistics_from_counts",
+    "label_statistics",
+    "compatibilities",
+    "relax",
+]
+
+# The eight neighbours of eq. (1.10) as (row, column) offsets.
+_OFFSETS = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
+
+
+# --------------------------------------------------------------------------- statistics
+
+
+def label_pair_counts(labels, n_classes, *, crop=True):
+    """Count labels over cells and over ordered 8-neighbour pairs of one training map.
+
+    Parameters
+    ----------
+    labels : (H, W) ndarray of int
+        Class index per cell, ``-1`` for cells that are not free (they count as ``wall``,
+        index ``n_classes``).
+    n_classes : int
+        K, the number of place classes; the label set has L = K + 1 entries.
+    crop : bool, keyword-only
+        Count only the cells inside the bounding box of the labelled cells grown by one cell,
+        so the statistics do not depend on how much empty outside the image has around the
+        building. Neighbours outside the counted window are wall either way.
+
+    Returns
+    -------
+    cell_counts : (L,) ndarray of int64
+        Number of cells with each label.
+    pair_counts : (L, L) ndarray of int64
+        ``pair_counts[l, l2]`` = number of (cell i, neighbour j) pairs, j one of the eight
+        neighbours of i (off the map = wall), with label l at i and l2 at j.
+
+    Notes
+    -----
+    Counts of several maps can be added before :func:`statistics_from_counts`.
+    """
+    labels = np.asarray(labels)
+    if labels.ndim != 2 or labels.size == 0:
+        raise ValueError(f"labels must be a non-empty 2-D array, got shape {labels.shape}")
+    if not np.issubdtype(labels.dtype, np.integer):
+        raise ValueError(f"labels must be integers, got {labels.dtype}")
+    n_classes = int(n_classes)
+    if n_classes < 1:
+        raise ValueError(f"n_classes must be >= 1, got {n_classes}")
+    if labels.size and (labels.min() < -1 or labels.max() >= n_classes):
+        raise LabelError(
+            f"label raster has values outside -1..{n_classes - 1} "
+            f"(found {labels.min()}..{labels.max()})"
+        )
+    n_labels = n_classes + 1
+    wall = n_classes
+    lab = np.where(labels < 0, wall, labels).astype(np.int64)
+    if crop:
+        rows, cols = np.nonzero(labels >= 0)
+        if rows.size == 0:
+            raise LabelError("label raster has no labelled (free) cells")
+        r0 = max(rows.min() - 1, 0)
+        r1 = min(rows.max() + 2, lab.shape[0])
+        c0 = max(cols.min() - 1, 0)
+        c1 = min(cols.max() + 2, lab.shape[1])
+        lab = lab[r0:r1, c0:c1]
+    h, w = lab.shape
+    padded = np.pad(lab, 1, constant_values=wall)
+    cell_counts = np.bincount(lab.ravel(), minlength=n_labels).astype(np.int64)
+    centre = lab.ravel() * n_labels
+    pair_counts = np.zeros(n_labels * n_labels, dtype=np.int64)
+    for dr, dc in _OFFSETS:
+        nb = padded[1 + dr : 1 + dr + h, 1 + dc : 1 + dc + w].ravel()
+        pair_counts += np.bincount(centre + nb, minlength=n_labels * n_labels)
+    return cell_counts, pair_counts.reshape(n_labels, n_labels)
+
+
+def statistics_from_counts(cell_counts, pair_counts, *, smoothing=1.0):
+    """Turn (pooled) label counts into p(l) and p(l | l′).
+
+    Parameters
+    ----------
+    cell_counts : (L,) array_like
+        Cells per label (summed over training maps).
+    pair_counts : (L, L) array_like
+        Ordered neighbour pairs, ``[l, l2]`` = label l at the cell, l2 at the neighbour.
+    smoothing : float, keyword-only
+        Pseudo-count added to every entry so that no probability is exactly zero
+        (a zero would make r exactly −1 and freeze labels forever). Must be > 0.
+
+    Returns
+    -------
+    p : (L,) ndarray of float64
+        Label frequencies, sums to 1.
+    p_cond : (L, L) ndarray of float64
+        ``p_cond[l, l2]`` = P(label l at a cell | its neighbour has label l2); every column sums
+        to 1.
+    """
+    cell = np.asarray(cell_counts, dtype=np.float64)
+    pair = np.asarray(pair_counts, dtype=np.float64)
+    if cell.ndim != 1 or pair.shape != (cell.size, cell.size):
+        raise ValueError(
+            f"cell_counts (L,) and pair_counts (L, L) do not fit: {cell.shape}, {pair.shape}"
+        )
+    if not (smoothing > 0):
+        raise ValueError(f"smoothing must be > 0, got {smoothing}")
+    if (cell < 0).any() or (pair < 0).any():
+        raise ValueError("counts must be non-negative")
+    cell = cell + smoothing
+    pair = pair + smoothing
+    p = cell / cell.sum()
+    p_cond = pair / pair.sum(axis=0, keepdims=True)
+    return p, p_cond
+
+
+def label_statistics(labels, n_classes, *, smoothing=1.0, crop=True):
+    """p(l) and p(l | l′) of one training label raster (see :func:`label_pair_counts`).
+
+    Returns
+    -------
+    p : (L,) ndarray of float64
+    p_cond : (L, L) ndarray of float64
+        ``p_cond[l, l2]`` = P(label l at a cell | a given 8-neighbour has label l2).
+    """
+    cells, pairs = label_pair_counts(labels, n_classes, crop=crop)
+    return statistics_from_counts(cells, pairs, smoothing=smoothing)
+
+
+def compatibilities(p, p_cond):
+    """Compatibility coefficients of Yamamoto, eq. (1.9).
+
+    r(l, l′) = (1 − p(l)/p(l | l′)) / (1 − p(l))   if p(l) < p(l | l′),
+    r(l, l′) = p(l | l′)/p(l) − 1                     otherwise.
+
+    Parameters
+    ----------
+    p : (L,) array_like
+        Label frequencies, all > 0.
+    p_cond : (L, L) array_like
+        ``p_cond[l, l2]`` = p(l | l2), all > 0.
+
+    Returns
+    -------
+    R : (L, L) ndarray of float64
+        ``R[l, l2]`` = r(l, l2), in [−1, 1].
+    """
+    p = np.asarray(p, dtype=np.float64)
+    pc = np.asarray(p_cond, dtype=np.float64)
+    if p.ndim != 1 or pc.shape != (p.size, p.size):
+        raise ValueError(f"p (L,) and p_cond (L, L) do not fit: {p.shape}, {pc.shape}")
+    if not (np.all(p > 0) and np.all(pc > 0) and np.all(p <= 1) and np.all(pc <= 1)):
+        raise ValueError("p and p_cond must lie in (0, 1]; smooth the counts")
+    pl = p[:, None]
+    above = pl < pc
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r_above = (1.0 - pl / pc) / (1.0 - pl)
+    r_below = pc / pl - 1.0
+    return np.where(above, r_above, r_below)
+
+
+# --------------------------------------------------------------------------- relaxation
+
+
+@dataclass(frozen=True)
+class RelaxationResult:
+    """Output of :func:`relax`.
+
+    Attributes
+    ----------
+    p : (H, W, L) ndarray of float64
+        Label probabilities per cell after relaxation; the last label is wall.
+    n_iter : int
+        Iterations actually done (≤ the requested number; fewer when it converged).
+    max_change : float
+        Largest absolute change of any probability in the last iteration done (0 if none).
+    """
+
+    p: np.ndarray
+    n_iter: int
+    max_change: float
+
+
+@njit(cache=True, parallel=True)
+def _relax_step(src, dst, free, R, rowmax):  # pragma: no cover - compiled
+    # src, dst: (L, h+2, w+2) label planes padded with the wall one-hot; free: (h+2, w+2).
+    # Planar layout so that every inner loop runs along a row and vectorises (measured
+    # ~3x faster than a cell-by-cell loop over interleaved (h, w, L) data).
+    n_labels, h2, w2 = src.shape
+    w = w2 - 2
+    for i in prange(1, h2 - 1):
+        s = np.empty((n_labels, w))
+        new = np.empty((n_labels, w))
+        tot = np.zeros(w)
+        acc = np.empty(w)
+        # s[k, j]: sum of label k over the 8 neighbours of cell (i, j + 1).
+        for k in range(n_labels):
+            a = src[k, i - 1]
+            b = src[k, i]
+            c = src[k, i + 1]
+            for j in range(w):
+                s[k, j] = (a[j] + a[j + 1] + a[j + 2] + b[j] + b[j + 2]
+                           + c[j] + c[j + 1] + c[j + 2])
+        # new[k] = p(k) (1 + q(k)), q(k) = (1/8) sum_k2 R[k, k2] s[k2]   (eqs. 1.7, 1.8)
+        for k in range(n_labels):
+            for j in range(w):
+                acc[j] = 1.0
+            for k2 in range(n_labels):
+                r = 0.125 * R[k, k2]
+                for j in range(w):
+                    acc[j] += r * s[k2, j]
+            b = src[k, i]
+            for j in range(w):
+                v = b[j + 1] * acc[j]
+                new[k, j] = v
+                tot[j] += v
+        # Walls keep their one-hot; a free cell whose every label is contradicted by all
+        # neighbours (only possible with r = -1 exactly) keeps its old distribution.
+        f = free[i]
+        for j in range(w):
+            if not f[j + 1] or tot[j] <= 0.0:
+                tot[j] = -1.0
+        m = 0.0
+        for k in range(n_labels):
+            b = src[k, i]
+            d = dst[k, i]
+            for j in range(w):
+                old = b[j + 1]
+                t = tot[j]
+                v = new[k, j] / t
+                v = v if t > 0.0 else old
+                d[j + 1] = v
+                m = max(m, abs(v - old))
+        rowmax[i] = m
+
+
+def relax(z, free, R, *, n_iter=50, tol=1e-4):
+    """Probabilistic relaxation labelling of a class-probability field (eqs. 1.7, 1.8, 1.10).
+
+    Parameters
+    ----------
+    z : (H, W, K) array_like of float
+        Classifier histograms per cell; only free cells are read (rows are renormalised to
+        sum to 1). p⁽⁰⁾ of a free cell is its z with p(wall) = 0.
+    free : (H, W) array_like of bool
+        Free cells. Every other cell, and every neighbour off the map, is wall with
+        probability 1 and stays so.
+    R : (K + 1, K + 1) array_like of float
+        Compatibilities ``R[l, l2]`` = r(l, l2) from :func:`compatibilities`, wall last.
+    n_iter : int, keyword-only
+        Maximum number of iterations (the paper uses 50).
+    tol : float, keyword-only
+        Stop early once the largest absolute change of any probability in one iteration is
+        below ``tol``.
+
+    Returns
+    -------
+    RelaxationResult
+        ``p`` (H, W, K + 1) float64, ``n_iter`` done, ``max_change`` of the last one.
+
+    Notes
+    -----
+    Update (eq. 1.7): p_i(l) ← p_i(l)(1 + q_i(l)) / Σ_l′ p_i(l′)(1 + q_i(l′)) with
+    q_i(l) = (1/8) Σ_j Σ_l′ r(l, l′) p_j(l′) over the 8 neighbours j (eq. 1.8, c_ij = 1/8).
+    All cells are updated from the previous iteration's values (synchronous, Jacobi style).
+    A label with p = 0 stays 0 (the update is multiplicative). Computation is in float64
+    (float32 was not faster), only on the bounding box of the free cells; about 45 ms per
+    iteration for 2000 x 2300 cells, L = 4, on 2 cores.
+
+    References
+    ----------
+    Martínez Mozos et al., eqs. (1.7)–(1.10).
+    """
+    z = np.asarray(z)
+    free = np.asarray(free)
+    R = np.ascontiguousarray(R, dtype=np.float64)
+    if z.ndim != 3:
+        raise ValueError(f"z must be (H, W, K), got shape {z.shape}")
+    H, W, K = z.shape
+    if free.shape != (H, W):
+        raise ValueError(f"free must be {(H, W)} like z, got {free.shape}")
+    if free.dtype != np.bool_:
+        raise ValueError(f"free must be bool, got {free.dtype}")
+    L = K + 1
+    if R.shape != (L, L):
+        raise ValueError(f"R must be {(L, L)} for {K} classes + wall, got {R.shape}")
+    if not np.all(np.isfinite(R)):
+        raise ValueError("R must be finite")
+    n_iter = int(n_iter)
+    if n_iter < 0:
+        raise ValueError(f"n_iter must be >= 0, got {n_iter}")
+    if not (tol >= 0):
+        raise ValueError(f"tol must be >= 0, got {tol}")
+
+    out = np.zeros((H, W, L), dtype=np.float64)
+    out[..., K] = 1.0
+    rows = np.flatnonzero(free.any(axis=1))
+    if rows.size == 0:
+        return RelaxationResult(out, 0, 0.0)
+    cols = np.flatnonzero(free.any(axis=0))
+    r0, r1 = rows[0], rows[-1] + 1
+    c0, c1 = cols[0], cols[-1] + 1
+
+    fbox = free[r0:r1, c0:c1]
+    zbox = np.asarray(z[r0:r1, c0:c1], dtype=np.float64)
+    zf = zbox[fbox]
+    if not np.all(np.isfinite(zf)) or (zf < 0).any():
+        raise ValueError("z of free cells must be finite and non-negative")
+    sums = zf.sum(axis=1)
+    if (sums <= 0).any():
+        raise ValueError("z of a free cell sums to 0")
+
+    h, w = fbox.shape
+    src = np.zeros((L, h + 2, w + 2), dtype=np.float64)
+    src[K] = 1.0
+    zn = zf / sums[:, None]
+    for k in range(K):
+        plane = src[k, 1:-1, 1:-1]
+        plane[fbox] = zn[:, k]
+    src[K, 1:-1, 1:-1][fbox] = 0.0
+    free_pad = np.zeros((h + 2, w + 2), dtype=np.bool_)
+    free_pad[1:-1, 1:-1] = fbox
+    dst = src.copy()
+    rowmax = np.zeros(h + 2, dtype=np.float64)
+
+    done = 0
+    change = 0.0
+    for _ in range(n_iter):
+        _relax_step(src, dst, free_pad, R, rowmax)
+        src, dst = dst, src
+        done += 1
+        change = float(rowmax.max())
+        if change < tol:
+            break
+    out[r0:r1, c0:c1] = np.moveaxis(src[:, 1:-1, 1:-1], 0, -1)
+    return RelaxationResult(out, done, change)

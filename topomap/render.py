@@ -1,0 +1,270 @@
+"""Label rasters, region-id rasters and overlay pictures (PIL only, no matplotlib).
+
+All functions return :class:`PIL.Image.Image`; :func:`png_bytes` encodes one as PNG with
+fixed settings and no metadata, so the same image always gives the same bytes. Image row 0
+is the top of the map, as in the map image.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from typing import Callable, Sequence
+
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+from topomap.errors import LabelError, OutputError
+
+__all__ = ["png_bytes", "render_labels", "render_segments", "render_overlay",
+           "DEFAULT_PALETTE"]
+
+# Cell states (same values as topomap.grid).
+FREE, OCCUPIED, UNKNOWN = 0, 1, 2
+# Grey of the map under the tint: free white-ish, occupied dark, unknown mid grey.
+_STATE_GREY = {FREE: 245, OCCUPIED: 40, UNKNOWN: 170}
+# Distinct tints used when the legend is grey-only (a grey tint would be invisible).
+DEFAULT_PALETTE = ((66, 133, 244), (234, 67, 53), (52, 168, 83), (251, 188, 5),
+                   (171, 71, 188), (0, 172, 193), (255, 112, 67), (158, 157, 36))
+
+_PNG_COMPRESS_LEVEL = 6
+
+
+def png_bytes(img: Image.Image) -> bytes:
+    """PNG encoding of ``img`` with fixed compression and no metadata (deterministic)."""
+    buf = io.BytesIO()
+    img.save(buf, format="PNG", compress_level=_PNG_COMPRESS_LEVEL, optimize=False)
+    return buf.getvalue()
+
+
+def _rgb_table(colours) -> np.ndarray:
+    """(K, 3) uint8 from a list of RGB triples or grey values 0-255."""
+    out = []
+    for i, c in enumerate(colours):
+        if isinstance(c, (int, np.integer)):
+            c = (int(c),) * 3
+        c = tuple(int(v) for v in c)
+        if len(c) != 3 or any(v < 0 or v > 255 for v in c):
+            raise LabelError(f"legend: colour {i} must be a grey value or 3 values 0-255, "
+                             f"found {c}")
+        out.append(c)
+    return np.array(out, dtype=np.uint8).reshape(-1, 3)
+
+
+def _check_labels(labels, n_classes: int) -> np.ndarray:
+    lab = np.asarray(labels)
+    if lab.ndim != 2 or (lab.size and not np.issubdtype(lab.dtype, np.integer)):
+        raise LabelError(f"labels: expected a 2-D integer array, found {lab.dtype} {lab.shape}")
+    if lab.size and (lab.min() < -1 or lab.max() >= n_classes):
+        raise LabelError(f"labels: values must be -1..{n_classes - 1} for {n_classes} legend "
+                         f"colours, found {int(lab.min())}..{int(lab.max())}")
+    return lab.astype(np.int64)
+
+
+def render_labels(labels, *, colours: Sequence) -> Image.Image:
+    """Paint a label raster with the legend's colours.
+
+    Parameters
+    ----------
+    labels : (H, W) array_like of int
+        Class index per cell, -1 for cells that are not free (painted black / 0).
+    colours : sequence
+        Per class index an RGB triple or a grey value 0-255.
+
+    Returns
+    -------
+    PIL.Image.Image
+        Mode ``"L"`` if every colour is grey (r = g = b), else ``"RGB"``.
+    """
+    table = _rgb_table(colours)
+    lab = _check_labels(labels, table.shape[0])
+    lut = np.concatenate([np.zeros((1, 3), np.uint8), table])
+    rgb = lut[lab + 1]
+    if np.all(table == table[:, :1]):
+        return Image.fromarray(np.ascontiguousarray(rgb[..., 0]), mode="L")
+    return Image.fromarray(np.ascontiguousarray(rgb), mode="RGB")
+
+
+def render_segments(ids) -> Image.Image:
+    """16-bit grey image (mode ``"I;16"``) of region ids; 0 = not a free cell.
+
+    Raises
+    ------
+    OutputError
+        If there are more than 65535 regions (ids do not fit 16 bits) or ids are negative.
+    """
+    arr = np.asarray(ids)
+    if arr.ndim != 2:
+        raise OutputError(f"segments: expected a 2-D id array, found shape {arr.shape}")
+    if arr.size and arr.max() > 65535:
+        raise OutputError(f"segments: {int(arr.max())} regions do not fit a 16-bit PNG "
+                          "(at most 65535)")
+    if arr.size and arr.min() < 0:
+        raise OutputError("segments: region ids must be >= 0")
+    u16 = np.ascontiguousarray(arr, dtype="<u2")
+    return Image.frombytes("I;16", (u16.shape[1], u16.shape[0]), u16.tobytes())
+
+
+def _tints(colours) -> np.ndarray:
+    table = _rgb_table(colours)
+    if table.shape[0] and np.all(table == table[:, :1]):
+        table = np.array([DEFAULT_PALETTE[i % len(DEFAULT_PALETTE)]
+                          for i in range(table.shape[0])], np.uint8).reshape(-1, 3)
+    return table
+
+
+def overlay_scale(shape, *, target_px=1000, max_scale=8) -> int:
+    """Integer upscale so the longer side reaches about ``target_px`` (1..max_scale)."""
+    longest = max(shape) if len(shape) else 1
+    return int(max(1, min(max_scale, math.ceil(target_px / max(longest, 1)))))
+
+
+def render_overlay(state, labels, regions, G, *, colours: Sequence, to_cell: Callable,
+                   classes: Sequence[str] | None = None, door_class="doorway",
+                   legend=True, alpha=0.45, target_px=1000,
+                   max_scale=8) -> Image.Image:
+    """The map with coloured regions and the topological graph drawn on top.
+
+    Parameters
+    ----------
+    state : (H, W) array_like of uint8
+        Cell states FREE=0, OCCUPIED=1, UNKNOWN=2 (free white-ish, occupied dark, unknown
+        mid grey).
+    labels : (H, W) array_like of int
+        Final class per cell (-1 not free); free cells are tinted with the class colour.
+    regions : Regions
+        Regions of ``labels``; borders between regions are drawn as thin dark lines.
+    G : networkx.Graph
+        From :func:`topomap.graph.build_graph`: nodes with ``x``, ``y``, ``n_cells``,
+        ``class_index``, ``label``; edges with ``x``, ``y`` (contact) and, for door edges,
+        ``door_x``, ``door_y``.
+    colours : sequence
+        Per class an RGB triple or grey value; a grey-only legend is replaced by
+        :data:`DEFAULT_PALETTE` so the tints stay visible.
+    to_cell : callable
+        ``to_cell(x, y) -> (row, col)``, the inverse of the grid's cell→world conversion.
+    classes : sequence of str, optional
+        Class names; default ``G.graph["classes"]`` (set by ``build_graph``).
+    door_class : str
+        Nodes of this class and door edges are marked with squares.
+    legend : bool
+        Draw a small legend (class names and tints) in the top-left corner.
+    alpha : float
+        Tint opacity, 0..1.
+    target_px, max_scale : int
+        Small maps are upscaled by an integer factor so the longer side reaches about
+        ``target_px`` pixels, at most ``max_scale`` times.
+
+    Returns
+    -------
+    PIL.Image.Image
+        RGB image of size ``(W * s, H * s)`` with ``s = overlay_scale(...)``.
+    """
+    st = np.asarray(state)
+    if classes is None:
+        classes = G.graph.get("classes")
+    tints = _tints(colours)
+    lab = _check_labels(labels, tints.shape[0])
+    ids = np.asarray(regions.ids)
+    if st.shape != lab.shape or ids.shape != lab.shape:
+        raise LabelError(f"overlay: state {st.shape}, labels {lab.shape} and regions "
+                         f"{ids.shape} must have the same shape")
+    H, W = lab.shape
+    s = overlay_scale(lab.shape, target_px=target_px, max_scale=max_scale)
+
+    grey = np.full(st.shape, _STATE_GREY[UNKNOWN], np.float64)
+    grey[st == FREE] = _STATE_GREY[FREE]
+    grey[st == OCCUPIED] = _STATE_GREY[OCCUPIED]
+    rgb = np.repeat(grey[..., None], 3, axis=2)
+    free = lab >= 0
+    a = float(alpha)
+    rgb[free] = (1 - a) * rgb[free] + a * tints[lab[free]].astype(np.float64)
+    img = np.rint(rgb).astype(np.uint8)
+    img = np.repeat(np.repeat(img, s, axis=0), s, axis=1)
+
+    # Region borders: one dark pixel line on the cell edge where the id changes.
+    up = np.repeat(np.repeat(ids, s, axis=0), s, axis=1)
+    edge = np.zeros(up.shape, bool)
+    dv = (up[1:, :] != up[:-1, :]) & (up[1:, :] > 0) & (up[:-1, :] > 0)
+    dh = (up[:, 1:] != up[:, :-1]) & (up[:, 1:] > 0) & (up[:, :-1] > 0)
+    edge[1:, :] |= dv
+    edge[:, 1:] |= dh
+    img[edge] = (60, 60, 60)
+
+    out = Image.fromarray(img, mode="RGB")
+    draw = ImageDraw.Draw(out)
+
+    def px(x, y):
+        r, c = to_cell(x, y)
+        return ((float(c) + 0.5) * s, (float(r) + 0.5) * s)
+
+    big = max(H, W) * s
+    # Line width grows with the picture so lines stay visible once it is scaled down.
+    lw = max(1, s // 2, round(big / 700))
+    # Edges first: centroid → contact point (or door) → centroid.
+    for u, v in sorted((min(e), max(e)) for e in G.edges):
+        e = G.edges[u, v]
+        pts = [px(G.nodes[u]["x"], G.nodes[u]["y"])]
+        # A door edge is drawn through its door; other edges through the contact point.
+        if "door_x" in e and "door_y" in e:
+            pts.append(px(e["door_x"], e["door_y"]))
+        elif "x" in e and "y" in e:
+            pts.append(px(e["x"], e["y"]))
+        pts.append(px(G.nodes[v]["x"], G.nodes[v]["y"]))
+        draw.line(pts, fill=(20, 20, 20), width=lw + 1)
+        if lw > 2:
+            draw.line(pts, fill=(255, 255, 255), width=lw - 1)
+    # Nodes: dots sized by area, outlined; doorways as squares.
+    r_min = max(3.0, 1.5 * s)
+    r_max = max(r_min, 0.04 * big)
+    for v in sorted(G.nodes):
+        d = G.nodes[v]
+        cx, cy = px(d["x"], d["y"])
+        rad = min(r_max, max(r_min, 0.25 * math.sqrt(max(d.get("n_cells", 1), 1)) * s))
+        k = int(d.get("class_index", 0))
+        fill = tuple(int(c) for c in tints[k % max(len(tints), 1)]) if len(tints) else (128,) * 3
+        box = [cx - rad, cy - rad, cx + rad, cy + rad]
+        if d.get("label") == door_class:
+            half = max(r_min, 0.7 * rad)
+            draw.rectangle([cx - half, cy - half, cx + half, cy + half], fill=fill,
+                           outline=(0, 0, 0), width=max(1, lw))
+        else:
+            draw.ellipse(box, fill=fill, outline=(0, 0, 0), width=max(1, lw))
+    # Door markers of door edges (doors_as_edges): small outlined squares on top.
+    door_k = list(classes).index(door_class) if classes and door_class in classes else None
+    door_fill = tuple(int(c) for c in tints[door_k]) if door_k is not None else (255, 255, 255)
+    for u, v in sorted((min(e), max(e)) for e in G.edges):
+        e = G.edges[u, v]
+        if "door_x" in e and "door_y" in e:
+            cx, cy = px(e["door_x"], e["door_y"])
+            half = r_min
+            draw.rectangle([cx - half, cy - half, cx + half, cy + half], fill=door_fill,
+                           outline=(0, 0, 0), width=max(1, lw // 2))
+    if legend and classes:
+        _legend(draw, classes, tints, big)
+    return out
+
+
+def _legend(draw: ImageDraw.ImageDraw, classes, tints, big: int) -> None:
+    size = max(10, round(big / 90))
+    try:
+        font = ImageFont.load_default(size=size)
+    except (TypeError, OSError, ImportError):  # Pillow without FreeType: fixed bitmap font
+        font = ImageFont.load_default()
+        size = 11
+    pad, box = max(3, size // 3), size
+    y = pad
+    rows = []
+    for i, name in enumerate(classes):
+        if i >= len(tints):
+            break
+        rows.append((str(name), tuple(int(c) for c in tints[i])))
+    if not rows:
+        return
+    width = pad * 3 + box + max(int(draw.textlength(n, font=font)) for n, _ in rows)
+    draw.rectangle([0, 0, width, pad + len(rows) * (box + pad)], fill=(255, 255, 255),
+                   outline=(0, 0, 0))
+    for name, col in rows:
+        draw.rectangle([pad, y, pad + box, y + box], fill=col, outline=(0, 0, 0))
+        draw.text((pad * 2 + box, y), name, fill=(0, 0, 0), font=font)
+        y += box + pad
