@@ -10,6 +10,12 @@ from pathlib import Path
 from topomap.errors import OutputError
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def check_writable(path: Path, *, overwrite: bool) -> None:
     """Fail before any work if ``path`` cannot be written (exists, folder missing)."""
     if str(path) == "-":
@@ -35,6 +41,7 @@ def atomic_write(path: str | Path, data: bytes, *, overwrite: bool = False) -> N
     check_writable(path, overwrite=overwrite)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; give what open() would
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
         if not overwrite and path.exists():

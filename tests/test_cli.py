@@ -1,0 +1,107 @@
+"""The command line: exit codes, one-line errors, JSON outputs (through ``topomap.cli.main``)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from topomap.cli import main
+from topomap.grid import FREE, OCCUPIED, UNKNOWN, save_map
+
+
+@pytest.fixture
+def room_map(tmp_path):
+    """A 4 m × 3 m room at 0.1 m (40 × 30 free cells) inside a 1-cell wall, unknown outside."""
+    state = np.full((34, 44), UNKNOWN, dtype=np.uint8)
+    state[1:33, 1:43] = OCCUPIED
+    state[2:32, 2:42] = FREE
+    path = tmp_path / "room.pgm"
+    save_map(state, path, resolution=0.1, origin=(-1.0, 2.0, 0.0))
+    return tmp_path / "room.yaml"
+
+
+def run(argv, capsys):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_info_text_and_json(room_map, capsys):
+    code, out, err = run(["info", room_map], capsys)
+    assert code == 0, err
+    assert "44 × 34 cells" in out and "free        1200 cells" in out
+    assert "free area   12.00 m²" in out
+    code, out, _ = run(["info", room_map, "--json"], capsys)
+    s = json.loads(out)
+    assert (s["n_free"], s["n_occupied"], s["n_unknown"]) == (1200, 32 * 42 - 1200, 34 * 44 - 32 * 42)
+
+
+def test_info_image_without_yaml_says_what_it_assumed(tmp_path, capsys):
+    from PIL import Image
+
+    img = np.full((5, 6), 254, dtype=np.uint8)
+    Image.fromarray(img).save(tmp_path / "plain.png")
+    code, out, err = run(["info", tmp_path / "plain.png"], capsys)
+    assert code == 0
+    assert "assumed resolution 0.05 m" in err
+    assert "resolution  0.05 m/cell  (default)" in out
+    code, out, err = run(["info", tmp_path / "plain.png", "--resolution", "0.2"], capsys)
+    assert "resolution  0.2 m/cell\n" in out and "assumed resolution" not in err
+
+
+def test_scan_json_at_room_centre(room_map, capsys):
+    # Room spans x in [-0.8, 3.2], y in [2.2, 5.2]; the cell containing (1.2, 3.7) has its
+    # centre at (1.25, 3.75): walls at 2.05 m (+x), 1.45 m (+y), 2.05 m (−x), 1.55 m (−y).
+    code, out, err = run(["scan", room_map, "--at", "1.2,3.7", "--json"], capsys)
+    assert code == 0, err
+    doc = json.loads(out)
+    assert set(doc) == {"x", "y", "n_beams", "max_range", "ranges"}
+    assert doc["n_beams"] == 360 and doc["max_range"] == 30.0 and len(doc["ranges"]) == 360
+    assert doc["x"] == pytest.approx(1.25) and doc["y"] == pytest.approx(3.75)
+    r = doc["ranges"]
+    assert r[0] == pytest.approx(1.95, abs=1e-6)
+    assert r[90] == pytest.approx(1.45, abs=1e-6)
+    assert r[180] == pytest.approx(2.05, abs=1e-6)
+    assert r[270] == pytest.approx(1.55, abs=1e-6)
+
+
+def test_scan_settings_apply(room_map, capsys):
+    code, out, _ = run(["scan", room_map, "--at", "1.2,3.7", "--json", "--set", "scan.n_beams=90",
+                        "--set", "scan.max_range_m=1.5"], capsys)
+    doc = json.loads(out)
+    assert doc["n_beams"] == 90 and len(doc["ranges"]) == 90 and max(doc["ranges"]) == pytest.approx(1.5)
+
+
+def test_features_json_names_values(room_map, capsys):
+    code, out, err = run(["features", room_map, "--at", "1.2,3.7", "--json"], capsys)
+    assert code == 0, err
+    doc = json.loads(out)
+    assert len(doc["names"]) == len(doc["values"]) == len(set(doc["names"]))
+    values = dict(zip(doc["names"], doc["values"]))
+    assert values["area"] == pytest.approx(4.0 * 3.0, rel=0.02)
+
+
+@pytest.mark.parametrize(
+    "argv, code, message",
+    [
+        (["scan", "{map}", "--at", "-0.95,2.05", "--json"], 1, r"is in cell \(row 33, col 0\), which is not free"),
+        (["scan", "{map}", "--at", "100,100"], 1, r"point \(100, 100\) is outside the map"),
+        (["scan", "{map}", "--at", "1;2"], 2, r"--at '1;2': expected X,Y"),
+        (["scan", "{map}"], 2, r"Missing option '--at'"),
+        (["info", "{dir}/missing.pgm"], 1, r"missing.pgm"),
+        (["info", "{map}", "--set", "scan.n_beams=0"], 1, r"scan.n_beams must be > 0"),
+        (["info", "{map}", "--bogus"], 2, r"No such option: --bogus"),
+        (["frobnicate"], 2, r"No such command 'frobnicate'"),
+    ],
+)
+def test_errors_are_one_line(room_map, capsys, argv, code, message):
+    import re
+
+    argv = [a.format(map=room_map, dir=room_map.parent) for a in argv]
+    got, out, err = run(argv, capsys)
+    assert got == code
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert re.search(message, lines[0]), lines[0]
+    assert "Traceback" not in err

@@ -1,0 +1,171 @@
+"""Training, the model file, and the build pipeline end to end on a small synthetic building."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from topomap.cli import main
+from topomap.config import load_config
+from topomap.errors import ModelError
+from topomap.grid import load_map
+from topomap.model import load_model, model_from_dict
+
+
+def test_model_round_trip_is_exact(tiny_model_path, tmp_path):
+    m = load_model(tiny_model_path)
+    again = tmp_path / "again.json"
+    again.write_bytes(m.to_bytes())
+    assert again.read_bytes() == tiny_model_path.read_bytes()
+    m2 = load_model(again)
+    X = np.random.default_rng(0).normal(size=(50, len(m.features.names))).astype(np.float32)
+    np.testing.assert_array_equal(m.histogram(X), m2.histogram(X))
+
+
+def test_model_contents(tiny_model_path):
+    m = load_model(tiny_model_path)
+    assert m.classes == ("room", "corridor", "doorway")
+    assert m.labels == ("room", "corridor", "doorway", "wall")
+    np.testing.assert_allclose(m.zbar.sum(axis=1), 1.0)
+    np.testing.assert_allclose(m.move.sum(axis=1), 1.0)
+    assert np.all(m.move > 0)
+    assert m.p_label.shape == (4,) and m.p_cond.shape == (4, 4)
+    # z̄(l) of each class puts most weight on that class for a sane classifier.
+    assert np.all(np.argmax(m.zbar, axis=1) == np.arange(3))
+    prov = m.provenance
+    assert prov["seed"] == 0 and len(prov["maps"]) == 2
+    assert sum(prov["samples"].values()) <= 3000
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda d: d.update(schema_version=99), r"schema version 99, this topomap reads version 1"),
+        (lambda d: d.pop("hmm"), r"missing field hmm"),
+        (lambda d: d["hmm"].update(move=[[1.0]]), r"hmm.move has shape \(1, 1\), expected \(3, 3\)"),
+        (lambda d: d["label_statistics"].update(labels=["a"]), r"classes followed by wall"),
+        (lambda d: d.update(format="other"), r"not a topomap model file"),
+        (lambda d: d["settings"]["scan"].pop("n_beams"), r"missing field settings.scan.n_beams"),
+        (lambda d: d.update(classes=["room", "room"]), r"at least two distinct names"),
+    ],
+)
+def test_tampered_model_fails_cleanly(tiny_model_path, edit, message):
+    d = json.loads(tiny_model_path.read_text())
+    edit(d)
+    with pytest.raises(ModelError, match=message):
+        model_from_dict(d, where="m.json")
+
+
+def test_model_refuses_other_scan_settings(tiny_model_path, building_dir):
+    from topomap.pipeline import build
+
+    m = load_model(tiny_model_path)
+    grid = load_map(building_dir / "synth_000.yaml")
+    with pytest.raises(ModelError, match=r"trained with scans of 360 beams"):
+        build(grid, m, load_config(None, ["scan.n_beams=180"]), where="x")
+    with pytest.raises(ModelError, match=r"gap_thresholds_m"):
+        build(grid, m, load_config(None, ["features.gap_thresholds_m=[1.0]"]), where="x")
+
+
+@pytest.fixture(scope="module")
+def built(tiny_model_path, building_dir):
+    from topomap.pipeline import build
+
+    grid = load_map(building_dir / "synth_000.yaml")
+    return grid, build(grid, load_model(tiny_model_path), load_config())
+
+
+def test_build_result_is_consistent(built):
+    grid, r = built
+    free = grid.free
+    for lab in (r.raw_labels, r.relaxed_labels, r.labels):
+        assert np.array_equal(lab >= 0, free)
+    np.testing.assert_allclose(r.z[free].sum(axis=1), 1.0, atol=1e-5)
+    G = r.graph
+    ids = r.regions.ids
+    assert G.number_of_nodes() == ids.max()
+    assert set(G.nodes) == set(range(1, ids.max() + 1))
+    for n, d in G.nodes(data=True):
+        assert d["n_cells"] == int((ids == n).sum())
+    assert sum(d["area_m2"] for _, d in G.nodes(data=True)) == pytest.approx(grid.free_area_m2, rel=1e-6)
+    assert G.graph["map"]["resolution"] == grid.resolution
+
+
+def test_relaxation_and_correction_agree_with_truth_more(built, building_dir):
+    """On the building the model was trained on, smoothing must not lose accuracy."""
+    from topomap.evaluate import label_rates
+    from topomap.legend import load_legend
+    from topomap.training import read_labelled_map
+
+    _, r = built
+    truth = read_labelled_map(building_dir / "synth_000_labels.png", load_legend(None)).labels
+    raw = label_rates(r.raw_labels, truth, n_classes=3).rate
+    final = label_rates(r.labels, truth, n_classes=3).rate
+    assert final >= raw - 0.01
+    assert final > 0.7
+
+
+def test_build_is_deterministic_across_threads(tiny_model_path, building_dir, tmp_path, capsys):
+    import numba
+
+    outs = []
+    before = numba.get_num_threads()
+    try:
+        for i, threads in enumerate((1, 2 if numba.config.NUMBA_NUM_THREADS >= 2 else 1)):
+            numba.set_num_threads(threads)
+            d = tmp_path / f"run{i}"
+            d.mkdir()
+            code = main(["build", str(building_dir / "synth_000.yaml"), "--model", str(tiny_model_path),
+                         "-o", str(d / "g.json"), "--segments", str(d / "s.png"), "--overlay", str(d / "o.png"),
+                         "--labels", str(d / "l.png"), "-q"])
+            assert code == 0, capsys.readouterr().err
+            outs.append({p.name: p.read_bytes() for p in d.iterdir()})
+    finally:
+        numba.set_num_threads(before)
+    assert outs[0] == outs[1]
+    assert set(outs[0]) == {"g.json", "s.png", "o.png", "l.png"}
+
+
+def test_build_cli_formats_overwrite_and_stdout(tiny_model_path, building_dir, tmp_path, capsys):
+    import networkx as nx
+
+    from topomap.graph import read_graphml
+
+    m = str(building_dir / "synth_000.yaml")
+    out = tmp_path / "g.graphml"
+    assert main(["build", m, "--model", str(tiny_model_path), "-o", str(out), "-q"]) == 0
+    G = read_graphml(out.read_bytes())
+    assert G.number_of_nodes() > 0
+    before = out.read_bytes()
+    capsys.readouterr()
+    assert main(["build", m, "--model", str(tiny_model_path), "-o", str(out), "-q"]) == 1
+    err = capsys.readouterr().err
+    assert "exists; pass --overwrite" in err and len(err.strip().splitlines()) == 1
+    assert out.read_bytes() == before
+    assert main(["build", m, "--model", str(tiny_model_path), "-o", "-", "--format", "geojson", "-q"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["type"] == "FeatureCollection" and doc["features"]
+    assert main(["build", m, "--model", str(tiny_model_path), "-o", "-", "--format", "json", "-q"]) == 0
+    G2 = nx.node_link_graph(json.loads(capsys.readouterr().out), edges="edges")
+    assert G2.number_of_nodes() == G.number_of_nodes()
+
+
+def test_build_batch_into_folder(tiny_model_path, building_dir, tmp_path, capsys):
+    out = tmp_path / "out"
+    maps = [str(building_dir / "synth_000.yaml"), str(building_dir / "synth_001.yaml")]
+    assert main(["build", *maps, "--model", str(tiny_model_path), "-o", str(out), "-q", "-j", "2"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["synth_000.graphml", "synth_001.graphml"]
+
+
+def test_train_cli_writes_a_loadable_model(building_dir, tmp_path, capsys):
+    out = tmp_path / "m.json"
+    code = main(["train", str(building_dir / "synth_000_labels.png"), "-o", str(out),
+                 "--set", "training.n_samples=1500", "--set", "boosting.n_rounds=5", "--set", "training.hmm_runs=50"])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert "order:" in err and "validation rate:" in err
+    m = load_model(out)
+    assert m.provenance["maps"][0]["name"] == "synth_000_labels.png"
+    assert m.provenance["maps"][0]["resolution_m"] == 0.1  # read from synth_000.yaml beside it

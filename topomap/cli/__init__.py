@@ -1,0 +1,73 @@
+"""The ``topomap`` command line (DESIGN §13).
+
+Every subcommand lives in its own module; this one assembles the typer app and runs it
+so that every failure is one line on stderr with exit code 1 (bad data) or 2 (usage).
+Heavy imports (numba kernels, networkx) happen inside the commands, so ``--help`` is quick.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+
+app = typer.Typer(
+    name="topomap",
+    help="Semantic topological maps from occupancy grids: place labels by AdaBoost over "
+    "simulated laser scans, relaxation, regions, and a graph.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    pretty_exceptions_show_locals=False,
+    rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+from topomap.cli import (  # noqa: E402  (the modules register their commands on ``app``)
+    build,
+    evaluate,
+    features,
+    info,
+    scan,
+    synth,
+    track,
+    train,
+)
+
+__all__ = ["app", "main", "build", "evaluate", "features", "info", "scan", "synth", "track", "train"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI on ``argv`` (default ``sys.argv[1:]``) and return the exit code."""
+    try:  # typer >= 0.20 carries its own copy of click
+        from typer._click.exceptions import ClickException
+    except ImportError:  # pragma: no cover - older typer on top of click
+        from click import ClickException
+
+    from topomap.errors import TopomapError
+
+    command = typer.main.get_command(app)
+    try:
+        result = command.main(args=argv, prog_name="topomap", standalone_mode=False)
+    except typer.Exit as exc:
+        return exc.exit_code
+    except ClickException as exc:  # usage errors: one line, exit 2
+        ctx = getattr(exc, "ctx", None)
+        where = f"{ctx.command_path}: " if ctx is not None else "topomap: "
+        print(f"{where}error: {exc.format_message()}", file=sys.stderr)
+        return 2
+    except typer.Abort:
+        print("topomap: aborted", file=sys.stderr)
+        return 130
+    except TopomapError as exc:
+        print(f"topomap: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("topomap: interrupted", file=sys.stderr)
+        return 130
+    return result if isinstance(result, int) else 0
+
+
+def console_main() -> None:
+    """Entry point of the ``topomap`` script."""
+    sys.exit(main())

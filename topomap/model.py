@@ -1,0 +1,227 @@
+"""The model file: everything training learned, as versioned JSON (DESIGN §6).
+
+Layout (schema version 1)::
+
+    {"format": "topomap-model", "schema_version": 1,
+     "classes": ["room", "corridor", "doorway"],
+     "settings": {"scan": {...}, "features": {...}, "unknown_blocks_beams": true},
+     "decision_list": {...},                       # boosting.DecisionList.to_dict()
+     "label_statistics": {"labels": [..., "wall"], "p": [L], "p_cond": [[L×L]]},
+     "hmm": {"zbar": [[K×K]], "move": [[K×K]], "stay": [[K×K]]},
+     "provenance": {...}}                          # maps, counts, rates, version, seed
+
+Loading validates every field and raises ModelError with the file and the problem.
+Never pickle.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from topomap.errors import ModelError, TopomapError
+
+FORMAT = "topomap-model"
+SCHEMA_VERSION = 1
+
+
+@dataclass(frozen=True, eq=False)
+class Model:
+    """A trained topomap model.
+
+    ``classes`` are in canonical order (the legend's); ``decision_list`` holds its own
+    decision order. ``p_label (L,)`` and ``p_cond (L, L)`` (``p_cond[l, l']`` =
+    p(l | l')) are over classes + wall; ``zbar (K, K)`` row l = mean histogram of class l;
+    ``move`` and ``stay`` are row-stochastic (K, K) transition matrices.
+    """
+
+    classes: tuple[str, ...]
+    scan: dict[str, Any]
+    features: Any  # topomap.features.FeatureSpec
+    unknown_blocks_beams: bool
+    decision_list: Any  # topomap.boosting.DecisionList
+    p_label: np.ndarray
+    p_cond: np.ndarray
+    zbar: np.ndarray
+    move: np.ndarray
+    stay: np.ndarray
+    provenance: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """Relaxation labels: the classes and wall."""
+        return (*self.classes, "wall")
+
+    def histogram(self, X: np.ndarray) -> np.ndarray:
+        """Class histograms z (N, K) in canonical class order (eq. 1.5)."""
+        return self.decision_list.histogram(X, classes=self.classes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "format": FORMAT,
+            "schema_version": SCHEMA_VERSION,
+            "classes": list(self.classes),
+            "settings": {
+                "scan": dict(self.scan),
+                "features": self.features.to_dict(),
+                "unknown_blocks_beams": bool(self.unknown_blocks_beams),
+            },
+            "decision_list": self.decision_list.to_dict(),
+            "label_statistics": {
+                "labels": list(self.labels),
+                "p": _floats(self.p_label),
+                "p_cond": _floats(self.p_cond),
+            },
+            "hmm": {"zbar": _floats(self.zbar), "move": _floats(self.move), "stay": _floats(self.stay)},
+            "provenance": self.provenance,
+        }
+
+    def to_bytes(self) -> bytes:
+        return (json.dumps(self.to_dict(), indent=1, sort_keys=True, allow_nan=False) + "\n").encode()
+
+    def check_settings(self, *, n_beams: int, max_range_m: float, features, unknown_blocks_beams: bool,
+                       where: str) -> None:
+        """Refuse to run with scan or feature settings other than the ones trained with."""
+        if int(self.scan["n_beams"]) != n_beams or float(self.scan["max_range_m"]) != max_range_m:
+            raise ModelError(
+                f"{where}: trained with scans of {self.scan['n_beams']} beams, max range "
+                f"{self.scan['max_range_m']} m, but the settings ask for {n_beams} beams, {max_range_m} m"
+            )
+        if bool(unknown_blocks_beams) != self.unknown_blocks_beams:
+            raise ModelError(
+                f"{where}: trained with map.unknown_blocks_beams={self.unknown_blocks_beams}, "
+                f"the settings say {unknown_blocks_beams}"
+            )
+        try:
+            self.features.check_compatible(features)
+        except TopomapError as exc:
+            raise ModelError(f"{where}: {exc}") from None
+
+
+def _floats(a) -> list:
+    return np.asarray(a, dtype=np.float64).tolist()
+
+
+def _need(d: dict, key: str, kind, where: str, ctx: str):
+    if not isinstance(d, dict):
+        raise ModelError(f"{where}: {ctx or 'the model'} must be an object")
+    if key not in d:
+        raise ModelError(f"{where}: missing field {ctx + '.' if ctx else ''}{key}")
+    value = d[key]
+    if kind is not None and (not isinstance(value, kind) or isinstance(value, bool) and kind is not bool):
+        raise ModelError(f"{where}: field {ctx + '.' if ctx else ''}{key} has the wrong type")
+    return value
+
+
+def _matrix(value, shape: tuple[int, ...], where: str, name: str, *, stochastic: bool = False) -> np.ndarray:
+    try:
+        a = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ModelError(f"{where}: {name} must be an array of numbers") from None
+    if a.shape != shape:
+        raise ModelError(f"{where}: {name} has shape {a.shape}, expected {shape}")
+    if not np.all(np.isfinite(a)) or np.any(a < 0):
+        raise ModelError(f"{where}: {name} must hold finite non-negative numbers")
+    if stochastic:
+        sums = a.sum(axis=-1)
+        if not np.allclose(sums, 1.0, atol=1e-6):
+            raise ModelError(f"{where}: the rows of {name} must sum to 1")
+    return a
+
+
+def model_from_dict(d: Any, *, where: str) -> Model:
+    """Validate a parsed model document and build the Model."""
+    from topomap.boosting import DecisionList
+    from topomap.features import FeatureSpec
+
+    if not isinstance(d, dict) or d.get("format") != FORMAT:
+        raise ModelError(f"{where}: not a topomap model file")
+    version = d.get("schema_version")
+    if version != SCHEMA_VERSION:
+        raise ModelError(
+            f"{where}: model schema version {version!r}, this topomap reads version {SCHEMA_VERSION}; "
+            f"retrain the model with this version"
+        )
+    classes = _need(d, "classes", list, where, "")
+    if len(classes) < 2 or not all(isinstance(c, str) and c for c in classes) or len(set(classes)) != len(classes):
+        raise ModelError(f"{where}: classes must be at least two distinct names")
+    if "wall" in classes:
+        raise ModelError(f"{where}: 'wall' cannot be a class")
+    k = len(classes)
+    settings = _need(d, "settings", dict, where, "")
+    scan = _need(settings, "scan", dict, where, "settings")
+    n_beams = _need(scan, "n_beams", int, where, "settings.scan")
+    max_range = _need(scan, "max_range_m", (int, float), where, "settings.scan")
+    if n_beams < 3 or not (isinstance(max_range, (int, float)) and math.isfinite(max_range) and max_range > 0):
+        raise ModelError(f"{where}: settings.scan must have n_beams >= 3 and max_range_m > 0")
+    ubb = _need(settings, "unknown_blocks_beams", bool, where, "settings")
+    try:
+        features = FeatureSpec.from_dict(_need(settings, "features", dict, where, "settings"))
+        dl = DecisionList.from_dict(_need(d, "decision_list", dict, where, ""))
+    except TopomapError as exc:
+        raise ModelError(f"{where}: {exc}") from None
+    if sorted(dl.classes) != sorted(classes):
+        raise ModelError(f"{where}: decision_list classes {list(dl.classes)} differ from classes {classes}")
+    n_features = len(features.names)
+    used = [int(f) for b in dl.boosts for f in np.asarray(b.feature).tolist()]
+    if any(f < 0 or f >= n_features for f in used):
+        raise ModelError(f"{where}: decision_list uses a feature index outside 0..{n_features - 1}")
+    stats = _need(d, "label_statistics", dict, where, "")
+    labels = _need(stats, "labels", list, where, "label_statistics")
+    if labels != [*classes, "wall"]:
+        raise ModelError(f"{where}: label_statistics.labels must be the classes followed by wall")
+    p = _matrix(stats.get("p"), (k + 1,), where, "label_statistics.p")
+    p_cond = _matrix(stats.get("p_cond"), (k + 1, k + 1), where, "label_statistics.p_cond")
+    hmm = _need(d, "hmm", dict, where, "")
+    zbar = _matrix(hmm.get("zbar"), (k, k), where, "hmm.zbar", stochastic=True)
+    move = _matrix(hmm.get("move"), (k, k), where, "hmm.move", stochastic=True)
+    stay = _matrix(hmm.get("stay"), (k, k), where, "hmm.stay", stochastic=True)
+    provenance = d.get("provenance", {})
+    if not isinstance(provenance, dict):
+        raise ModelError(f"{where}: provenance must be an object")
+    return Model(
+        classes=tuple(classes),
+        scan={"n_beams": int(n_beams), "max_range_m": float(max_range)},
+        features=features,
+        unknown_blocks_beams=ubb,
+        decision_list=dl,
+        p_label=p,
+        p_cond=p_cond,
+        zbar=zbar,
+        move=move,
+        stay=stay,
+        provenance=provenance,
+    )
+
+
+def load_model(path: str | Path | None = None) -> Model:
+    """Read and validate a model file; ``None`` loads the default model shipped with topomap."""
+    if path is None:
+        res = resources.files("topomap").joinpath("data/default_model.json")
+        where = "default model"
+        try:
+            text = res.read_text(encoding="utf-8")
+        except (OSError, FileNotFoundError):
+            raise ModelError("the default model is missing from the package; run `make model`") from None
+    else:
+        path = Path(path)
+        where = str(path)
+        if path.is_dir():
+            raise ModelError(f"{path}: is a folder, expected a model file")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise ModelError(f"{path}: model file does not exist") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ModelError(f"{path}: cannot read model ({exc.__class__.__name__})") from None
+    try:
+        doc = json.loads(text)
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise ModelError(f"{where}: not valid JSON ({getattr(exc, 'msg', 'too deeply nested')})") from None
+    return model_from_dict(doc, where=where)

@@ -1,0 +1,139 @@
+"""``build``: grid + model + settings → labels, regions and the topological graph.
+
+Chains the stages of DESIGN §2–§8 and does no I/O of its own. Scans are simulated,
+turned into features and classified block by block, so only the class histograms z
+(one small vector per free cell) are ever held for the whole map.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from topomap import __version__
+from topomap.config import Config
+from topomap.grid import Grid
+
+
+@dataclass(frozen=True, eq=False)
+class BuildResult:
+    """Everything ``build`` computed.
+
+    ``z (H, W, K) float32`` classifier histograms (0 off free cells); ``raw_labels``,
+    ``relaxed_labels``, ``labels`` (after correction) ``(H, W) int16`` with −1 off free
+    cells; ``regions`` the final regions; ``graph`` the networkx graph; ``seconds`` per stage.
+    """
+
+    z: np.ndarray
+    raw_labels: np.ndarray
+    relaxed_labels: np.ndarray
+    labels: np.ndarray
+    confidence: np.ndarray
+    regions: object
+    graph: object
+    relax_iterations: int
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+def classify_cells(grid: Grid, model, config: Config, *, progress: Callable[[float], None] | None = None) -> np.ndarray:
+    """Class histograms z (H, W, K) float32 for every free cell (eq. 1.5)."""
+    from topomap.features import compute_features
+    from topomap.raycast import iter_scan_blocks
+
+    free = grid.free
+    rows, cols = np.nonzero(free)
+    k = len(model.classes)
+    z = np.zeros((*free.shape, k), dtype=np.float32)
+    n = len(rows)
+    for start, ranges in iter_scan_blocks(
+        grid.blocking(unknown_blocks=config.map.unknown_blocks_beams), rows, cols,
+        resolution=grid.resolution, n_beams=config.scan.n_beams, max_range=config.scan.max_range_m,
+        block_size=config.scan.block_size,
+    ):
+        stop = start + len(ranges)
+        X = compute_features(ranges, spec=model.features)
+        z[rows[start:stop], cols[start:stop]] = model.histogram(X)
+        if progress is not None:
+            progress(stop / n)
+    return z
+
+
+def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, where: str = "map",
+          progress: Callable[[str, float], None] | None = None) -> BuildResult:
+    """Run the whole pipeline on one map."""
+    from topomap.features import spec_from_config
+    from topomap.graph import build_graph
+    from topomap.regions import correct_labels, find_regions
+    from topomap.relaxation import compatibilities, relax
+
+    model.check_settings(
+        n_beams=config.scan.n_beams, max_range_m=config.scan.max_range_m, features=spec_from_config(config),
+        unknown_blocks_beams=config.map.unknown_blocks_beams, where=where,
+    )
+    tell = progress or (lambda _stage, _frac: None)
+    seconds = {}
+    free = grid.free
+    t = time.perf_counter()
+    z = classify_cells(grid, model, config, progress=lambda f: tell("classify", f))
+    seconds["classify"] = time.perf_counter() - t
+    raw = np.where(free, np.argmax(z, axis=2), -1).astype(np.int16)
+
+    t = time.perf_counter()
+    R = compatibilities(model.p_label, model.p_cond)
+    res = relax(z, free, R, n_iter=config.relaxation.iterations, tol=config.relaxation.tolerance)
+    p, iterations = res.p, res.n_iter
+    k = len(model.classes)
+    # The wall label never wins on a free cell: argmax over the classes only.
+    relaxed = np.where(free, np.argmax(p[..., :k], axis=2), -1).astype(np.int16)
+    seconds["relax"] = time.perf_counter() - t
+    tell("relax", 1.0)
+
+    t = time.perf_counter()
+    labels = correct_labels(
+        relaxed, classes=model.classes, resolution=grid.resolution,
+        min_room_area_m2=config.regions.min_room_area_m2, min_door_area_m2=config.regions.min_door_area_m2,
+    ).astype(np.int16)
+    regions = find_regions(labels)
+    pk = p[..., :k]
+    conf = np.where(free, np.take_along_axis(pk, np.clip(labels, 0, None)[..., None].astype(np.intp), axis=2)[..., 0], 0.0)
+    seconds["regions"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    graph = build_graph(
+        regions, labels, classes=model.classes, confidence=conf, resolution=grid.resolution,
+        to_world=grid.cell_to_world, doors_as_edges=doors_as_edges,
+        graph_attrs=graph_attributes(grid, model, config, doors_as_edges=doors_as_edges),
+    )
+    seconds["graph"] = time.perf_counter() - t
+    tell("graph", 1.0)
+    return BuildResult(z, raw, relaxed, labels, conf, regions, graph, iterations, seconds)
+
+
+def graph_attributes(grid: Grid, model, config: Config, *, doors_as_edges: bool) -> dict:
+    """Graph-level metadata: the map, the model, the settings, the version (DESIGN §10)."""
+    meta = grid.meta
+    prov = model.provenance or {}
+    return {
+        "topomap_version": __version__,
+        "map": {
+            "source": meta.source.name,
+            "image": meta.image.name,
+            "width": int(grid.shape[1]),
+            "height": int(grid.shape[0]),
+            "resolution": float(grid.resolution),
+            "origin": [float(v) for v in grid.origin],
+            "frame": "map",
+        },
+        "model": {
+            "classes": list(model.classes),
+            "order": list(model.decision_list.classes),
+            "topomap_version": prov.get("topomap_version"),
+            "maps": [m.get("name") for m in prov.get("maps", [])],
+            "seed": prov.get("seed"),
+        },
+        "settings": config.to_dict(),
+        "doors_as_edges": bool(doors_as_edges),
+    }

@@ -1,0 +1,609 @@
+"""Simulated 360° laser scans on an occupancy grid (DESIGN.md §2).
+
+At the centre of a free cell, beam ``k`` of ``n_beams`` leaves at angle
+``2πk / n_beams`` counter-clockwise from +x (x = increasing column, y = up =
+decreasing row). Its range is the **exact** Euclidean distance from the cell centre
+to the first point of the ray that lies in a blocking cell, capped at ``max_range``.
+Cells outside the map count as blocking, so a ray that leaves the map stops at the
+border edge.
+
+Geometry and tie rule
+---------------------
+Cell ``(r, c)`` is the *closed* unit square ``[c, c + 1] × [r, r + 1]`` (in cells),
+and a ray is stopped by the first blocking closed square it touches. Consequences:
+
+* **Exact grid corners block.** A ray through a grid corner touches all cells that
+  meet at that corner; if any of the cells beyond the corner (the two side
+  neighbours or the diagonal one) is blocking, the range is the distance to the
+  corner. A ray never slips through two blocking cells that touch only at a corner,
+  so an 8-connected staircase wall stops 45° beams as it stops every other beam.
+  From a cell centre this happens only for the diagonal beams (angles that are odd
+  multiples of 45°, i.e. ``8k % n_beams == 0`` and ``4k % n_beams != 0``): the
+  tangent of any other rational multiple of π is irrational, so no other beam hits
+  a lattice corner exactly.
+* **Beams along the axes** (``4k % n_beams == 0``) run through the middle of a row
+  or column of cells, never along a grid line (cell centres lie on half-integers),
+  so they need no tie rule; their direction is set to exactly (±1, 0) / (0, ±1).
+  Diagonal beams get exactly equal components (√½), so that the x and y crossing
+  distances tie exactly in floating point rather than by the accident of
+  ``cos(π/4) != sin(π/4)`` in float64.
+* The crossing distances are computed as ``(i + 0.5) / |dx|`` and
+  ``(j + 0.5) / |dy|`` (cells); the reference caster in ``tests/naive_raycast.py``
+  uses the same expressions, so both order near-ties identically.
+
+Algorithm
+---------
+Every ray starts at a cell centre, so for beam ``k`` the sequence of cells it enters
+(offsets ``(dr, dc)`` from the start cell) and their entry distances are the same for
+every start cell. These *templates* are computed once per call (a grid traversal up to
+``max_range`` or the map diagonal); walking a ray is then a table look-up
+``blocking[start + offset_j]``. The walk is accelerated by sphere tracing on the
+Euclidean distance transform: a free cell whose centre is ``D`` cells from the nearest
+blocking cell centre has every point of its closed square at least ``D − √2`` cells from
+any blocking square, so all template entries entered before ``t_j + D − √2`` are free and
+are skipped through a per-beam table from distance to template index. The skip is
+conservative (it may stop early, never late), so the last cells before a wall are still
+visited one by one and the result stays exact. The map is padded with a ring of
+blocking cells; that is exactly the border rule and makes the border test free.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import numpy as np
+from numba import njit, prange
+from scipy import ndimage
+
+from topomap.errors import ConfigError, TopomapError
+
+__all__ = ["scan_angles", "cast_scans", "iter_scan_blocks"]
+
+#: Look-up bins per cell of ray length for the distance → template index table.
+_BINS_PER_CELL = 4
+#: Safety margin (cells) subtracted from every clearance: covers float rounding in the
+#: distance transform and the float32 storage of clearances.
+_CLEARANCE_EPS = 1e-4
+#: Start cells per parallel task of the kernel.
+_CHUNK = 256
+_HALF_SQRT2 = math.sqrt(0.5)
+
+
+def scan_angles(n_beams: int) -> np.ndarray:
+    """Beam angles of a simulated scan.
+
+    Parameters
+    ----------
+    n_beams : int
+        Number of beams, >= 1.
+
+    Returns
+    -------
+    angles : (n_beams,) ndarray of float64
+        ``2πk / n_beams`` radians, counter-clockwise from +x (x = column direction,
+        y = up = decreasing row).
+    """
+    n_beams = _check_n_beams(n_beams)
+    return 2.0 * np.pi * np.arange(n_beams, dtype=np.float64) / n_beams
+
+
+def _beam_directions(n_beams: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unit directions (dx, dy) of the beams, dy pointing up (= decreasing row).
+
+    Axis beams are exactly (±1, 0) / (0, ±1); diagonal beams have |dx| == |dy| == √½
+    exactly, so their corner crossings tie exactly (see the module docstring).
+    """
+    k = np.arange(n_beams)
+    angles = 2.0 * np.pi * k / n_beams
+    dx = np.cos(angles)
+    dy = np.sin(angles)
+    axis = (4 * k) % n_beams == 0
+    diag = ((8 * k) % n_beams == 0) & ~axis
+    dx[axis] = np.round(dx[axis])
+    dy[axis] = np.round(dy[axis])
+    dx[diag] = np.copysign(_HALF_SQRT2, dx[diag])
+    dy[diag] = np.copysign(_HALF_SQRT2, dy[diag])
+    return dx, dy
+
+
+@njit(cache=True)
+def _trace_templates(adx, ady, sx, sy, t_cap, max_len, off_r, off_c, entry_t, lengths):
+    """Cells entered by each beam from the centre of cell (0, 0), in order.
+
+    For beam k, entry j is the cell ``(off_r[k, j], off_c[k, j])`` (row, column offset)
+    first touched at ``entry_t[k, j]`` cells from the start centre. At an exact grid
+    corner the two side cells and the diagonal cell are all entered at the corner
+    distance (tie rule: corners block). Entries stop at the first one beyond
+    ``t_cap``; ``lengths[k]`` is the number written, the rest is left as is.
+    """
+    n_beams = adx.shape[0]
+    inf = np.inf
+    for k in range(n_beams):
+        ax = adx[k]
+        ay = ady[k]
+        stc = sx[k]
+        str_ = sy[k]
+        r = 0
+        c = 0
+        i = 0
+        j = 0
+        n = 0
+        while n < max_len - 3:
+            tx = (i + 0.5) / ax if ax > 0.0 else inf
+            ty = (j + 0.5) / ay if ay > 0.0 else inf
+            if tx < ty:
+                c += stc
+                i += 1
+                off_r[k, n] = r
+                off_c[k, n] = c
+                entry_t[k, n] = tx
+                n += 1
+                t = tx
+            elif ty < tx:
+                r += str_
+                j += 1
+                off_r[k, n] = r
+                off_c[k, n] = c
+                entry_t[k, n] = ty
+                n += 1
+                t = ty
+            else:
+                # exact corner: both side neighbours and the diagonal cell
+                off_r[k, n] = r
+                off_c[k, n] = c + stc
+                entry_t[k, n] = tx
+                off_r[k, n + 1] = r + str_
+                off_c[k, n + 1] = c
+                entry_t[k, n + 1] = tx
+                r += str_
+                c += stc
+                i += 1
+                j += 1
+                off_r[k, n + 2] = r
+                off_c[k, n + 2] = c
+                entry_t[k, n + 2] = tx
+                n += 3
+                t = tx
+            if t > t_cap:
+                break
+        lengths[k] = n
+
+
+@njit(cache=True, parallel=True)
+def _cast_rays(clearance, starts, start_bin, offsets, entry_bin, entry_t, lut, lut_off, lut_bin,
+               last, resolution, max_range, out, chunk):
+    """Exact ranges of all beams from a block of start cells (sphere-traced template walk).
+
+    All distances inside are in *bins* of ``1 / _BINS_PER_CELL`` cells, except ``entry_t``.
+
+    Parameters
+    ----------
+    clearance : (Hp * Wp,) int16
+        Padded grid, flattened: -1 for blocking cells, otherwise the number of whole
+        bins every point of the cell's closed square is away from every blocking square.
+    starts : (N,) int64
+        Flat indices of the start cells in the padded grid.
+    start_bin : (N,) int64
+        Whole bins of free distance around each start cell centre.
+    offsets, entry_bin : (n_beams, L) int32
+        Flat index offset and ``floor(entry_t · bins_per_cell)`` of template entry j of beam k.
+    entry_t : (n_beams, L) float64
+        Entry distance (cells) of template entry j; the sentinel at ``last[k]`` holds the cap.
+    lut : (n_beams, B) int32
+        ``lut[k, b]`` = first template index j with ``entry_t[k, j] >= b / bins_per_cell``,
+        at most ``last[k]``; ``lut_off`` / ``lut_bin`` hold that entry's offset and bin.
+    last : (n_beams,) int64
+        Index of beam k's sentinel (first entry at or beyond the cap).
+    out : (N, n_beams) float64
+        Ranges in metres, ``min(t · resolution, max_range)``.
+    chunk : int
+        Start cells per parallel task.
+    """
+    n = starts.shape[0]
+    n_beams = offsets.shape[0]
+    b_last = lut.shape[1] - 1
+    n_chunks = (n + chunk - 1) // chunk
+    for ci in prange(n_chunks):
+        begin = ci * chunk
+        stop = min(n, begin + chunk)
+        for k in range(n_beams):
+            # one beam over the chunk: its template and table rows stay in L1
+            last_k = last[k]
+            off_k = offsets[k]
+            bin_k = entry_bin[k]
+            entry_k = entry_t[k]
+            lut_k = lut[k]
+            lut_off_k = lut_off[k]
+            lut_bin_k = lut_bin[k]
+            # Four start cells walk in lockstep: their dependency chains (load offset ->
+            # load clearance -> load table) overlap instead of waiting on each other.
+            for i in range(begin, stop, 4):
+                i0 = i + 0 if i + 0 < stop else i
+                s0 = starts[i0]
+                j0 = lut_k[start_bin[i0]]
+                o0 = lut_off_k[start_bin[i0]]
+                n0 = lut_bin_k[start_bin[i0]]
+                d0 = False
+                i1 = i + 1 if i + 1 < stop else i
+                s1 = starts[i1]
+                j1 = lut_k[start_bin[i1]]
+                o1 = lut_off_k[start_bin[i1]]
+                n1 = lut_bin_k[start_bin[i1]]
+                d1 = False
+                i2 = i + 2 if i + 2 < stop else i
+                s2 = starts[i2]
+                j2 = lut_k[start_bin[i2]]
+                o2 = lut_off_k[start_bin[i2]]
+                n2 = lut_bin_k[start_bin[i2]]
+                d2 = False
+                i3 = i + 3 if i + 3 < stop else i
+                s3 = starts[i3]
+                j3 = lut_k[start_bin[i3]]
+                o3 = lut_off_k[start_bin[i3]]
+                n3 = lut_bin_k[start_bin[i3]]
+                d3 = False
+                while True:
+                    if not d0:
+                        v = clearance[s0 + o0]
+                        if v < 0 or j0 >= last_k:
+                            d0 = True
+                        else:
+                            b = min(n0 + v, b_last)
+                            j_far = lut_k[b]
+                            o_far = lut_off_k[b]
+                            n_far = lut_bin_k[b]
+                            j_step = j0 + 1
+                            o_step = off_k[j_step]
+                            n_step = bin_k[j_step]
+                            far = j_far > j0
+                            j0 = j_far if far else j_step
+                            o0 = o_far if far else o_step
+                            n0 = n_far if far else n_step
+                    if not d1:
+                        v = clearance[s1 + o1]
+                        if v < 0 or j1 >= last_k:
+                            d1 = True
+                        else:
+                            b = min(n1 + v, b_last)
+                            j_far = lut_k[b]
+                            o_far = lut_off_k[b]
+                            n_far = lut_bin_k[b]
+                            j_step = j1 + 1
+                            o_step = off_k[j_step]
+                            n_step = bin_k[j_step]
+                            far = j_far > j1
+                            j1 = j_far if far else j_step
+                            o1 = o_far if far else o_step
+                            n1 = n_far if far else n_step
+                    if not d2:
+                        v = clearance[s2 + o2]
+                        if v < 0 or j2 >= last_k:
+                            d2 = True
+                        else:
+                            b = min(n2 + v, b_last)
+                            j_far = lut_k[b]
+                            o_far = lut_off_k[b]
+                            n_far = lut_bin_k[b]
+                            j_step = j2 + 1
+                            o_step = off_k[j_step]
+                            n_step = bin_k[j_step]
+                            far = j_far > j2
+                            j2 = j_far if far else j_step
+                            o2 = o_far if far else o_step
+                            n2 = n_far if far else n_step
+                    if not d3:
+                        v = clearance[s3 + o3]
+                        if v < 0 or j3 >= last_k:
+                            d3 = True
+                        else:
+                            b = min(n3 + v, b_last)
+                            j_far = lut_k[b]
+                            o_far = lut_off_k[b]
+                            n_far = lut_bin_k[b]
+                            j_step = j3 + 1
+                            o_step = off_k[j_step]
+                            n_step = bin_k[j_step]
+                            far = j_far > j3
+                            j3 = j_far if far else j_step
+                            o3 = o_far if far else o_step
+                            n3 = n_far if far else n_step
+                    if d0 and d1 and d2 and d3:
+                        break
+                t = entry_k[j0] * resolution
+                out[i0, k] = t if t < max_range else max_range
+                t = entry_k[j1] * resolution
+                out[i1, k] = t if t < max_range else max_range
+                t = entry_k[j2] * resolution
+                out[i2, k] = t if t < max_range else max_range
+                t = entry_k[j3] * resolution
+                out[i3, k] = t if t < max_range else max_range
+
+
+class _Prepared:
+    """Everything computed once per call: padded clearance grid, templates, tables."""
+
+    def __init__(self, blocking, resolution, n_beams, max_range):
+        h, w = blocking.shape
+        hp, wp = h + 2, w + 2
+        self.wp = wp
+        padded = np.ones((hp, wp), dtype=bool)
+        padded[1:-1, 1:-1] = blocking      # the ring of blocking cells is the map border
+        # Distance between the closed squares of a free cell and of the nearest blocking
+        # cell = distance from the cell centre to the nearest centre of a cell within
+        # chessboard distance 1 of a blocking cell (the nearest point of an integer box
+        # to an integer point is an integer point), hence the EDT of the 3 x 3 dilation.
+        near = ndimage.binary_dilation(padded, structure=np.ones((3, 3), dtype=bool))
+        square_clr = ndimage.distance_transform_edt(~near)
+        S = _BINS_PER_CELL
+        clr = np.floor((square_clr - _CLEARANCE_EPS) * S)
+        clr = np.clip(clr, 0, np.iinfo(np.int16).max - 1).astype(np.int16)
+        clr[padded] = -1
+        self.clearance = clr.ravel()
+        # From the centre itself the free distance is at least the square clearance + ½.
+        self.start_clearance = (square_clr + 0.5 - _CLEARANCE_EPS).ravel()
+
+        diag = math.hypot(hp, wp) + 2.0
+        t_cap = min(max_range / resolution, diag)
+        dx, dy = _beam_directions(n_beams)
+        adx = np.abs(dx)
+        ady = np.abs(dy)
+        sx = np.where(dx < 0, -1, 1).astype(np.int64)
+        sy = np.where(dy > 0, -1, 1).astype(np.int64)  # up = decreasing row
+        # crossings up to t: <= t·|dx| + t·|dy| + 2, a corner adds one more entry
+        max_len = int(math.ceil(t_cap * (float(np.max(adx + ady)) + 1.0))) + 8
+        off_r = np.zeros((n_beams, max_len + 1), dtype=np.int64)
+        off_c = np.zeros((n_beams, max_len + 1), dtype=np.int64)
+        entry_t = np.full((n_beams, max_len + 1), t_cap, dtype=np.float64)
+        lengths = np.zeros(n_beams, dtype=np.int64)
+        _trace_templates(adx, ady, sx, sy, t_cap, max_len, off_r, off_c, entry_t, lengths)
+        if not np.all(entry_t[np.arange(n_beams), lengths - 1] > t_cap):  # pragma: no cover
+            raise AssertionError("raycast: template buffer too short")
+        # entries beyond the cap (a suffix of each row) become sentinels: t = cap and
+        # offset 0, the start cell itself, which is free
+        beyond = entry_t > t_cap
+        entry_t[beyond] = t_cap
+        off_r[beyond] = 0
+        off_c[beyond] = 0
+        last = np.array([np.searchsorted(entry_t[k], t_cap, side="left")
+                         for k in range(n_beams)], dtype=np.int64)
+        offsets = (off_r * wp + off_c).astype(np.int32)
+        entry_bin = np.floor(entry_t * S).astype(np.int32)
+        n_bins = int(t_cap * S) + 2
+        bounds = np.arange(n_bins, dtype=np.float64) / S
+        lut = np.empty((n_beams, n_bins), dtype=np.int32)
+        for k in range(n_beams):
+            lut[k] = np.minimum(np.searchsorted(entry_t[k], bounds, side="left"), last[k])
+        self.offsets = offsets
+        self.entry_bin = entry_bin
+        self.entry_t = entry_t
+        self.last = last
+        self.lut = lut
+        self.lut_off = np.ascontiguousarray(np.take_along_axis(offsets, lut, axis=1))
+        self.lut_bin = np.ascontiguousarray(np.take_along_axis(entry_bin, lut, axis=1))
+        self.n_bins = n_bins
+        self.resolution = float(resolution)
+        self.max_range = float(max_range)
+
+    def cast(self, rows, cols, out):
+        starts = (rows.astype(np.int64) + 1) * self.wp + (cols.astype(np.int64) + 1)
+        start_bin = np.floor(self.start_clearance[starts] * _BINS_PER_CELL).astype(np.int64)
+        np.clip(start_bin, 0, self.n_bins - 1, out=start_bin)
+        _cast_rays(self.clearance, starts, start_bin, self.offsets, self.entry_bin, self.entry_t,
+                   self.lut, self.lut_off, self.lut_bin, self.last, self.resolution,
+                   self.max_range, out, _CHUNK)
+
+
+def _check_n_beams(n_beams) -> int:
+    if isinstance(n_beams, (bool, np.bool_)) or not isinstance(n_beams, (int, np.integer)):
+        raise ConfigError(f"raycast: n_beams must be an integer >= 1, got {n_beams!r}")
+    if n_beams < 1:
+        raise ConfigError(f"raycast: n_beams must be an integer >= 1, got {n_beams}")
+    return int(n_beams)
+
+
+def _check_positive(name: str, value, unit: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"raycast: {name} must be a positive number of {unit}, "
+                          f"got {value!r}") from None
+    if not (math.isfinite(v) and v > 0.0):
+        raise ConfigError(f"raycast: {name} must be a positive finite number of {unit}, "
+                          f"got {value!r}")
+    return v
+
+
+def _validate(blocking, rows, cols, resolution, n_beams, max_range, noise_std):
+    blocking = np.asarray(blocking)
+    if blocking.ndim != 2:
+        raise ValueError(f"raycast: blocking must be a 2-D (H, W) bool array, "
+                         f"got shape {blocking.shape}")
+    if blocking.dtype != np.bool_:
+        raise ValueError(f"raycast: blocking must have dtype bool, got {blocking.dtype}")
+    rows = np.asarray(rows)
+    cols = np.asarray(cols)
+    for name, a in (("rows", rows), ("cols", cols)):
+        if a.ndim != 1:
+            raise ValueError(f"raycast: {name} must be a 1-D integer array, got shape {a.shape}")
+        if a.size and not np.issubdtype(a.dtype, np.integer):
+            raise ValueError(f"raycast: {name} must have an integer dtype, got {a.dtype}")
+    if rows.shape != cols.shape:
+        raise ValueError(f"raycast: rows and cols must have the same length, "
+                         f"got {rows.shape[0]} and {cols.shape[0]}")
+    rows = rows.astype(np.int64)
+    cols = cols.astype(np.int64)
+    h, w = blocking.shape
+    outside = (rows < 0) | (rows >= h) | (cols < 0) | (cols >= w)
+    if np.any(outside):
+        i = int(np.argmax(outside))
+        raise TopomapError(f"raycast: scan position (row {rows[i]}, col {cols[i]}) is outside "
+                           f"the {h} x {w} map")
+    if rows.size:
+        bad = blocking[rows, cols]
+        if np.any(bad):
+            i = int(np.argmax(bad))
+            raise TopomapError(f"raycast: scan position (row {rows[i]}, col {cols[i]}) is not a "
+                               f"free cell ({int(bad.sum())} of {rows.size} positions are "
+                               f"occupied or unknown)")
+    resolution = _check_positive("resolution", resolution, "metres per cell")
+    n_beams = _check_n_beams(n_beams)
+    max_range = _check_positive("max_range", max_range, "metres")
+    try:
+        noise_std = float(noise_std)
+    except (TypeError, ValueError):
+        raise ConfigError(f"raycast: noise_std must be a number of metres >= 0, "
+                          f"got {noise_std!r}") from None
+    if not (math.isfinite(noise_std) and noise_std >= 0.0):
+        raise ConfigError(f"raycast: noise_std must be a finite number of metres >= 0, "
+                          f"got {noise_std!r}")
+    return blocking, rows, cols, resolution, n_beams, max_range, noise_std
+
+
+def _make_rng(rng) -> np.random.Generator:
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if rng is None or isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
+        return np.random.default_rng(rng)
+    raise ValueError(f"raycast: rng must be a numpy Generator, an int seed or None, "
+                     f"got {type(rng).__name__}")
+
+
+def _add_noise(ranges, noise_std, max_range, gen):
+    ranges += gen.normal(0.0, noise_std, size=ranges.shape)
+    np.clip(ranges, 0.0, max_range, out=ranges)
+
+
+def iter_scan_blocks(blocking, rows, cols, *, resolution, n_beams=360, max_range=30.0,
+                     block_size=16384, noise_std=0.0, rng=None
+                     ) -> Iterator[tuple[int, np.ndarray]]:
+    """Simulated scans from many cells, one block of cells at a time.
+
+    Memory stays bounded by ``block_size × n_beams`` ranges plus the per-call tables
+    (templates, distance transform), which are computed once, before the first block.
+
+    Parameters
+    ----------
+    blocking : (H, W) ndarray of bool
+        True where a cell stops beams (occupied or unknown). Not modified.
+    rows, cols : (N,) ndarray of int
+        Start cells; each must be inside the map and not blocking.
+    resolution : float
+        Metres per cell.
+    n_beams : int, optional
+        Beams per scan, beam k at ``2πk / n_beams`` counter-clockwise from +x.
+    max_range : float, optional
+        Range cap in metres.
+    block_size : int, optional
+        Cells per block.
+    noise_std : float, optional
+        Standard deviation (metres) of Gaussian range noise; ranges are then clipped
+        to ``[0, max_range]``. 0 gives exact ranges.
+    rng : numpy.random.Generator or int or None, optional
+        Source of the noise (a seed gives reproducible noise). Drawn block after block,
+        so the concatenated blocks equal :func:`cast_scans` with the same seed.
+
+    Yields
+    ------
+    start : int
+        Index into ``rows``/``cols`` of the block's first cell.
+    ranges : (n, n_beams) ndarray of float64
+        Ranges in metres of cells ``start … start + n − 1`` (a new array per block).
+
+    Raises
+    ------
+    TopomapError
+        A start cell is outside the map or blocking.
+    ConfigError
+        A setting (resolution, n_beams, max_range, noise_std) is out of range.
+    ValueError
+        Arrays of the wrong shape or dtype.
+    """
+    blocking, rows, cols, resolution, n_beams, max_range, noise_std = _validate(
+        blocking, rows, cols, resolution, n_beams, max_range, noise_std)
+    if isinstance(block_size, bool) or not isinstance(block_size, (int, np.integer)) \
+            or block_size < 1:
+        raise ConfigError(f"raycast: block_size must be an integer >= 1, got {block_size!r}")
+    gen = _make_rng(rng) if noise_std > 0.0 else None
+    return _iter_blocks(blocking, rows, cols, resolution, n_beams, max_range, int(block_size),
+                        noise_std, gen)
+
+
+def _iter_blocks(blocking, rows, cols, resolution, n_beams, max_range, block_size, noise_std,
+                 gen):
+    # A generator body: validation above runs eagerly, the work here lazily.
+    n = rows.shape[0]
+    if n == 0:
+        return
+    prep = _Prepared(blocking, resolution, n_beams, max_range)
+    for start in range(0, n, block_size):
+        stop = min(start + block_size, n)
+        out = np.empty((stop - start, n_beams), dtype=np.float64)
+        prep.cast(rows[start:stop], cols[start:stop], out)
+        if gen is not None:
+            _add_noise(out, noise_std, max_range, gen)
+        yield start, out
+
+
+def cast_scans(blocking, rows, cols, *, resolution, n_beams=360, max_range=30.0,
+               noise_std=0.0, rng=None) -> np.ndarray:
+    """Simulated 360° scans from the centres of the given free cells (DESIGN.md §2).
+
+    Parameters
+    ----------
+    blocking : (H, W) ndarray of bool
+        True where a cell stops beams (occupied or unknown). Not modified.
+    rows, cols : (N,) ndarray of int
+        Start cells (row 0 = top of the map); each must be inside the map and free.
+    resolution : float
+        Metres per cell.
+    n_beams : int, optional
+        Beams per scan; beam k at ``2πk / n_beams`` counter-clockwise from +x
+        (x = increasing column, y = up = decreasing row), see :func:`scan_angles`.
+    max_range : float, optional
+        Range cap in metres.
+    noise_std : float, optional
+        Standard deviation (metres) of Gaussian range noise, clipped to
+        ``[0, max_range]``; 0 (default) gives exact ranges.
+    rng : numpy.random.Generator or int or None, optional
+        Source of the noise; an int seed gives reproducible noise.
+
+    Returns
+    -------
+    ranges : (N, n_beams) ndarray of float64
+        Metres from the cell centre to where each ray first touches a blocking cell
+        (closed squares: exact grid corners block) or the map border, at most
+        ``max_range``.
+
+    Raises
+    ------
+    TopomapError
+        A start cell is outside the map or blocking.
+    ConfigError
+        A setting is out of range.
+    ValueError
+        Arrays of the wrong shape or dtype.
+
+    Notes
+    -----
+    For many cells (a whole map) use :func:`iter_scan_blocks`, which never holds all
+    scans at once.
+    """
+    blocking, rows, cols, resolution, n_beams, max_range, noise_std = _validate(
+        blocking, rows, cols, resolution, n_beams, max_range, noise_std)
+    gen = _make_rng(rng) if noise_std > 0.0 else None
+    n = rows.shape[0]
+    out = np.empty((n, n_beams), dtype=np.float64)
+    if n == 0:
+        return out
+    prep = _Prepared(blocking, resolution, n_beams, max_range)
+    block = 16384
+    for start in range(0, n, block):
+        stop = min(start + block, n)
+        prep.cast(rows[start:stop], cols[start:stop], out[start:stop])
+    if gen is not None:
+        # same draw order as iter_scan_blocks (one normal() per block of 16384 rows)
+        for start in range(0, n, block):
+            stop = min(start + block, n)
+            _add_noise(out[start:stop], noise_std, max_range, gen)
+    return out

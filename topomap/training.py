@@ -1,0 +1,227 @@
+"""Labelled maps → samples → a model (DESIGN §6, §9).
+
+A labelled map is an image whose free space is painted per class (the legend decides)
+and whose walls are the legend's ``wall`` colour. Every sample's scan is simulated in its
+own labelled map: cells of any class are free, everything else blocks beams. Besides the
+decision list, training records what relaxation needs (label statistics over 8-neighbour
+pairs) and what the HMM needs (z̄(l) and the Move transitions).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from topomap import __version__
+from topomap.config import Config
+from topomap.errors import LabelError, MapError
+from topomap.legend import Legend
+
+DEFAULT_RESOLUTION = 0.05
+
+
+@dataclass(frozen=True, eq=False)
+class LabelledMap:
+    """``labels (H, W) int16``: class index per free cell, −1 for walls/outside."""
+
+    name: str
+    path: Path
+    labels: np.ndarray
+    resolution: float
+    resolution_source: str
+
+    @property
+    def free(self) -> np.ndarray:
+        return self.labels >= 0
+
+
+def _sidecar_resolution(path: Path) -> tuple[float | None, str]:
+    """Resolution from ``<stem>.yaml`` or, for ``X_labels.png``, ``X.yaml``."""
+    from topomap.grid import read_map_yaml
+
+    stems = [path.stem]
+    if path.stem.endswith("_labels"):
+        stems.append(path.stem[: -len("_labels")])
+    for stem in stems:
+        candidate = path.with_name(stem + ".yaml")
+        if candidate.is_file():
+            return read_map_yaml(candidate).resolution, str(candidate)
+    return None, ""
+
+
+def read_labelled_map(path: str | Path, legend: Legend, *, resolution: float | None = None,
+                      max_cells: int = 50_000_000) -> LabelledMap:
+    """Read a labelled image with ``legend``; every class must appear at least once."""
+    from PIL import Image
+
+    path = Path(path)
+    if path.is_dir():
+        raise LabelError(f"{path}: is a folder, expected a labelled image")
+    if not path.exists():
+        raise LabelError(f"{path}: labelled map does not exist")
+    try:
+        with Image.open(path) as im:
+            w, h = im.size
+            if w * h > max_cells:
+                raise LabelError(f"{path}: {w} × {h} = {w * h} cells is above the limit of {max_cells} (map.max_cells)")
+            if im.mode in ("I", "I;16", "I;16B", "I;16L", "F"):
+                raise LabelError(f"{path}: {im.mode} images are not supported; save labels as 8-bit grey or RGB")
+            rgb = np.asarray(im.convert("RGB"))
+    except LabelError:
+        raise
+    except Exception as exc:  # PIL raises many kinds for broken files
+        raise LabelError(f"{path}: cannot read image ({exc.__class__.__name__}: {exc})") from None
+    labels = legend.classify(rgb, where=str(path))
+    counts = np.bincount(labels[labels >= 0].ravel(), minlength=len(legend.classes))
+    missing = [c for c, n in zip(legend.classes, counts) if n == 0]
+    if missing:
+        raise LabelError(f"{path}: no cells of class {', '.join(missing)} (legend {legend.source})")
+    source = "--resolution"
+    if resolution is None:
+        try:
+            resolution, source = _sidecar_resolution(path)
+        except MapError as exc:
+            raise LabelError(str(exc)) from None
+        if resolution is None:
+            resolution, source = DEFAULT_RESOLUTION, "default"
+    return LabelledMap(path.stem, path, labels.astype(np.int16), float(resolution), source)
+
+
+def stratified_samples(maps: list[LabelledMap], n_classes: int, n_samples: int,
+                       rng: np.random.Generator) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Pick about ``n_samples / n_classes`` cells of each class over all maps.
+
+    Returns per map ``(rows, cols, classes)``, sorted by cell index so that scans of one
+    map are simulated in memory order.
+    """
+    quota = max(1, n_samples // n_classes)
+    flat = [np.flatnonzero(m.labels.ravel() >= 0) for m in maps]
+    chosen = [[] for _ in maps]
+    for k in range(n_classes):
+        pools = [idx[m.labels.ravel()[idx] == k] for m, idx in zip(maps, flat)]
+        sizes = np.array([len(p) for p in pools])
+        total = int(sizes.sum())
+        take = min(quota, total)
+        pick = np.sort(rng.choice(total, size=take, replace=False))
+        offsets = np.concatenate([[0], np.cumsum(sizes)])
+        for i, pool in enumerate(pools):
+            sel = pick[(pick >= offsets[i]) & (pick < offsets[i + 1])] - offsets[i]
+            chosen[i].append(pool[sel])
+    out = []
+    for m, parts in zip(maps, chosen):
+        idx = np.sort(np.concatenate(parts)) if parts else np.empty(0, dtype=np.int64)
+        rows, cols = np.divmod(idx, m.labels.shape[1])
+        out.append((rows, cols, m.labels.ravel()[idx].astype(np.int64)))
+    return out
+
+
+def map_features(free: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, resolution: float, config: Config,
+                 spec, rng: np.random.Generator | None = None) -> np.ndarray:
+    """Features (N, F) float32 of the scans simulated at the given free cells."""
+    from topomap.features import compute_features
+    from topomap.raycast import iter_scan_blocks
+
+    X = np.empty((len(rows), len(spec.names)), dtype=np.float32)
+    for start, ranges in iter_scan_blocks(
+        ~free, rows, cols, resolution=resolution, n_beams=config.scan.n_beams,
+        max_range=config.scan.max_range_m, block_size=config.scan.block_size,
+        noise_std=config.training.noise_std_m, rng=rng,
+    ):
+        X[start:start + len(ranges)] = compute_features(ranges, spec=spec)
+    return X
+
+
+def train_model(maps: list[LabelledMap], legend: Legend, config: Config, *,
+                progress: Callable[[str], None] | None = None, detail: Callable[[str], None] | None = None):
+    """Train a Model on labelled maps. Returns ``(model, report)``.
+
+    ``progress`` receives a line per stage, ``detail`` the boosting rounds.
+    """
+    from topomap.boosting import fit_decision_list
+    from topomap.features import spec_from_config
+    from topomap.hmm import move_transition_counts, stay_transitions, transitions_from_counts
+    from topomap.model import Model
+    from topomap.relaxation import label_pair_counts, statistics_from_counts
+
+    say = progress or (lambda _m: None)
+    t0 = time.perf_counter()
+    classes = legend.classes
+    k = len(classes)
+    tc = config.training
+    rng = np.random.default_rng(tc.seed)
+    spec = spec_from_config(config)
+    picks = stratified_samples(maps, k, tc.n_samples, rng)
+    Xs, ys = [], []
+    for m, (rows, cols, cls) in zip(maps, picks):
+        say(f"{m.path}: simulating {len(rows)} scans at {m.resolution:g} m/cell ({m.resolution_source})")
+        Xs.append(map_features(m.free, rows, cols, resolution=m.resolution, config=config, spec=spec, rng=rng))
+        ys.append(cls)
+    X = np.concatenate(Xs)
+    y = np.concatenate(ys)
+    counts = np.bincount(y, minlength=k)
+    say(f"{len(y)} samples ({', '.join(f'{c} {n}' for c, n in zip(classes, counts))}); "
+        f"boosting T={config.boosting.n_rounds}, order {config.boosting.order}")
+    t1 = time.perf_counter()
+    dl, report = fit_decision_list(
+        X, y, classes, n_rounds=config.boosting.n_rounds, order=config.boosting.order,
+        validation_fraction=config.boosting.validation_fraction, seed=tc.seed,
+        weak=tuple(config.boosting.weak), progress=detail,
+    )
+    t2 = time.perf_counter()
+    # z̄(l): the mean histogram of h training observations of class l (DESIGN §9).
+    z = dl.histogram(X, classes=classes)
+    zbar = np.empty((k, k))
+    for c in range(k):
+        idx = np.flatnonzero(y == c)
+        sel = rng.choice(idx, size=min(tc.hmm_observations, len(idx)), replace=False)
+        zbar[c] = z[sel].mean(axis=0)
+    zbar /= zbar.sum(axis=1, keepdims=True)
+    # Relaxation statistics and the Move transitions, pooled over the maps.
+    cell_counts = np.zeros(k + 1)
+    pair_counts = np.zeros((k + 1, k + 1))
+    move_counts = np.zeros((k, k))
+    for m in maps:
+        cc, pc = label_pair_counts(m.labels, k)
+        cell_counts += cc
+        pair_counts += pc
+        move_counts += move_transition_counts(
+            m.labels, resolution=m.resolution, n_classes=k, n_runs=tc.hmm_runs,
+            step_min_m=tc.hmm_step_min_m, step_max_m=tc.hmm_step_max_m, rng=rng,
+        )
+    p_label, p_cond = statistics_from_counts(cell_counts, pair_counts)
+    move = transitions_from_counts(move_counts)
+    stay = stay_transitions(k)
+    t3 = time.perf_counter()
+    train_rate = float(np.mean(np.argmax(z, axis=1) == y))
+    provenance = {
+        "topomap_version": __version__,
+        "maps": [{"name": m.path.name, "resolution_m": m.resolution,
+                  "cells": {c: int(n) for c, n in zip(classes, np.bincount(m.labels[m.labels >= 0], minlength=k))}}
+                 for m in maps],
+        "legend": legend.source,
+        "samples": {c: int(n) for c, n in zip(classes, counts)},
+        "seed": tc.seed,
+        "settings": config.to_dict(),
+        "boosting_report": report,
+        "training_rate": train_rate,
+    }
+    seconds = {"scans_and_features": round(t1 - t0, 2), "boosting": round(t2 - t1, 2),
+               "statistics": round(t3 - t2, 2)}
+    model = Model(
+        classes=classes,
+        scan={"n_beams": config.scan.n_beams, "max_range_m": config.scan.max_range_m},
+        features=spec,
+        unknown_blocks_beams=config.map.unknown_blocks_beams,
+        decision_list=dl,
+        p_label=p_label,
+        p_cond=p_cond,
+        zbar=zbar,
+        move=move,
+        stay=stay,
+        provenance=provenance,
+    )
+    return model, {**provenance, "seconds": seconds}
