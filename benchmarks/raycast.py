@@ -108,7 +108,7 @@ def main() -> None:
         maps.append((f"office_c {office.shape[0]}x{office.shape[1]}", office))
     max_threads = numba.config.NUMBA_NUM_THREADS
     header = (f"{'map':<24}{'free cells':>11}{'threads':>8}{'time s':>9}"
-              f"{'Mbeams/s':>10}{'naive Mbeams/s':>16}{'speed-up':>10}")
+              f"{'Mbeams/s':>10}{'naive kbeams/s':>16}{'speed-up':>10}")
     print(header)
     print("-" * len(header))
     rng = np.random.default_rng(0)
@@ -131,8 +131,13 @@ def main() -> None:
             dt = time_kernel(blocking, rows, cols, threads, args.runs)
             rate = n_beams_total / dt
             print(f"{name:<24}{rows.size:>11}{threads:>8}{dt:>9.3f}{rate / 1e6:>10.1f}"
-                  f"{naive_rate / 1e6:>16.4f}{rate / naive_rate:>10.0f}")
-        print(f"  max |kernel - naive| on {sample.size} cells: {err:.2e} m")
+                  f"{naive_rate / 1e3:>16.1f}{rate / naive_rate:>10.0f}")
+        t0 = time.perf_counter()
+        next(iter(iter_scan_blocks(blocking, rows[:1], cols[:1], resolution=RESOLUTION,
+                                   n_beams=N_BEAMS, max_range=MAX_RANGE)))
+        prep = time.perf_counter() - t0
+        print(f"  max |kernel - naive| on {sample.size} cells: {err:.2e} m; "
+              f"times include the per-call set-up (~{prep:.2f} s: distance transform, templates)")
     numba.set_num_threads(max_threads)
     print(f"load average at end: {os.getloadavg()}")
 

@@ -37,14 +37,17 @@ Every ray starts at a cell centre, so for beam ``k`` the sequence of cells it en
 (offsets ``(dr, dc)`` from the start cell) and their entry distances are the same for
 every start cell. These *templates* are computed once per call (a grid traversal up to
 ``max_range`` or the map diagonal); walking a ray is then a table look-up
-``blocking[start + offset_j]``. The walk is accelerated by sphere tracing on the
-Euclidean distance transform: a free cell whose centre is ``D`` cells from the nearest
-blocking cell centre has every point of its closed square at least ``D − √2`` cells from
-any blocking square, so all template entries entered before ``t_j + D − √2`` are free and
-are skipped through a per-beam table from distance to template index. The skip is
-conservative (it may stop early, never late), so the last cells before a wall are still
+``blocking[start + offset_j]``. The walk is accelerated by sphere tracing: the
+*square clearance* of a free cell is the distance between its closed square and the
+nearest blocking square (exactly: the Euclidean distance transform of the 3 × 3 dilation
+of the blocking cells), so when the ray enters cell j at ``t_j`` it is free until
+``t_j + clearance``, and every template entry before that is skipped through a per-beam
+table from distance (in bins of 1/4 cell, rounded down) to template index. Skips are
+conservative (they may stop early, never late), so the last cells before a wall are
 visited one by one and the result stays exact. The map is padded with a ring of
-blocking cells; that is exactly the border rule and makes the border test free.
+blocking cells, which is exactly the border rule and makes the border test free.
+The kernel walks one beam over a chunk of start cells (its template stays in L1) and
+four start cells in lockstep, so that their chains of dependent loads overlap.
 """
 
 from __future__ import annotations
@@ -63,7 +66,7 @@ __all__ = ["scan_angles", "cast_scans", "iter_scan_blocks"]
 #: Look-up bins per cell of ray length for the distance → template index table.
 _BINS_PER_CELL = 4
 #: Safety margin (cells) subtracted from every clearance: covers float rounding in the
-#: distance transform and the float32 storage of clearances.
+#: distance transform (a square root of an integer) before rounding down to bins.
 _CLEARANCE_EPS = 1e-4
 #: Start cells per parallel task of the kernel.
 _CHUNK = 256
@@ -219,7 +222,7 @@ def _cast_rays(clearance, starts, start_bin, offsets, entry_bin, entry_t, lut, l
             # Four start cells walk in lockstep: their dependency chains (load offset ->
             # load clearance -> load table) overlap instead of waiting on each other.
             for i in range(begin, stop, 4):
-                i0 = i + 0 if i + 0 < stop else i
+                i0 = i
                 s0 = starts[i0]
                 j0 = lut_k[start_bin[i0]]
                 o0 = lut_off_k[start_bin[i0]]
@@ -602,7 +605,7 @@ def cast_scans(blocking, rows, cols, *, resolution, n_beams=360, max_range=30.0,
         stop = min(start + block, n)
         prep.cast(rows[start:stop], cols[start:stop], out[start:stop])
     if gen is not None:
-        # same draw order as iter_scan_blocks (one normal() per block of 16384 rows)
+        # normal() draws concatenate, so any block size gives iter_scan_blocks' numbers
         for start in range(0, n, block):
             stop = min(start + block, n)
             _add_noise(out[start:stop], noise_std, max_range, gen)

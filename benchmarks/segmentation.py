@@ -1,0 +1,122 @@
+"""Room-segmentation benchmark on the 12 buildings of ``../shared/data/ipa/maps/``.
+
+Builds every map, plain and furnished, with the default model (or ``--model``), scores the
+regions against ``NAME_gt_segmentation.png`` with the benchmark's recall / precision
+(``../shared/data/ipa/README.md``), prints the table with the peer methods' figures next to
+ours and the time per map; then the per-cell rate on the seven labelled maps before
+relaxation, after relaxation and after correction.
+
+    python benchmarks/segmentation.py [--model M] [--maps a,b] [--skip-labelled]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.common import IPA_LEGEND, LABELED, MAPS, ipa_yaml, load  # noqa: E402
+
+PEERS = [  # recall / precision, plain | furnished, on all 20 buildings (README of the data)
+    ("morphological", 98.1, 88.5, 84.6, 90.5, "0.35 s"),
+    ("distance", 96.9, 88.4, 76.1, 88.4, "0.5 s"),
+    ("Voronoi", 94.9, 94.9, 87.0, 94.4, "10 s"),
+    ("AdaBoost (published)", 91.7, 90.2, 85.4, 88.1, "~100 s"),
+]
+
+
+def building_names() -> list[str]:
+    return sorted(p.name[: -len("_gt_segmentation.png")] for p in MAPS.glob("*_gt_segmentation.png"))
+
+
+def furnished_image(name: str) -> Path:
+    return MAPS / f"{name}_furnitures.png"
+
+
+def score_map(image: Path, gt: Path, model, config, folder: Path):
+    from PIL import Image
+
+    from topomap.evaluate import segmentation_scores
+    from topomap.grid import load_map
+    from topomap.pipeline import build
+
+    t = time.perf_counter()
+    grid = load_map(ipa_yaml(image, folder))
+    result = build(grid, model, config, where=str(image))
+    seconds = time.perf_counter() - t
+    gt_grey = np.asarray(Image.open(gt).convert("L"))
+    score = segmentation_scores(result.regions.ids, gt_grey)
+    return score, seconds, result
+
+
+def labelled_rates(model, config):
+    """Per-cell rates on the labelled maps: raw, after relaxation, after correction."""
+    from topomap.evaluate import label_rates
+    from topomap.grid import FREE, OCCUPIED, grid_from_state
+    from topomap.legend import load_legend
+    from topomap.pipeline import build
+    from topomap.training import read_labelled_map
+
+    legend = load_legend(IPA_LEGEND)
+    rows = []
+    for p in sorted(LABELED.glob("*.png")):
+        m = read_labelled_map(p, legend)
+        state = np.where(m.free, FREE, OCCUPIED).astype(np.uint8)
+        grid = grid_from_state(state, resolution=m.resolution, source=str(p))
+        r = build(grid, model, config, where=str(p))
+        k = len(legend.classes)
+        rates = [label_rates(x, m.labels, n_classes=k).rate for x in (r.raw_labels, r.relaxed_labels, r.labels)]
+        rows.append((m.name, *rates))
+        print(f"{m.name:28s} {100 * rates[0]:7.2f} {100 * rates[1]:9.2f} {100 * rates[2]:10.2f}", flush=True)
+    mean = np.mean([r[1:] for r in rows], axis=0)
+    print(f"{'mean':28s} {100 * mean[0]:7.2f} {100 * mean[1]:9.2f} {100 * mean[2]:10.2f}")
+
+
+def main() -> None:
+    from topomap.config import load_config
+    from topomap.model import load_model
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--model", default=None)
+    ap.add_argument("--maps", default=None, help="comma-separated building names (default: all 12)")
+    ap.add_argument("--skip-labelled", action="store_true")
+    ap.add_argument("--set", action="append", default=[])
+    args = ap.parse_args()
+    model = load_model(args.model)
+    config = load_config(None, args.set)
+    names = args.maps.split(",") if args.maps else building_names()
+    print(f"# segmentation benchmark, model {args.model or 'default'}, {load()}")
+    print(f"{'map':24s} {'plain R':>8s} {'P':>6s} {'s':>6s} {'furn R':>8s} {'P':>6s} {'s':>6s} {'segs':>5s} {'rooms':>5s}")
+    plain, furn, times = [], [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        for name in names:
+            gt = MAPS / f"{name}_gt_segmentation.png"
+            a, ta, _ = score_map(MAPS / f"{name}.png", gt, model, config, folder)
+            b, tb, _ = score_map(furnished_image(name), gt, model, config, folder)
+            plain.append((a.recall, a.precision))
+            furn.append((b.recall, b.precision))
+            times += [ta, tb]
+            print(f"{name:24s} {a.recall:8.1f} {a.precision:6.1f} {ta:6.2f} {b.recall:8.1f} {b.precision:6.1f} "
+                  f"{tb:6.2f} {a.n_segments:5d} {a.n_rooms:5d}", flush=True)
+    pm, fm = np.mean(plain, axis=0), np.mean(furn, axis=0)
+    print(f"{'topomap (mean)':24s} {pm[0]:8.1f} {pm[1]:6.1f} {'':6s} {fm[0]:8.1f} {fm[1]:6.1f}   "
+          f"{np.mean(times):.2f} s per map (median {np.median(times):.2f}, max {np.max(times):.2f})")
+    print("# peers (all 20 buildings; ours: the 12 shared ones)")
+    for name, pr, pp, fr, fp, t in PEERS:
+        print(f"{name:24s} {pr:8.1f} {pp:6.1f} {'':6s} {fr:8.1f} {fp:6.1f}   {t} per map")
+    if not args.skip_labelled:
+        print("\n# per-cell rate on the labelled maps (%): raw, after relaxation, after correction")
+        print(f"{'map':28s} {'raw':>7s} {'relaxed':>9s} {'corrected':>10s}")
+        labelled_rates(model, config)
+    print(f"# {load()}")
+
+
+if __name__ == "__main__":
+    main()
