@@ -5,9 +5,9 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 TSTAMP  := $(VENV)/.installed-test
 DEMO    := demo
-MAP     := maps/demo_office.yaml
+MAP     := maps/synth_000.yaml
 
-.PHONY: demo test test-nojit bench model clean
+.PHONY: demo test test-nojit bench model maps clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -22,9 +22,9 @@ $(TSTAMP): $(STAMP)
 demo: $(STAMP)
 	mkdir -p $(DEMO)
 	$(BIN)/topomap info $(MAP)
-	$(BIN)/topomap build $(MAP) -o $(DEMO)/demo_office.graphml --overlay $(DEMO)/demo_office_overlay.png \
-		--labels $(DEMO)/demo_office_labels.png --segments $(DEMO)/demo_office_segments.png --overwrite
-	@echo "wrote $(DEMO)/demo_office.graphml and $(DEMO)/demo_office_overlay.png"
+	$(BIN)/topomap build $(MAP) -o $(DEMO)/synth_000.graphml --overlay $(DEMO)/synth_000_overlay.png \
+		--labels $(DEMO)/synth_000_labels.png --segments $(DEMO)/synth_000_segments.png --overwrite
+	@echo "wrote $(DEMO)/synth_000.graphml and $(DEMO)/synth_000_overlay.png"
 
 test: $(TSTAMP)
 	$(BIN)/python -m pytest -q tests
@@ -38,9 +38,17 @@ bench: $(TSTAMP)
 	$(BIN)/python benchmarks/features.py
 	$(BIN)/python benchmarks/training.py
 
+# The shipped default model: synthetic buildings only, reproducible from the seed.
 model: $(STAMP)
-	$(BIN)/topomap synth -o build/train --count 24 --seed 2026
-	$(BIN)/topomap train build/train/*_labels.png -o topomap/data/default_model.json --overwrite
+	rm -rf build/train
+	$(BIN)/topomap synth -o build/train --count 32 --seed 2026
+	$(BIN)/topomap train build/train/*_labels.png -o topomap/data/default_model.json --overwrite \
+		--set training.n_samples=150000 --set training.noise_std_m=0.03 \
+		--set training.sampling=equal --set boosting.order_rate=samples
+
+# The example maps in maps/ (small: 0.1 m, at most ~25 m across).
+maps: $(STAMP)
+	rm -rf maps && $(BIN)/topomap synth -o maps --count 3 --seed 7 --max-extent-m 25 --resolution 0.1
 
 clean:
 	rm -rf $(DEMO) build .pytest_cache

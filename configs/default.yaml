@@ -21,9 +21,14 @@ boosting:
   order: exhaustive          # exhaustive (try every class order) | heuristic (paper's)
   validation_fraction: 0.2   # share of samples held out to choose the order
   weak: [threshold, interval]
+  order_rate: cells          # rate that picks the order: samples (plain validation rate) |
+                             # cells (validation samples reweighted to the maps' class frequencies)
+  prior_correction: false    # add ½ ln(p(c_k) / p(later classes)) to each score F_k (p from the maps)
 
 training:
   n_samples: 100000          # training samples in all, stratified over the classes
+  sampling: proportional     # equal (n/K per class) | proportional (to the maps' cell counts)
+  min_class_share: 0.05      # proportional: each class gets at least this share of the samples
   seed: 0
   noise_std_m: 0.0           # Gaussian range noise on training scans (m)
   hmm_observations: 50       # h: observations per class averaged into z̄(l)

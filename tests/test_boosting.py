@@ -348,3 +348,82 @@ def test_report_is_strict_json_and_no_validation_uses_training_data():
     assert report["refit"] is False and len(report["orders"]) == 6
     assert report["validation_rate"] == max(o["validation_rate"] for o in report["orders"])
     assert report["validation_rate"] == float(np.mean(model.predict(x) == labels))
+
+
+# ---------------------------------------------------------------- class priors (issue 4)
+
+def test_prior_offsets_are_half_log_prior_odds():
+    from topomap.boosting import prior_offsets
+
+    p = np.array([0.7, 0.25, 0.05])
+    b = prior_offsets((2, 0, 1), p)
+    assert np.allclose(b, [0.5 * math.log(0.05 / 0.95), 0.5 * math.log(0.7 / 0.25)])
+    # With offsets b the first confidence is the posterior of a balanced-prior score F = 0.
+    c = confidences(b[:1])
+    assert np.isclose(c[0], 0.05)
+    assert np.allclose(prior_offsets((0, 1, 2), [1, 1, 1]), [0.5 * math.log(0.5), 0.0])
+
+
+def test_decision_list_offsets_shift_scores_and_round_trip():
+    x, labels = _three_class_toy(seed=6)
+    model, _ = fit_decision_list(x, labels, ("a", "b", "c"), n_rounds=6)
+    assert model.offsets == (0.0, 0.0)
+    shifted = DecisionList(model.classes, model.boosts, model.canonical_classes, (0.3, -1.2))
+    assert np.allclose(shifted.scores(x), model.scores(x) + [0.3, -1.2], rtol=0, atol=1e-12)
+    d = json.loads(json.dumps(shifted.to_dict(), allow_nan=False))
+    again = DecisionList.from_dict(d)
+    assert again.offsets == (0.3, -1.2)
+    assert np.array_equal(again.histogram(x), shifted.histogram(x))
+    d.pop("offsets")  # files written before offsets existed load with zero offsets
+    assert DecisionList.from_dict(d).offsets == (0.0, 0.0)
+    for bad in ([0.1], [0.1, "x"], [0.1, float("inf")]):
+        d["offsets"] = bad
+        with pytest.raises(ModelError, match="offsets"):
+            DecisionList.from_dict(d)
+    with pytest.raises(ValueError, match="offsets"):
+        DecisionList(model.classes, model.boosts, None, (1.0,))
+
+
+def test_cell_rate_order_and_prior_correction_match_brute_force():
+    """order_rate='cells' + prior_correction pick the best order by the prior-weighted rate
+    of the offset-corrected list, each order's classifiers trained separately."""
+    import itertools
+
+    from topomap.boosting import prior_offsets
+
+    x, labels = _three_class_toy(seed=7)
+    classes = ("a", "b", "c")
+    priors = np.array([0.6, 0.3, 0.1])
+    n_rounds, frac, seed = 6, 0.3, 2
+    model, report = fit_decision_list(x, labels, classes, n_rounds=n_rounds, validation_fraction=frac,
+                                      seed=seed, refit=False, class_priors=priors * 5,
+                                      order_rate="cells", prior_correction=True)
+    is_val = _stratified_validation(labels, 3, frac, np.random.default_rng(seed))
+    yv = labels[is_val]
+    w = (priors / (np.bincount(yv, minlength=3) / yv.size))[yv]
+    brute = {}
+    for perm in itertools.permutations(range(3)):
+        boosts = [fit_adaboost(x, np.where(labels == perm[k], 1, -1), n_rounds=n_rounds,
+                               sample_mask=~is_val & np.isin(labels, perm[k:])) for k in range(2)]
+        dl = DecisionList(tuple(classes[c] for c in perm), tuple(boosts), classes,
+                          tuple(prior_offsets(perm, priors)))
+        brute[tuple(classes[c] for c in perm)] = float(np.sum(w * (dl.predict(x[is_val]) == yv)) / w.sum())
+    tried = {tuple(o["order"]): o["validation_rate"] for o in report["orders"]}
+    assert tried.keys() == brute.keys()
+    assert all(math.isclose(tried[k], brute[k], rel_tol=1e-12) for k in brute)
+    assert math.isclose(report["validation_rate"], max(brute.values()), rel_tol=1e-12)
+    perm = tuple(classes.index(c) for c in model.classes)
+    assert np.allclose(model.offsets, prior_offsets(perm, priors))
+    assert report["offsets"] == list(model.offsets) and report["order_rate"] == "cells"
+    json.dumps(report, allow_nan=False)
+
+
+def test_prior_settings_errors():
+    x, labels = _three_class_toy(seed=8, n=60)
+    with pytest.raises(ConfigError, match="order_rate"):
+        fit_decision_list(x, labels, ("a", "b", "c"), n_rounds=2, order_rate="balanced")
+    with pytest.raises(ValueError, match="class_priors"):
+        fit_decision_list(x, labels, ("a", "b", "c"), n_rounds=2, prior_correction=True)
+    with pytest.raises(ValueError, match="class_priors"):
+        fit_decision_list(x, labels, ("a", "b", "c"), n_rounds=2, order_rate="cells",
+                          class_priors=[1.0, 0.0, 1.0])

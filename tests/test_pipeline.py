@@ -169,3 +169,43 @@ def test_train_cli_writes_a_loadable_model(building_dir, tmp_path, capsys):
     m = load_model(out)
     assert m.provenance["maps"][0]["name"] == "synth_000_labels.png"
     assert m.provenance["maps"][0]["resolution_m"] == 0.1  # read from synth_000.yaml beside it
+
+
+def test_class_quotas_proportional_with_floor_and_equal():
+    from topomap.errors import ConfigError
+    from topomap.training import class_quotas
+
+    counts = np.array([700_000, 250_000, 50_000])
+    assert class_quotas(counts, 90_000, sampling="equal").tolist() == [30_000] * 3
+    assert class_quotas(counts, 100_000, min_class_share=0.0).tolist() == [70_000, 25_000, 5_000]
+    # Doorways are lifted to the floor; the others split the rest 70 : 25.
+    q = class_quotas(counts, 100_000, min_class_share=0.2)
+    assert q[2] == 20_000 and abs(q[0] - 80_000 * 70 / 95) <= 1 and abs(q[1] - 80_000 * 25 / 95) <= 1
+    # Water filling: lifting one class may push another under the floor, which is lifted too.
+    q = class_quotas([9_000, 800, 200], 1_000, min_class_share=0.15)
+    assert q.tolist() == [700, 150, 150]
+    assert class_quotas(counts, 99, min_class_share=0.5).tolist() == [33, 33, 33]
+    # Never more than a class has cells.
+    assert class_quotas([10, 5000, 5000], 3_000, sampling="equal").tolist() == [10, 1000, 1000]
+    assert class_quotas([9_000, 800, 200], 1_000, min_class_share=0.3).tolist() == [400, 300, 200]
+    with pytest.raises(ConfigError, match="sampling"):
+        class_quotas(counts, 10, sampling="random")
+
+
+def test_training_records_priors_and_samples_in_proportion(tiny_model_path):
+    m = load_model(tiny_model_path)
+    prov = m.provenance
+    cells = np.zeros(3)
+    for entry in prov["maps"]:
+        cells += [entry["cells"][c] for c in m.classes]
+    priors = [prov["class_priors"][c] for c in m.classes]
+    assert np.allclose(priors, cells / cells.sum())
+    samples = np.array([prov["samples"][c] for c in m.classes], dtype=float)
+    share = samples / samples.sum()
+    floor = prov["settings"]["training"]["min_class_share"]
+    assert np.all(share >= floor - 1e-3)
+    big = share > floor + 1e-3  # classes above the floor keep their relative frequencies
+    if big.sum() >= 2:
+        r = (share[big] / share[big].sum()) / (cells[big] / cells[big].sum())
+        assert np.allclose(r, 1.0, atol=0.02)
+    assert prov["boosting_report"]["order_rate"] == prov["settings"]["boosting"]["order_rate"]

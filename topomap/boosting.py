@@ -61,6 +61,7 @@ __all__ = [
     "fit_adaboost",
     "fit_decision_list",
     "histogram_from_scores",
+    "prior_offsets",
 ]
 
 log = logging.getLogger(__name__)
@@ -69,6 +70,9 @@ THRESHOLD = 0
 INTERVAL = 1
 WEAK_KINDS = ("threshold", "interval")
 ORDER_METHODS = ("exhaustive", "heuristic")
+#: What rate picks the order: plain over the validation samples, or per cell (validation
+#: samples reweighted to the class priors).
+ORDER_RATES = ("samples", "cells")
 
 #: r is clipped to (−1 + ε, 1 − ε) so that α stays finite (α ≤ ½ ln(2/ε) ≈ 11.9).
 _R_CLIP_EPS = 1e-10
@@ -562,6 +566,12 @@ class BinaryBoost:
         alpha = _decode_floats(d["alpha"], "alpha")
         if not np.all(np.isfinite(alpha)):
             raise ModelError("boost.alpha: values must be finite")
+        # Training clips r_t to 1 - eps, so |alpha| <= ½ ln(2/eps) ≈ 11.9; allow twice that.
+        # Larger weights are an edited file and would overflow the scores.
+        limit = math.log(2.0 / _R_CLIP_EPS)
+        if np.any(np.abs(alpha) > limit):
+            raise ModelError(f"boost.alpha: |alpha| must be at most {limit:.3g}, found "
+                             f"{float(np.max(np.abs(alpha))):.3g}")
         kind_a = np.array(kind, dtype=np.int8)
         bad = np.flatnonzero((kind_a == INTERVAL) & ~(theta1 < theta2))
         if bad.size:
@@ -775,11 +785,15 @@ class DecisionList:
     canonical_classes : tuple of str, optional
         The caller's class order (a permutation of ``classes``); the default column order of
         :meth:`histogram` and the index space of :meth:`predict`. Defaults to ``classes``.
+    offsets : tuple of float, optional
+        K − 1 constants b_k added to the strong scores, F_k(x) + b_k, in decision order
+        (the prior correction of :func:`prior_offsets`); default all 0, i.e. Eq. (1.4) as is.
     """
 
     classes: tuple
     boosts: tuple
     canonical_classes: tuple | None = None
+    offsets: tuple | None = None
 
     def __post_init__(self):
         classes = tuple(str(c) for c in self.classes)
@@ -798,7 +812,13 @@ class DecisionList:
                              f"of classes {classes}")
         object.__setattr__(self, "classes", classes)
         object.__setattr__(self, "boosts", boosts)
+        offsets = (0.0,) * len(boosts) if self.offsets is None else tuple(
+            float(b) for b in self.offsets)
+        if len(offsets) != len(boosts) or not all(math.isfinite(b) for b in offsets):
+            raise ValueError(f"DecisionList.offsets must be {len(boosts)} finite numbers, "
+                             f"found {offsets}")
         object.__setattr__(self, "canonical_classes", canonical)
+        object.__setattr__(self, "offsets", offsets)
 
     def _columns(self, classes):
         target = self.canonical_classes if classes is None else tuple(classes)
@@ -808,11 +828,11 @@ class DecisionList:
         return [self.classes.index(c) for c in target]
 
     def scores(self, X) -> np.ndarray:
-        """(N, K − 1) float64: F_k(x) of each binary classifier, in decision order."""
+        """(N, K − 1) float64: F_k(x) + b_k of each binary classifier, in decision order."""
         x = _as_features(X)
         out = np.empty((x.shape[0], len(self.boosts)))
         for k, b in enumerate(self.boosts):
-            out[:, k] = b.score(x)
+            out[:, k] = b.score(x) + self.offsets[k]
         return out
 
     def histogram(self, X, classes=None) -> np.ndarray:
@@ -840,6 +860,7 @@ class DecisionList:
         return {
             "classes": list(self.classes),
             "canonical_classes": list(self.canonical_classes),
+            "offsets": list(self.offsets),
             "boosts": [b.to_dict() for b in self.boosts],
         }
 
@@ -851,7 +872,7 @@ class DecisionList:
         for key in ("classes", "boosts"):
             if key not in d:
                 raise ModelError(f"decision list: missing key {key!r}")
-        extra = sorted(set(d) - {"classes", "boosts", "canonical_classes"})
+        extra = sorted(set(d) - {"classes", "boosts", "canonical_classes", "offsets"})
         if extra:
             raise ModelError(f"decision list: unknown keys {extra}")
         classes = d["classes"]
@@ -870,8 +891,14 @@ class DecisionList:
         if len(boosts) != len(classes) - 1:
             raise ModelError(f"decision list: {len(classes)} classes need {len(classes) - 1} "
                              f"classifiers, found {len(boosts)}")
+        offsets = d.get("offsets", [0.0] * len(boosts))
+        if not isinstance(offsets, (list, tuple)) or len(offsets) != len(boosts) or not all(
+                isinstance(b, (int, float)) and not isinstance(b, bool) and math.isfinite(b)
+                for b in offsets):
+            raise ModelError(f"decision list: offsets must be a list of {len(boosts)} finite "
+                             f"numbers")
         return cls(tuple(classes), tuple(BinaryBoost.from_dict(b) for b in boosts),
-                   tuple(canonical))
+                   tuple(canonical), tuple(float(b) for b in offsets))
 
 
 def _stratified_validation(labels, n_classes, fraction, rng):
@@ -885,8 +912,42 @@ def _stratified_validation(labels, n_classes, fraction, rng):
     return is_val
 
 
+def prior_offsets(perm, priors) -> np.ndarray:
+    """Prior correction b_k = ½ ln(p(c_k) / Σ_{j>k} p(c_j)) of a decision list's scores.
+
+    Algorithm 1.1 starts from weights 1/(2l), 1/(2m): both classes of a binary classifier
+    weigh the same, so F_k estimates half the log-likelihood ratio of "c_k" against "later
+    classes" as if both were equally likely, whatever the sample counts were. Adding
+    ½ ln of their prior odds makes C_k = 1/(1 + e^{−2(F_k + b_k)}) (Eq. 1.4) the posterior
+    under the class priors p(l), so the argmax of z (Eq. 1.5) aims at the per-cell rate.
+
+    Parameters
+    ----------
+    perm : sequence of int, length K
+        Decision order, as indices into ``priors``.
+    priors : (K,) array_like of float
+        Class priors p(l), > 0 (need not sum to 1).
+
+    Returns
+    -------
+    (K − 1,) ndarray of float64
+    """
+    p = np.asarray(priors, dtype=np.float64)[list(perm)]
+    tail = np.cumsum(p[::-1])[::-1]  # tail[k] = Σ_{j≥k} p_j
+    return 0.5 * np.log(p[:-1] / tail[1:])
+
+
+def _check_priors(class_priors, n_classes):
+    p = np.asarray(class_priors, dtype=np.float64)
+    if p.shape != (n_classes,) or not np.all(np.isfinite(p)) or not np.all(p > 0):
+        raise ValueError(f"class_priors must be {n_classes} positive finite numbers, found "
+                         f"{class_priors!r}")
+    return p / p.sum()
+
+
 def fit_decision_list(X, labels, classes, *, n_rounds=200, order="exhaustive",
                       validation_fraction=0.2, seed=0, weak=WEAK_KINDS, refit=True,
+                      class_priors=None, order_rate="samples", prior_correction=False,
                       progress: Callable[[str], None] | None = None):
     """Train the K-class decision list of binary AdaBoost classifiers (DESIGN §5).
 
@@ -899,6 +960,13 @@ def fit_decision_list(X, labels, classes, *, n_rounds=200, order="exhaustive",
       in lexicographic order of canonical class indices.
     * ``"heuristic"``: the paper's heuristic — classes sorted by decreasing validation rate of
       their one-vs-rest classifier.
+
+    With ``order_rate="cells"`` the validation rate is a per-cell rate: every validation
+    sample of class l weighs p(l) / (share of class l among the validation samples), so the
+    order is chosen for maps whose classes occur as often as ``class_priors`` says, not for
+    the (e.g. class-balanced) sample mix. With ``prior_correction`` every score gets the
+    offset of :func:`prior_offsets` (the orders are compared with it too) and the model keeps
+    the offsets. Both need ``class_priors``.
 
     With ``refit`` (default) the chosen order's K − 1 classifiers are then retrained on all
     samples (training + validation); the reported validation rates belong to the classifiers
@@ -921,6 +989,12 @@ def fit_decision_list(X, labels, classes, *, n_rounds=200, order="exhaustive",
     weak : sequence of {"threshold", "interval"}
     refit : bool
         Retrain the chosen classifiers on all samples.
+    class_priors : (K,) array_like of float, optional
+        p(l) in canonical class order, e.g. the labelled maps' class frequencies.
+    order_rate : {"samples", "cells"}
+        The validation rate that chooses the order (see above).
+    prior_correction : bool
+        Add :func:`prior_offsets` to the scores.
     progress : callable(str), optional
 
     Returns
@@ -931,12 +1005,15 @@ def fit_decision_list(X, labels, classes, *, n_rounds=200, order="exhaustive",
         ``chosen_order``, ``validation_rate`` (of the chosen order), ``orders`` (every order
         tried with its rate), ``binary`` (every trained classifier: positive, negatives,
         training_rate, validation_rate, n_weak, reused_by_negation), ``final`` (the model's
-        classifiers with their rate on all samples), counts and settings.
+        classifiers with their rate on all samples), ``offsets``, counts and settings.
     """
     n_rounds = _check_rounds(n_rounds)
     weak = _check_weak(weak)
     if order not in ORDER_METHODS:
         raise ConfigError(f"boosting.order must be one of {list(ORDER_METHODS)}, found {order!r}")
+    if order_rate not in ORDER_RATES:
+        raise ConfigError(f"boosting.order_rate must be one of {list(ORDER_RATES)}, found "
+                          f"{order_rate!r}")
     if not (isinstance(validation_fraction, (int, float)) and 0.0 <= validation_fraction < 1.0):
         raise ConfigError(f"boosting.validation_fraction must be in [0, 1), found "
                           f"{validation_fraction!r}")
@@ -960,6 +1037,13 @@ def fit_decision_list(X, labels, classes, *, n_rounds=200, order="exhaustive",
     if empty:
         raise LabelError(f"training data: no samples of class(es) {empty}")
 
+    if class_priors is None:
+        if order_rate == "cells" or prior_correction:
+            raise ValueError("order_rate='cells' and prior_correction need class_priors")
+        priors = None
+    else:
+        priors = _check_priors(class_priors, n_classes)
+
     say = progress if progress is not None else (lambda msg: None)
     rng = np.random.default_rng(seed)
     is_val = _stratified_validation(labels, n_classes, float(validation_fraction), rng)
@@ -973,6 +1057,15 @@ def fit_decision_list(X, labels, classes, *, n_rounds=200, order="exhaustive",
     lab_eval = labels[eval_mask]
     x_train = x[train]
     lab_train = labels[train]
+    if order_rate == "cells":
+        share = np.bincount(lab_eval, minlength=n_classes) / max(lab_eval.size, 1)
+        class_w = np.divide(priors, share, out=np.zeros(n_classes), where=share > 0)
+        eval_w = class_w[lab_eval]
+    else:
+        eval_w = np.ones(lab_eval.size)
+
+    def offsets_of(perm):
+        return prior_offsets(perm, priors) if prior_correction else np.zeros(n_classes - 1)
 
     cache = {}     # (pos, frozenset(rest)) -> BinaryBoost trained on the training part
     eval_f = {}    # same key -> F on the evaluation samples
@@ -1019,16 +1112,16 @@ def fit_decision_list(X, labels, classes, *, n_rounds=200, order="exhaustive",
         })
         return key
 
-    def order_rate(perm):
+    def perm_rate(perm):
         keys = [get(perm[k], perm[k + 1:]) for k in range(n_classes - 1)]
-        f = np.stack([eval_f[k] for k in keys], axis=1)
+        f = np.stack([eval_f[k] for k in keys], axis=1) + offsets_of(perm)
         pred = np.asarray(perm)[np.argmax(histogram_from_scores(f), axis=1)]
-        return float(np.mean(pred == lab_eval))
+        return float(np.sum(eval_w * (pred == lab_eval)) / np.sum(eval_w))
 
     tried = []
     if order == "exhaustive":
         for perm in itertools.permutations(range(n_classes)):
-            tried.append((perm, order_rate(perm)))
+            tried.append((perm, perm_rate(perm)))
         best_perm, best_rate = max(tried, key=lambda pr: pr[1])  # first best on ties
     else:
         everyone = set(range(n_classes))
@@ -1038,7 +1131,7 @@ def fit_decision_list(X, labels, classes, *, n_rounds=200, order="exhaustive",
             entry = next(b for b in binary if b["key"] == key)
             ovr.append(entry["validation_rate"])
         best_perm = tuple(sorted(range(n_classes), key=lambda c: (-ovr[c], c)))
-        best_rate = order_rate(best_perm)
+        best_rate = perm_rate(best_perm)
         tried.append((best_perm, best_rate))
 
     keys = [get(best_perm[k], best_perm[k + 1:]) for k in range(n_classes - 1)]
@@ -1064,11 +1157,17 @@ def fit_decision_list(X, labels, classes, *, n_rounds=200, order="exhaustive",
                                       np.where(labels[members] == pos, 1, -1)),
         })
 
-    model = DecisionList(tuple(classes[c] for c in best_perm), tuple(boosts), classes)
+    offsets = offsets_of(best_perm)
+    model = DecisionList(tuple(classes[c] for c in best_perm), tuple(boosts), classes,
+                         tuple(float(b) for b in offsets))
     for b in binary:
         del b["key"]
     report = {
         "order_method": order,
+        "order_rate": order_rate,
+        "prior_correction": bool(prior_correction),
+        "class_priors": None if priors is None else [float(v) for v in priors],
+        "offsets": [float(b) for b in offsets],
         "classes": list(classes),
         "chosen_order": list(model.classes),
         "validation_rate": best_rate,

@@ -52,6 +52,8 @@ class BoostingSettings:
     order: str = "exhaustive"  # exhaustive | heuristic
     validation_fraction: float = 0.2  # share of samples held out to choose the order
     weak: tuple[str, ...] = ("threshold", "interval")
+    order_rate: str = "cells"  # rate that picks the order: samples | cells (reweighted to p(l))
+    prior_correction: bool = False  # add ½ ln(p(c_k) / p(later classes)) to each score F_k
 
 
 @dataclass(frozen=True)
@@ -59,6 +61,8 @@ class TrainingSettings:
     """Samples and statistics taken from labelled maps (DESIGN §6, §9)."""
 
     n_samples: int = 100_000  # training samples in all, stratified over the classes
+    sampling: str = "proportional"  # equal (n/K per class) | proportional (to the cell counts)
+    min_class_share: float = 0.05  # proportional: every class gets at least this share of samples
     seed: int = 0
     noise_std_m: float = 0.0  # Gaussian range noise on training scans (metres)
     hmm_observations: int = 50  # h: observations per class averaged into z̄(l)
@@ -115,7 +119,11 @@ class Config:
         return out
 
 
-_CHOICES = {("boosting", "order"): ("exhaustive", "heuristic")}
+_CHOICES = {
+    ("boosting", "order"): ("exhaustive", "heuristic"),
+    ("boosting", "order_rate"): ("samples", "cells"),
+    ("training", "sampling"): ("equal", "proportional"),
+}
 _POSITIVE = {
     ("map", "max_cells"),
     ("scan", "n_beams"),
@@ -179,6 +187,8 @@ def _check(where: str, section: str, key: str, value: Any) -> None:
     if (section, key) in _CHOICES and value not in _CHOICES[(section, key)]:
         allowed = " | ".join(_CHOICES[(section, key)])
         raise ConfigError(f"{name} must be one of {allowed}, found {value!r}")
+    if (section, key) == ("training", "min_class_share") and not 0.0 <= value <= 1.0:
+        raise ConfigError(f"{name} must be in [0, 1], found {value!r}")
     if (section, key) == ("boosting", "validation_fraction") and not 0.0 < value < 1.0:
         raise ConfigError(f"{name} must be in (0, 1), found {value!r}")
     if (section, key) == ("boosting", "weak"):

@@ -208,7 +208,7 @@ class FeatureSpec:
             spec = cls(**kwargs)
         except ConfigError as exc:
             raise ModelError(f"{pre}{exc}") from None
-        if "names" in d and list(d["names"]) != list(spec.names):
+        if "names" in d and (not isinstance(d["names"], (list, tuple)) or list(d["names"]) != list(spec.names)):
             raise ModelError(f"{pre}features: the stored names do not match the ones its settings give")
         return spec
 

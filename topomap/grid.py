@@ -24,7 +24,8 @@ Pixel semantics follow nav2's ``map_io.cpp`` (``loadMapFromFile``) exactly:
 Where topomap differs from map_server, deliberately:
 
 * unknown YAML keys are an error naming the key (map_server ignores them; a typo such as
-  ``free_tresh`` would otherwise silently fall back to nothing);
+  ``free_tresh`` would otherwise silently fall back to nothing); so is a key given twice
+  (PyYAML would silently keep the last one);
 * ``negate`` may be left out (map_server requires it); it is then 0 and recorded in
   :attr:`MapMeta.defaults`; ``mode`` defaults to trinary as in map_server (not recorded);
 * ``free_thresh > occupied_thresh`` is rejected; equal thresholds are allowed (the
@@ -61,6 +62,7 @@ __all__ = [
     "UNKNOWN",
     "MODES",
     "MAP_SAVER_DEFAULTS",
+    "MAX_RESOLUTION",
     "MapMeta",
     "Grid",
     "read_map_yaml",
@@ -86,6 +88,9 @@ MAP_SAVER_DEFAULTS: dict[str, Any] = {
     "free_thresh": 0.196,
     "mode": "trinary",
 }
+
+#: Largest accepted resolution (m/cell): above it areas (res²) overflow float64 downstream.
+MAX_RESOLUTION = 1e6
 
 _YAML_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode")
 _REQUIRED_KEYS = ("image", "resolution", "origin", "occupied_thresh", "free_thresh")
@@ -176,6 +181,9 @@ def _number(doc: dict, key: str, source: Path) -> float:
 def _validate_values(*, resolution, occupied_thresh, free_thresh, source) -> None:
     if resolution <= 0:
         raise _fail(source, f"resolution must be > 0 metres per cell, found {resolution:g}")
+    if resolution > MAX_RESOLUTION:
+        raise _fail(source, f"resolution must be at most {MAX_RESOLUTION:g} metres per cell, "
+                            f"found {resolution:g}")
     for key, value in (("occupied_thresh", occupied_thresh), ("free_thresh", free_thresh)):
         if not 0.0 <= value <= 1.0:
             raise _fail(source, f"{key} must be in [0, 1], found {value:g}")
@@ -189,6 +197,29 @@ def _check_image_file(image: Path, source: Path | str, what: str) -> None:
         raise _fail(source, f"{what} {image} does not exist")
     if image.is_dir():
         raise _fail(source, f"{what} {image} is a directory, not an image file")
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses a mapping with the same key twice."""
+
+
+def _construct_unique_mapping(loader, node, deep=False):
+    seen = set()
+    for key_node, _value in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        try:
+            duplicate = key in seen
+        except TypeError:  # unhashable; SafeLoader reports it below
+            continue
+        if duplicate:
+            raise yaml.constructor.ConstructorError(
+                "while constructing a mapping", node.start_mark, f"duplicate key {key!r}",
+                key_node.start_mark)
+        seen.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_unique_mapping)
 
 
 def read_map_yaml(path: str | os.PathLike, *, image: str | os.PathLike | None = None) -> MapMeta:
@@ -226,7 +257,7 @@ def read_map_yaml(path: str | os.PathLike, *, image: str | os.PathLike | None = 
     except OSError as e:
         raise _fail(path, f"cannot be read ({e.strerror or e})") from None
     try:
-        doc = yaml.safe_load(text)
+        doc = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 (a SafeLoader)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -454,15 +485,20 @@ class Grid:
             Inverse of :meth:`cell_to_world` for cell centres.
         """
         scalar = np.ndim(x) == 0 and np.ndim(y) == 0
-        dx = np.asarray(x, dtype=np.float64) - self.origin[0]
-        dy = np.asarray(y, dtype=np.float64) - self.origin[1]
-        yaw = self.origin[2]
-        if yaw != 0.0:
-            cs, sn = math.cos(yaw), math.sin(yaw)
-            dx, dy = cs * dx + sn * dy, -sn * dx + cs * dy
-        res = self.resolution
-        col = np.floor(dx / res).astype(np.int64)
-        row = (self.shape[0] - 1) - np.floor(dy / res).astype(np.int64)
+        # Points far off the map (even 1e308 or NaN) give cells far off the map, no warnings.
+        with np.errstate(over="ignore", invalid="ignore"):
+            dx = np.asarray(x, dtype=np.float64) - self.origin[0]
+            dy = np.asarray(y, dtype=np.float64) - self.origin[1]
+            yaw = self.origin[2]
+            if yaw != 0.0:
+                cs, sn = math.cos(yaw), math.sin(yaw)
+                dx, dy = cs * dx + sn * dy, -sn * dx + cs * dy
+            res = self.resolution
+            fc = np.floor(dx / res)
+            fr = np.floor(dy / res)
+        far = float(2**62)
+        col = np.nan_to_num(np.clip(fc, -far, far), nan=-far).astype(np.int64)
+        row = (self.shape[0] - 1) - np.nan_to_num(np.clip(fr, -far, far), nan=far).astype(np.int64)
         if scalar:
             return int(row), int(col)
         return row, col
@@ -520,9 +556,10 @@ def grid_from_state(state, *, resolution: float, origin=(0.0, 0.0, 0.0),
 
 
 def _check_resolution_origin(resolution, origin) -> tuple[float, tuple[float, float, float]]:
-    if not _is_number(resolution) or not math.isfinite(resolution) or resolution <= 0:
-        raise ConfigError(f"resolution must be a positive number of metres per cell, "
-                          f"found {resolution!r}")
+    if (not _is_number(resolution) or not math.isfinite(resolution) or resolution <= 0
+            or resolution > MAX_RESOLUTION):
+        raise ConfigError(f"resolution must be a positive number of metres per cell, at most "
+                          f"{MAX_RESOLUTION:g}, found {resolution!r}")
     try:
         org = tuple(float(v) for v in origin)
     except (TypeError, ValueError):
@@ -562,9 +599,15 @@ def _header_size(image: Path) -> tuple[int, int] | None:
     return None
 
 
+def _cells(n: int) -> str:
+    """``n`` short (``5e+07``) when that is exact, else in full (``1496``, not ``1.5e+03``)."""
+    short = f"{n:.3g}"
+    return short if float(short) == n else str(n)
+
+
 def _too_big(image: Path, w: int, h: int, max_cells: int) -> MapError:
-    return _fail(image, f"is {w} × {h} = {w * h:.3g} cells, above the limit of "
-                        f"{max_cells:.3g} cells (setting max_cells)")
+    return _fail(image, f"is {w} × {h} = {_cells(w * h)} cells, above the limit of "
+                        f"{_cells(max_cells)} cells (setting max_cells)")
 
 
 def _open_image(image: Path, max_cells: int):
@@ -713,9 +756,10 @@ def load_map(path: str | os.PathLike, *, resolution: float | None = None,
         ``resolution`` or ``max_cells`` is not a positive number.
     """
     if resolution is not None:
-        if not _is_number(resolution) or not math.isfinite(resolution) or resolution <= 0:
-            raise ConfigError(f"resolution must be a positive number of metres per cell, "
-                              f"found {resolution!r}")
+        if (not _is_number(resolution) or not math.isfinite(resolution) or resolution <= 0
+                or resolution > MAX_RESOLUTION):
+            raise ConfigError(f"resolution must be a positive number of metres per cell, at most "
+                              f"{MAX_RESOLUTION:g}, found {resolution!r}")
     if isinstance(max_cells, bool) or not isinstance(max_cells, (int, np.integer)) or max_cells < 1:
         raise ConfigError(f"max_cells must be a positive integer, found {max_cells!r}")
 
@@ -745,9 +789,6 @@ def load_map(path: str | os.PathLike, *, resolution: float | None = None,
                        free_thresh=meta.free_thresh, mode=meta.mode,
                        defaults=tuple(k for k in meta.defaults if k != "resolution"),
                        source=meta.source)
-    if meta.defaults:
-        logger.warning("%s: %s", meta.source, meta.assumed())
-
     rgb_sum, alpha = _open_image(meta.image, int(max_cells))
     state = _pixels_to_state(rgb_sum, alpha, meta)
     state.setflags(write=False)  # Grid then keeps it without a copy
@@ -757,6 +798,9 @@ def load_map(path: str | os.PathLike, *, resolution: float | None = None,
         raise _fail(meta.image, f"has no free cells ({s['n_occupied']} occupied, "
                                 f"{s['n_unknown']} unknown; mode {meta.mode}, negate "
                                 f"{int(meta.negate)}, free_thresh {meta.free_thresh:g})")
+    if meta.defaults:
+        # Only for a map that loads: a broken file is one error line, not a warning and an error.
+        logger.warning("%s: %s", meta.source, meta.assumed())
     return grid
 
 

@@ -95,8 +95,8 @@ def parse_legend(data, *, where: str) -> Legend:
     for name, values in data.items():
         if not isinstance(name, str) or not name:
             raise LabelError(f"{where}: class names must be strings, found {name!r}")
-        if isinstance(values, (int, str)):
-            values = [values]
+        if values is not None and not isinstance(values, (list, dict)):
+            values = [values]  # one value; _parse_colour says what is wrong with it
         if not isinstance(values, list) or not values:
             raise LabelError(f"{where}: {name}: expected a list of grey values or colours")
         parsed = tuple(_parse_colour(v, where=where, name=name) for v in values)
@@ -124,12 +124,18 @@ def load_legend(path: str | Path | None = None) -> Legend:
     else:
         path = Path(path)
         where = str(path)
+        if path.is_dir():
+            raise LabelError(f"{path}: cannot read legend (is a folder, expected a legend YAML)")
+        if not path.exists():
+            raise LabelError(f"{path}: cannot read legend (the file does not exist)")
         try:
             text = path.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
             raise LabelError(f"{path}: cannot read legend ({exc.__class__.__name__})") from None
     try:
         data = yaml.safe_load(text)
-    except yaml.YAMLError:
-        raise LabelError(f"{where}: not valid YAML") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark is not None else ""
+        raise LabelError(f"{where}: not valid YAML{at}") from None
     return parse_legend(data, where=where)

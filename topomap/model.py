@@ -119,19 +119,25 @@ def _need(d: dict, key: str, kind, where: str, ctx: str):
     return value
 
 
-def _matrix(value, shape: tuple[int, ...], where: str, name: str, *, stochastic: bool = False) -> np.ndarray:
+def _matrix(value, shape: tuple[int, ...], where: str, name: str, *, stochastic: bool = False,
+            sum_axis: int = -1, positive: bool = False) -> np.ndarray:
+    """A float64 array of ``shape`` from JSON; ``stochastic``: sums to 1 along ``sum_axis``;
+    ``positive``: every entry in (0, 1] (probabilities relaxation divides by)."""
     try:
         a = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ModelError(f"{where}: {name} must be an array of numbers") from None
     if a.shape != shape:
         raise ModelError(f"{where}: {name} has shape {a.shape}, expected {shape}")
     if not np.all(np.isfinite(a)) or np.any(a < 0):
         raise ModelError(f"{where}: {name} must hold finite non-negative numbers")
+    if positive and not (np.all(a > 0) and np.all(a <= 1)):
+        raise ModelError(f"{where}: {name} must hold probabilities in (0, 1]")
     if stochastic:
-        sums = a.sum(axis=-1)
+        sums = a.sum(axis=sum_axis)
         if not np.allclose(sums, 1.0, atol=1e-6):
-            raise ModelError(f"{where}: the rows of {name} must sum to 1")
+            what = "rows" if sum_axis in (-1, a.ndim - 1) and a.ndim > 1 else "columns" if a.ndim > 1 else "entries"
+            raise ModelError(f"{where}: the {what} of {name} must sum to 1")
     return a
 
 
@@ -166,6 +172,11 @@ def model_from_dict(d: Any, *, where: str) -> Model:
         dl = DecisionList.from_dict(_need(d, "decision_list", dict, where, ""))
     except TopomapError as exc:
         raise ModelError(f"{where}: {exc}") from None
+    if features.n_beams != n_beams or not math.isclose(features.max_range_m, max_range, rel_tol=1e-9):
+        raise ModelError(
+            f"{where}: settings.features ({features.n_beams} beams, {features.max_range_m:g} m) disagree "
+            f"with settings.scan ({n_beams} beams, {max_range:g} m); the file was edited or is corrupt"
+        )
     if sorted(dl.classes) != sorted(classes):
         raise ModelError(f"{where}: decision_list classes {list(dl.classes)} differ from classes {classes}")
     n_features = len(features.names)
@@ -176,8 +187,10 @@ def model_from_dict(d: Any, *, where: str) -> Model:
     labels = _need(stats, "labels", list, where, "label_statistics")
     if labels != [*classes, "wall"]:
         raise ModelError(f"{where}: label_statistics.labels must be the classes followed by wall")
-    p = _matrix(stats.get("p"), (k + 1,), where, "label_statistics.p")
-    p_cond = _matrix(stats.get("p_cond"), (k + 1, k + 1), where, "label_statistics.p_cond")
+    p = _matrix(stats.get("p"), (k + 1,), where, "label_statistics.p", stochastic=True, positive=True)
+    # p_cond[l, l2] = p(l | l2): each column is a distribution (relaxation.statistics_from_counts).
+    p_cond = _matrix(stats.get("p_cond"), (k + 1, k + 1), where, "label_statistics.p_cond",
+                     stochastic=True, sum_axis=0, positive=True)
     hmm = _need(d, "hmm", dict, where, "")
     zbar = _matrix(hmm.get("zbar"), (k, k), where, "hmm.zbar", stochastic=True)
     move = _matrix(hmm.get("move"), (k, k), where, "hmm.move", stochastic=True)

@@ -149,7 +149,7 @@ def _sample_tartan(rng, kind, s):
 
     if kind in ("spine", "lab"):
         if kind == "lab":
-            p = dict(room_width_m=(5.0, 12.0), room_depth_m=(6.0, 11.0), deep_m=12.0)
+            p = dict(room_width_m=(5.0, 14.0), room_depth_m=(6.0, 12.0), deep_m=12.0)
         else:
             p = office
         rows = [("B", D(p)), ("C", C()), ("B", D(p))]
@@ -226,7 +226,7 @@ def _sample_tartan(rng, kind, s):
 
     if kind == "hall":
         rows = [("B", D()), ("C", _u(rng, s["hall_width_m"])), ("B", D())]
-        cols = [("B", float(rng.uniform(18.0, 40.0)))]
+        cols = [("B", float(rng.uniform(25.0, 55.0)))]
         col_spans = {}
         if rng.random() < 0.6:  # a narrow corridor leaving the hall
             cols = [("B", float(rng.uniform(8.0, 26.0))), ("C", C()), ("B", float(rng.uniform(6.0, 20.0)))]
@@ -564,6 +564,98 @@ def _furnish_room(rng, furn, rect, res, forbid):
         _disc(furn, rng.uniform(r0, r1), rng.uniform(c0, c1), rng.uniform(0.08, 0.25) * m, forbid)
 
 
+def _dot(mask, r, c, radius, forbid=None):
+    """One leg: a single cell when ``radius`` < 1 cell, else a disc (see :func:`_disc`)."""
+    if radius >= 1.0:
+        _disc(mask, r, c, radius, forbid)
+        return
+    ri, ci = int(math.floor(r)), int(math.floor(c))
+    if 0 <= ri < mask.shape[0] and 0 <= ci < mask.shape[1] and (forbid is None or not forbid[ri, ci]):
+        mask[ri, ci] = True
+
+
+def _chair_legs(rng, mask, r, c, res, leg, forbid):
+    """Four chair legs on a square of side 0.3–0.45 m centred on (r, c) (cells)."""
+    h = rng.uniform(0.3, 0.45) / res / 2.0
+    for dr, dc in ((-h, -h), (-h, h), (h, -h), (h, h)):
+        _dot(mask, r + dr, c + dc, leg, forbid)
+
+
+def _furnish_room_legs(rng, furn, rect, res, forbid):
+    """Furniture as a laser at leg height sees it, like the real ``_furnitures`` maps.
+
+    Tables are only their legs (small blobs), ringed by chairs that are four single-cell
+    legs each; desks along the walls are four legs with a chair in front; plus loose chairs
+    and a pillar now and then. ``rect`` (cells) is the room inside its walls.
+    """
+    r0, c0, r1, c1 = rect
+    h, w = (r1 - r0) * res, (c1 - c0) * res
+    if h < 1.5 or w < 1.5:
+        return
+    m = 1.0 / res
+    leg = rng.uniform(0.0, 0.05) * m  # chair-leg radius in cells (below one cell: single cells)
+    tleg = rng.uniform(0.05, 0.12) * m  # table-leg radius
+    # Conference tables: one, or two side by side in a long room.
+    if min(h, w) >= 3.0 and rng.random() < 0.7:
+        n = 2 if max(h, w) >= 9.0 and rng.random() < 0.6 else 1
+        along_rows = h > w
+        for k in range(n):
+            if along_rows:
+                pr0, pr1, pc0, pc1 = r0 + (r1 - r0) * k / n, r0 + (r1 - r0) * (k + 1) / n, c0, c1
+            else:
+                pr0, pr1, pc0, pc1 = r0, r1, c0 + (c1 - c0) * k / n, c0 + (c1 - c0) * (k + 1) / n
+            ins = rng.uniform(0.9, 1.6) * m
+            tr0, tr1, tc0, tc1 = pr0 + ins, pr1 - ins, pc0 + ins, pc1 - ins
+            if tr1 - tr0 < 0.8 * m or tc1 - tc0 < 0.8 * m:
+                continue
+            if rng.random() < 0.8:
+                step = rng.uniform(1.2, 2.2) * m
+                for y in np.linspace(tr0, tr1, max(2, int(round((tr1 - tr0) / step)) + 1)):
+                    _disc(furn, y, tc0, tleg, forbid)
+                    _disc(furn, y, tc1, tleg, forbid)
+                for x in np.linspace(tc0, tc1, max(2, int(round((tc1 - tc0) / step)) + 1))[1:-1]:
+                    _disc(furn, tr0, x, tleg, forbid)
+                    _disc(furn, tr1, x, tleg, forbid)
+            off, gap = rng.uniform(0.35, 0.6) * m, rng.uniform(0.55, 0.9) * m
+            for y in np.arange(tr0 + gap / 2, tr1, gap):
+                for x in (tc0 - off, tc1 + off):
+                    if rng.random() < 0.85:
+                        _chair_legs(rng, furn, y, x, res, leg, forbid)
+            for x in np.arange(tc0 + gap / 2, tc1, gap):
+                for y in (tr0 - off, tr1 + off):
+                    if rng.random() < 0.85:
+                        _chair_legs(rng, furn, y, x, res, leg, forbid)
+    # Desks against the walls: four legs and a chair in front.
+    for _ in range(int(rng.integers(0, 5))):
+        length, depth = rng.uniform(1.0, 1.8) * m, rng.uniform(0.6, 0.8) * m
+        side = int(rng.integers(4))
+        e = rng.uniform(0.03, 0.1) * m
+        if side in (0, 1):
+            x = rng.uniform(c0, max(c0, c1 - length))
+            y0 = r0 + e if side == 0 else r1 - depth
+            corners = [(y0, x + e), (y0, x + length - e), (y0 + depth - e, x + e), (y0 + depth - e, x + length - e)]
+            chair = (y0 + depth + 0.4 * m if side == 0 else y0 - 0.4 * m, x + length / 2)
+        else:
+            y = rng.uniform(r0, max(r0, r1 - length))
+            x0 = c0 + e if side == 2 else c1 - depth
+            corners = [(y + e, x0), (y + length - e, x0), (y + e, x0 + depth - e), (y + length - e, x0 + depth - e)]
+            chair = (y + length / 2, x0 + depth + 0.4 * m if side == 2 else x0 - 0.4 * m)
+        for yy, xx in corners:
+            _dot(furn, yy, xx, leg, forbid)
+        if rng.random() < 0.7:
+            _chair_legs(rng, furn, *chair, res, leg, forbid)
+    # Loose chairs.
+    for _ in range(int(rng.integers(0, 4))):
+        _chair_legs(rng, furn, rng.uniform(r0 + 0.3 * m, r1 - 0.3 * m), rng.uniform(c0 + 0.3 * m, c1 - 0.3 * m),
+                    res, leg, forbid)
+    # A pillar against a wall or in a corner.
+    if rng.random() < 0.3:
+        rad = rng.uniform(0.15, 0.35) * m
+        y = r0 + rad if rng.random() < 0.5 else r1 - rad
+        x = rng.uniform(c0 + rad, c1 - rad) if rng.random() < 0.5 else (c0 + rad if rng.random() < 0.5 else c1 - rad)
+        _disc(furn, y, x, rad, forbid)
+
+
 # --------------------------------------------------------------------------- raster helpers
 
 
@@ -650,13 +742,16 @@ def generate_building(
     max_cells=1000,
     max_extent_m=60.0,
     corridor_width_m=(1.5, 3.0),
-    hall_width_m=(4.0, 9.0),
+    wide_corridor_width_m=(2.5, 4.5),
+    wide_corridor_prob=0.25,
+    hall_width_m=(5.0, 13.0),
     room_width_m=(3.0, 6.5),
     room_depth_m=(3.5, 8.0),
     door_width_m=(0.75, 1.2),
     wide_door_prob=0.1,
     wall_thickness_m=(0.1, 0.3),
     furniture_prob=0.5,
+    leg_furniture_prob=0.6,
     noise_prob=0.6,
     rotate_prob=0.3,
     corner_cut_prob=0.3,
@@ -682,6 +777,9 @@ def generate_building(
     corridor_width_m, hall_width_m, room_width_m, room_depth_m : (float, float)
         Ranges (metres) of corridor width, wide-hall width, office width along the corridor
         and depth of one row of offices.
+    wide_corridor_width_m : (float, float)
+        Corridor widths (metres) of the ``wide_corridor_prob`` share of the buildings that
+        have wide corridors (like the real maps' 3–5 m corridors).
     door_width_m : (float, float)
         Range of door openings (metres); ``wide_door_prob`` of the doors are 1.3–1.5 m.
         Openings are always kept within 0.7–1.5 m.
@@ -690,6 +788,10 @@ def generate_building(
     furniture_prob, noise_prob, rotate_prob, corner_cut_prob : float
         Probability that the building has furniture, sensor noise, an arbitrary rotation,
         and (per outer corner) a diagonal or rounded corner.
+    leg_furniture_prob : float
+        Share of the furnished buildings whose furniture is drawn as a laser sees it at leg
+        height (table legs, four single-cell legs per chair, as in the real ``_furnitures``
+        maps) rather than as solid desks, tables and chairs.
 
     Returns
     -------
@@ -698,6 +800,7 @@ def generate_building(
     rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
     _check_range("corridor_width_m", corridor_width_m)
     _check_range("hall_width_m", hall_width_m)
+    _check_range("wide_corridor_width_m", wide_corridor_width_m)
     _check_range("room_width_m", room_width_m)
     _check_range("room_depth_m", room_depth_m)
     _check_range("door_width_m", door_width_m)
@@ -712,6 +815,8 @@ def generate_building(
     if max_cells < 50 or max_extent_m < 10.0:
         raise ConfigError(f"synth max_cells / max_extent_m: too small ({max_cells}, {max_extent_m})")
     kind = kind if kind is not None else KINDS[int(rng.integers(len(KINDS)))]
+    if rng.random() < wide_corridor_prob:
+        corridor_width_m = wide_corridor_width_m
     sizes = dict(corridor_width_m=corridor_width_m, hall_width_m=hall_width_m, room_width_m=room_width_m,
                  room_depth_m=room_depth_m)
 
@@ -883,6 +988,7 @@ def generate_building(
     state[wall] = _OCC
     state[free] = _FREE
     if rng.random() < furniture_prob:
+        furnish = _furnish_room_legs if rng.random() < leg_furniture_prob else _furnish_room
         furn = np.zeros((H, W), dtype=bool)
         keep_clear = ndi.distance_transform_edt(cls != DOORWAY) < 0.6 / res
         for k in range(2, len(spaces)):
@@ -890,7 +996,7 @@ def generate_building(
                 continue
             for r0, c0, r1, c1 in spaces[k][1]:
                 inner = (r0 + s // 2 + 1, c0 + s // 2 + 1, r1 - s // 2 - 1, c1 - s // 2 - 1)
-                _furnish_room(rng, furn, inner, res, keep_clear)
+                furnish(rng, furn, inner, res, keep_clear)
         # A few pillars along the corridor walls.
         for r0, c0, r1, c1 in spaces[1][1]:
             for _ in range(int(rng.poisson(0.5))):

@@ -18,7 +18,7 @@ import numpy as np
 
 from topomap import __version__
 from topomap.config import Config
-from topomap.errors import LabelError, MapError
+from topomap.errors import ConfigError, LabelError, MapError
 from topomap.legend import Legend
 
 DEFAULT_RESOLUTION = 0.05
@@ -91,21 +91,67 @@ def read_labelled_map(path: str | Path, legend: Legend, *, resolution: float | N
     return LabelledMap(path.stem, path, labels.astype(np.int16), float(resolution), source)
 
 
-def stratified_samples(maps: list[LabelledMap], n_classes: int, n_samples: int,
-                       rng: np.random.Generator) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Pick about ``n_samples / n_classes`` cells of each class over all maps.
+def class_cell_counts(maps: list[LabelledMap], n_classes: int) -> np.ndarray:
+    """(K,) int64: labelled free cells of each class, summed over the maps."""
+    out = np.zeros(n_classes, dtype=np.int64)
+    for m in maps:
+        out += np.bincount(m.labels[m.labels >= 0].ravel(), minlength=n_classes)[:n_classes]
+    return out
 
+
+def class_quotas(cell_counts, n_samples: int, *, sampling: str = "proportional",
+                 min_class_share: float = 0.2) -> np.ndarray:
+    """(K,) int64: how many training samples to draw of each class.
+
+    ``"equal"``: ``n_samples // K`` each (the original stratification). ``"proportional"``:
+    shares s_l proportional to the cell counts, but at least ``min_class_share`` each (water
+    filling: classes under the floor get the floor, the rest of the budget is split in
+    proportion among the others, repeated until no share is under the floor); a floor with
+    K · floor ≥ 1 gives equal shares. Never more than a class has cells.
+    """
+    counts = np.asarray(cell_counts, dtype=np.float64)
+    k = counts.size
+    if sampling == "equal":
+        quota = np.full(k, max(1, n_samples // k))
+    elif sampling == "proportional":
+        if not 0.0 <= min_class_share <= 1.0:
+            raise ConfigError(f"training.min_class_share must be in [0, 1], found {min_class_share!r}")
+        if k * min_class_share >= 1.0:
+            share = np.full(k, 1.0 / k)
+        else:
+            floored = np.zeros(k, dtype=bool)
+            while True:
+                free = counts * ~floored
+                share = np.where(floored, min_class_share,
+                                 (1.0 - min_class_share * floored.sum()) * free / max(free.sum(), 1.0))
+                low = ~floored & (share < min_class_share)
+                if not low.any():
+                    break
+                floored |= low
+        quota = np.maximum(1, np.round(share * n_samples)).astype(np.int64)
+    else:
+        raise ConfigError(f"training.sampling must be equal or proportional, found {sampling!r}")
+    return np.minimum(quota, counts.astype(np.int64))
+
+
+def stratified_samples(maps: list[LabelledMap], n_classes: int, n_samples: int,
+                       rng: np.random.Generator, *, sampling: str = "equal",
+                       min_class_share: float = 0.0) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Pick ``class_quotas(...)`` cells of each class over all maps, uniformly within a class.
+
+    The default (``sampling="equal"``) takes about ``n_samples / n_classes`` of each class.
     Returns per map ``(rows, cols, classes)``, sorted by cell index so that scans of one
     map are simulated in memory order.
     """
-    quota = max(1, n_samples // n_classes)
+    quotas = class_quotas(class_cell_counts(maps, n_classes), n_samples, sampling=sampling,
+                          min_class_share=min_class_share)
     flat = [np.flatnonzero(m.labels.ravel() >= 0) for m in maps]
     chosen = [[] for _ in maps]
     for k in range(n_classes):
         pools = [idx[m.labels.ravel()[idx] == k] for m, idx in zip(maps, flat)]
         sizes = np.array([len(p) for p in pools])
         total = int(sizes.sum())
-        take = min(quota, total)
+        take = min(int(quotas[k]), total)
         pick = np.sort(rng.choice(total, size=take, replace=False))
         offsets = np.concatenate([[0], np.cumsum(sizes)])
         for i, pool in enumerate(pools):
@@ -154,7 +200,12 @@ def train_model(maps: list[LabelledMap], legend: Legend, config: Config, *,
     tc = config.training
     rng = np.random.default_rng(tc.seed)
     spec = spec_from_config(config)
-    picks = stratified_samples(maps, k, tc.n_samples, rng)
+    picks = stratified_samples(maps, k, tc.n_samples, rng, sampling=tc.sampling,
+                               min_class_share=tc.min_class_share)
+    # p(l): the labelled maps' class frequencies, for the order's per-cell rate and the prior
+    # correction of the scores (boosting.order_rate, boosting.prior_correction).
+    cell_totals = class_cell_counts(maps, k)
+    class_priors = cell_totals / cell_totals.sum()
     Xs, ys = [], []
     for m, (rows, cols, cls) in zip(maps, picks):
         say(f"{m.path}: simulating {len(rows)} scans at {m.resolution:g} m/cell ({m.resolution_source})")
@@ -169,7 +220,9 @@ def train_model(maps: list[LabelledMap], legend: Legend, config: Config, *,
     dl, report = fit_decision_list(
         X, y, classes, n_rounds=config.boosting.n_rounds, order=config.boosting.order,
         validation_fraction=config.boosting.validation_fraction, seed=tc.seed,
-        weak=tuple(config.boosting.weak), progress=detail,
+        weak=tuple(config.boosting.weak), class_priors=class_priors,
+        order_rate=config.boosting.order_rate, prior_correction=config.boosting.prior_correction,
+        progress=detail,
     )
     t2 = time.perf_counter()
     # z̄(l): the mean histogram of h training observations of class l (DESIGN §9).
@@ -204,6 +257,7 @@ def train_model(maps: list[LabelledMap], legend: Legend, config: Config, *,
                  for m in maps],
         "legend": legend.source,
         "samples": {c: int(n) for c, n in zip(classes, counts)},
+        "class_priors": {c: float(p) for c, p in zip(classes, class_priors)},
         "seed": tc.seed,
         "settings": config.to_dict(),
         "boosting_report": report,

@@ -1,0 +1,130 @@
+"""Raw per-cell classification rate of trained models on the seven real labelled maps.
+
+For each MODEL: classify every labelled free cell of each map in
+``../shared/data/ipa/labeled/`` with the raw decision list (argmax, no relaxation) and report
+the rate per map, the mean over maps, per-class recall and the confusion matrix summed over
+the maps. Issue 5 target for the shipped default model: mean >= 88 % (paper: 86 % on an
+unseen building).
+
+    python benchmarks/real_rates.py MODEL [MODEL...] [--maps a,b] [--paint DIR]
+
+``--paint DIR`` writes, per model and map, an RGB picture of the errors
+(``DIR/<model>__<map>.png``: correct cells light, wrong cells in the colour of the predicted
+class, walls black).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.common import IPA_LEGEND, LABELED, load  # noqa: E402
+from benchmarks.loo import classify_labelled  # noqa: E402
+
+# Predicted-class colours for the error pictures (room, corridor, doorway).
+_WRONG = np.array([[31, 119, 180], [255, 127, 14], [214, 39, 40]], dtype=np.uint8)
+_RIGHT = np.array([[190, 210, 235], [255, 220, 180], [250, 190, 190]], dtype=np.uint8)
+
+
+def paint_errors(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """RGB (H, W, 3): correct cells in a light tint of their class, errors in the predicted class."""
+    out = np.zeros(truth.shape + (3,), dtype=np.uint8)
+    ok = (truth >= 0) & (pred == truth)
+    bad = (truth >= 0) & (pred != truth) & (pred >= 0)
+    out[ok] = _RIGHT[truth[ok]]
+    out[bad] = _WRONG[pred[bad]]
+    return out
+
+
+def classify_some(m, model, config, fraction: float, *, seed: int = 0) -> np.ndarray:
+    """Like ``classify_labelled`` on a random ``fraction`` of the free cells (−1 on the others)."""
+    from topomap.training import map_features
+
+    rows, cols = np.nonzero(m.free)
+    keep = np.sort(np.random.default_rng(seed).choice(len(rows), size=max(1, int(fraction * len(rows))),
+                                                      replace=False))
+    rows, cols = rows[keep], cols[keep]
+    X = map_features(m.free, rows, cols, resolution=m.resolution, config=config, spec=model.features)
+    pred = np.full(m.labels.shape, -1, dtype=np.int16)
+    pred[rows, cols] = np.argmax(model.histogram(X), axis=1)
+    return pred
+
+
+def main(argv: list[str] | None = None) -> None:
+    from PIL import Image
+
+    from topomap.config import load_config
+    from topomap.evaluate import label_rates
+    from topomap.legend import load_legend
+    from topomap.model import load_model
+    from topomap.training import read_labelled_map
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("models", nargs="+", type=Path)
+    ap.add_argument("--maps", default=None, help="comma-separated stems (default: all seven)")
+    ap.add_argument("--paint", type=Path, default=None, help="folder for error pictures")
+    ap.add_argument("--fraction", type=float, default=1.0,
+                    help="classify only this random share of each map's cells (quick look; default all)")
+    args = ap.parse_args(argv)
+
+    legend = load_legend(IPA_LEGEND)
+    classes = legend.classes
+    k = len(classes)
+    paths = sorted(LABELED.glob("*.png"))
+    if args.maps:
+        keep = set(args.maps.split(","))
+        paths = [p for p in paths if p.stem in keep or p.stem.removeprefix("training_") in keep]
+    maps = [read_labelled_map(p, legend) for p in paths]
+    print(f"# real labelled maps: {len(maps)}; {load()}")
+    summary = []
+    for mp in args.models:
+        model = load_model(mp)
+        if tuple(model.classes) != tuple(classes):
+            raise SystemExit(f"{mp}: model classes {model.classes} differ from the legend's {classes}")
+        # Scan settings come from the model; features are the model's own spec.
+        config = load_config(None, [f"scan.n_beams={model.scan['n_beams']}",
+                                    f"scan.max_range_m={model.scan['max_range_m']}"])
+        total = np.zeros((k, k), dtype=np.int64)
+        rates = []
+        t0 = time.perf_counter()
+        print(f"\n## {mp}")
+        print(f"{'map':28s} {'cells':>8s} {'rate %':>7s} " + " ".join(f"{c[:8]:>8s}" for c in classes)
+              + "   (recall % per class)")
+        for m in maps:
+            pred = classify_labelled(m, model, config) if args.fraction >= 1.0 else \
+                classify_some(m, model, config, args.fraction)
+            truth = m.labels if args.fraction >= 1.0 else np.where(pred >= 0, m.labels, -1).astype(np.int16)
+            score = label_rates(pred, truth, n_classes=k)
+            total += score.confusion
+            rates.append(score.rate)
+            rec = [score.confusion[c, c] / max(score.confusion[c].sum(), 1) for c in range(k)]
+            print(f"{m.name:28s} {score.n_cells:8d} {100 * score.rate:7.2f} "
+                  + " ".join(f"{100 * r:8.1f}" for r in rec), flush=True)
+            if args.paint:
+                args.paint.mkdir(parents=True, exist_ok=True)
+                Image.fromarray(paint_errors(pred, truth)).save(args.paint / f"{mp.stem}__{m.name}.png")
+        mean = float(np.mean(rates))
+        pooled = np.trace(total) / max(total.sum(), 1)
+        print(f"{'mean over maps':28s} {'':8s} {100 * mean:7.2f}   (pooled over cells {100 * pooled:.2f})")
+        print("confusion summed over maps (rows truth, columns predicted):", ", ".join(classes))
+        for c, row in zip(classes, total):
+            recall = row[classes.index(c)] / max(row.sum(), 1)
+            print(f"  {c:10s} " + " ".join(f"{v:9d}" for v in row) + f"   recall {100 * recall:.1f} %")
+        print(f"# {time.perf_counter() - t0:.1f} s; {load()}")
+        summary.append((mp, mean, rates))
+    if len(summary) > 1:
+        print("\n## summary (mean %, then per map)")
+        print(f"{'model':40s} {'mean':>6s} " + " ".join(f"{m.name.removeprefix('training_')[:9]:>9s}" for m in maps))
+        for mp, mean, rates in summary:
+            print(f"{str(mp)[-40:]:40s} {100 * mean:6.2f} " + " ".join(f"{100 * r:9.2f}" for r in rates))
+    print(f"# {load()}")
+
+
+if __name__ == "__main__":
+    main()
