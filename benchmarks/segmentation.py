@@ -4,7 +4,9 @@ Builds every map, plain and furnished, with the default model (or ``--model``), 
 regions against ``NAME_gt_segmentation.png`` with the benchmark's recall / precision
 (``../shared/data/ipa/README.md``), prints the table with the peer methods' figures next to
 ours and the time per map; then the per-cell rate on the seven labelled maps before
-relaxation, after relaxation and after correction.
+relaxation, after relaxation and after correction. Segments are the graph's nodes with doors
+as edges (``build --doors-as-edges --segments``): each doorway cell belongs to the nearest
+room or corridor it joins, as in the benchmark's ground truth.
 
     python benchmarks/segmentation.py [--model M] [--maps a,b] [--skip-labelled]
 """
@@ -48,10 +50,10 @@ def score_map(image: Path, gt: Path, model, config, folder: Path):
 
     t = time.perf_counter()
     grid = load_map(ipa_yaml(image, folder))
-    result = build(grid, model, config, where=str(image))
+    result = build(grid, model, config, where=str(image), doors_as_edges=True)
     seconds = time.perf_counter() - t
     gt_grey = np.asarray(Image.open(gt).convert("L"))
-    score = segmentation_scores(result.regions.ids, gt_grey)
+    score = segmentation_scores(result.segments, gt_grey)
     return score, seconds, result
 
 

@@ -209,3 +209,35 @@ def test_training_records_priors_and_samples_in_proportion(tiny_model_path):
         r = (share[big] / share[big].sum()) / (cells[big] / cells[big].sum())
         assert np.allclose(r, 1.0, atol=0.02)
     assert prov["boosting_report"]["order_rate"] == prov["settings"]["boosting"]["order_rate"]
+
+
+def test_segments_are_node_ids_also_with_doors_as_edges(tiny_model_path, building_dir):
+    from topomap.pipeline import build
+
+    grid = load_map(building_dir / "synth_000.yaml")
+    model = load_model(tiny_model_path)
+    plain = build(grid, model, load_config())
+    assert np.array_equal(plain.segments, plain.regions.ids)
+    r = build(grid, model, load_config(), doors_as_edges=True)
+    seg = r.segments
+    assert np.array_equal(seg > 0, grid.free)
+    assert set(np.unique(seg[seg > 0]).tolist()) == set(int(n) for n in r.graph.nodes)
+    # Every doorway cell that is no node went to a region within reach of it (a neighbour it joins).
+    door = model.classes.index("doorway")
+    gone = (r.labels == door) & (seg != r.regions.ids)
+    assert gone.any()
+    assert np.all(r.labels[gone] == door)
+    assert np.all(r.regions.label[seg[gone] - 1] != door)
+
+
+def test_node_segments_nearest_rule():
+    import networkx as nx
+
+    from topomap.pipeline import node_segments
+
+    ids = np.array([[1, 1, 3, 3, 2, 2],
+                    [1, 1, 3, 3, 2, 2]], dtype=np.int32)
+    G = nx.Graph()
+    G.add_nodes_from([1, 2])
+    out = node_segments(ids, G)
+    assert out.tolist() == [[1, 1, 1, 2, 2, 2], [1, 1, 1, 2, 2, 2]]

@@ -24,7 +24,9 @@ class BuildResult:
 
     ``z (H, W, K) float32`` classifier histograms (0 off free cells); ``raw_labels``,
     ``relaxed_labels``, ``labels`` (after correction) ``(H, W) int16`` with −1 off free
-    cells; ``regions`` the final regions; ``graph`` the networkx graph; ``seconds`` per stage.
+    cells; ``regions`` the final regions; ``graph`` the networkx graph; ``segments (H, W)
+    int32`` the node id of every free cell (0 elsewhere; with doors as edges, the cells of a
+    doorway that became an edge go to the nearest region it joins); ``seconds`` per stage.
     """
 
     z: np.ndarray
@@ -34,6 +36,7 @@ class BuildResult:
     confidence: np.ndarray
     regions: object
     graph: object
+    segments: np.ndarray
     relax_iterations: int
     seconds: dict[str, float] = field(default_factory=dict)
 
@@ -107,9 +110,42 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, wh
         to_world=grid.cell_to_world, doors_as_edges=doors_as_edges,
         graph_attrs=graph_attributes(grid, model, config, doors_as_edges=doors_as_edges),
     )
+    segments = node_segments(regions.ids, graph)
     seconds["graph"] = time.perf_counter() - t
     tell("graph", 1.0)
-    return BuildResult(z, raw, relaxed, labels, conf, regions, graph, iterations, seconds)
+    return BuildResult(z, raw, relaxed, labels, conf, regions, graph, segments, iterations, seconds)
+
+
+def node_segments(ids: np.ndarray, graph) -> np.ndarray:
+    """Region ids → node ids per cell: cells of regions that are no node (doorways turned
+    into edges) take the id of the nearest cell of a region that is one."""
+    from scipy import ndimage
+
+    n = int(ids.max())
+    is_node = np.zeros(n + 1, dtype=bool)
+    is_node[[int(v) for v in graph.nodes if 0 < int(v) <= n]] = True
+    gone = (ids > 0) & ~is_node[ids]
+    if not gone.any():
+        return ids
+    keep = (ids > 0) & is_node[ids]
+    if not keep.any():
+        return ids
+    rows, cols = np.nonzero(gone)
+    r0, r1 = rows.min(), rows.max() + 1
+    c0, c1 = cols.min(), cols.max() + 1
+    # Nearest kept cell, searched in the box around the doorways grown by their size.
+    pad = max(r1 - r0, c1 - c0) + 2
+    R0, R1 = max(0, r0 - pad), min(ids.shape[0], r1 + pad)
+    C0, C1 = max(0, c0 - pad), min(ids.shape[1], c1 + pad)
+    sub_keep = keep[R0:R1, C0:C1]
+    if not sub_keep.any():
+        sub_keep, (R0, R1, C0, C1) = keep, (0, ids.shape[0], 0, ids.shape[1])
+    _, (ri, ci) = ndimage.distance_transform_edt(~sub_keep, return_indices=True)
+    out = ids.copy()
+    sub = out[R0:R1, C0:C1]
+    g = gone[R0:R1, C0:C1]
+    sub[g] = ids[R0:R1, C0:C1][ri[g], ci[g]]
+    return out
 
 
 def graph_attributes(grid: Grid, model, config: Config, *, doors_as_edges: bool) -> dict:

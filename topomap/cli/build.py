@@ -170,7 +170,7 @@ def _build_and_write(job: Job, shared: Shared, reporter: Reporter):
     if pics.get("raw_labels"):
         blobs.append((pics["raw_labels"], render.png_bytes(render.render_labels(result.raw_labels, colours=colours))))
     if pics.get("segments"):
-        blobs.append((pics["segments"], render.png_bytes(render.render_segments(result.regions.ids))))
+        blobs.append((pics["segments"], render.png_bytes(render.render_segments(result.segments))))
     if pics.get("overlay"):
         img = render.render_overlay(grid.state, result.labels, result.regions, G, colours=colours,
                                     to_cell=grid.world_to_cell_float, classes=model.classes)
