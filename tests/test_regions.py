@@ -146,6 +146,19 @@ def test_big_doorway_between_room_and_corridor_stays():
     assert not np.array_equal(correct(lab), lab)  # and flipped with the paper's 0.1 m²
 
 
+def test_doorway_larger_than_max_door_area_flips():
+    lab = np.full((12, 25), -1)
+    lab[:, 0:12] = ROOM
+    lab[:, 13:25] = CORR
+    lab[2:10, 10:15] = DOOR  # 40 cells = 0.4 m², joins room and corridor
+    assert np.array_equal(correct(lab, max_door_area_m2=0.5), lab)  # below the bound: a door
+    out = correct(lab, max_door_area_m2=0.3)  # above it: clutter, takes its main neighbour's label
+    assert not np.any(out == DOOR)
+    assert np.array_equal(out[lab != DOOR], lab[lab != DOOR])
+    with pytest.raises(ConfigError, match="max_door_area_m2"):
+        correct(lab, max_door_area_m2=-1.0)
+
+
 def test_small_region_takes_label_of_longest_border():
     lab = np.full((10, 10), -1)
     lab[:, :5] = CORR

@@ -610,8 +610,19 @@ def _too_big(image: Path, w: int, h: int, max_cells: int) -> MapError:
                         f"{_cells(max_cells)} cells (setting max_cells)")
 
 
-def _open_image(image: Path, max_cells: int):
-    """Open, check the header size, decode; return an 8-bit PIL image (first frame)."""
+def read_image(image: str | os.PathLike, *, max_cells: int, mode: str) -> np.ndarray:
+    """An 8-bit image as an array in PIL ``mode`` ("RGB", "L"), with every check of a map
+    image (size limit before decoding, bombs, 16-bit and float images, truncation).
+
+    For images that are not maps (labelled maps, label rasters); raises MapError. Mode
+    "I" (32-bit integers) also reads 16-bit images, e.g. region-id rasters.
+    """
+    return _open_image(Path(image), max_cells, convert=mode)
+
+
+def _open_image(image: Path, max_cells: int, convert: str | None = None):
+    """Open, check the header size, decode; return the channels (or, with ``convert``, the
+    first frame converted to that PIL mode as an array)."""
     from PIL import Image, UnidentifiedImageError
 
     if not image.exists():
@@ -647,7 +658,7 @@ def _open_image(image: Path, max_cells: int):
             if w < 1 or h < 1:
                 raise _fail(image, f"has no pixels ({w} × {h})")
             mode = im.mode
-            if mode not in _MODES_8BIT:
+            if mode not in _MODES_8BIT and not (convert == "I" and mode.startswith("I")):
                 if mode.startswith("I"):
                     raise _fail(image, f"16-bit images are not supported (Pillow mode {mode}, "
                                        "16- or 32-bit integer); save the map as 8-bit grey")
@@ -662,6 +673,8 @@ def _open_image(image: Path, max_cells: int):
                 raise _fail(image, f"image is too large to decode ({e})") from None
             except (OSError, SyntaxError, ValueError, EOFError, MemoryError) as e:
                 raise _fail(image, f"is truncated or corrupt ({e})") from None
+            if convert is not None:
+                return np.asarray(im.convert(convert))
             return _to_channels(im)
         finally:
             im.close()

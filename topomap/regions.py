@@ -267,7 +267,8 @@ def _best_neighbour(reg: Regions) -> np.ndarray:
 
 
 def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
-                   min_door_area_m2=0.1, door_class="doorway", max_passes=100) -> np.ndarray:
+                   min_door_area_m2=0.1, max_door_area_m2=None, door_class="doorway",
+                   max_passes=100) -> np.ndarray:
     """Region correction (paper §1.4.2), repeated until nothing changes.
 
     In each pass the regions are recomputed from the current labels, then:
@@ -275,7 +276,9 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
     1. a region of any class other than ``door_class`` with area below
        ``min_room_area_m2`` takes the label of the neighbour it shares most border with;
     2. a ``door_class`` region with area below ``min_door_area_m2`` or with fewer than two
-       neighbour regions does the same.
+       neighbour regions does the same;
+    3. (topomap's addition, off with ``None``) so does a ``door_class`` region larger than
+       ``max_door_area_m2``: no door opening is that big, it is clutter between furniture.
 
     Same-label neighbours merge because the next pass recomputes the regions. Regions
     without any neighbour keep their label.
@@ -300,6 +303,8 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
         Non-doorway regions smaller than this (m²) are absorbed (paper: 1 m²).
     min_door_area_m2 : float
         Doorway regions smaller than this (m²) are absorbed (paper: 0.1 m²).
+    max_door_area_m2 : float or None
+        Doorway regions larger than this (m²) are absorbed (None: no upper bound).
     door_class : str
         Name of the doorway class; if absent from ``classes``, rule 2 never applies.
     max_passes : int
@@ -322,7 +327,8 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
     if not (np.isfinite(resolution) and resolution > 0):
         raise ConfigError(f"resolution must be a positive number of metres, found {resolution}")
     for key, val in (("min_room_area_m2", min_room_area_m2),
-                     ("min_door_area_m2", min_door_area_m2)):
+                     ("min_door_area_m2", min_door_area_m2),
+                     ("max_door_area_m2", 0.0 if max_door_area_m2 is None else max_door_area_m2)):
         if not (np.isfinite(val) and val >= 0):
             raise ConfigError(f"{key} must be a number >= 0, found {val}")
     if int(max_passes) < 1:
@@ -341,6 +347,8 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
         n_nb = np.bincount(reg.pairs.ravel(), minlength=reg.n + 1)[1:]
         is_door = reg.label == door
         small = np.where(is_door, area < min_door_area_m2, area < min_room_area_m2)
+        if max_door_area_m2 is not None:
+            small |= is_door & (area > max_door_area_m2)
         bad = (small | (is_door & (n_nb < 2))) & (n_nb > 0)
         cand = np.flatnonzero(bad) + 1
         if cand.size == 0:

@@ -56,7 +56,7 @@ def _sidecar_resolution(path: Path) -> tuple[float | None, str]:
 def read_labelled_map(path: str | Path, legend: Legend, *, resolution: float | None = None,
                       max_cells: int = 50_000_000) -> LabelledMap:
     """Read a labelled image with ``legend``; every class must appear at least once."""
-    from PIL import Image
+    from topomap.grid import read_image
 
     path = Path(path)
     if path.is_dir():
@@ -64,17 +64,9 @@ def read_labelled_map(path: str | Path, legend: Legend, *, resolution: float | N
     if not path.exists():
         raise LabelError(f"{path}: labelled map does not exist")
     try:
-        with Image.open(path) as im:
-            w, h = im.size
-            if w * h > max_cells:
-                raise LabelError(f"{path}: {w} × {h} = {w * h} cells is above the limit of {max_cells} (map.max_cells)")
-            if im.mode in ("I", "I;16", "I;16B", "I;16L", "F"):
-                raise LabelError(f"{path}: {im.mode} images are not supported; save labels as 8-bit grey or RGB")
-            rgb = np.asarray(im.convert("RGB"))
-    except LabelError:
-        raise
-    except Exception as exc:  # PIL raises many kinds for broken files
-        raise LabelError(f"{path}: cannot read image ({exc.__class__.__name__}: {exc})") from None
+        rgb = read_image(path, max_cells=max_cells, mode="RGB")
+    except MapError as exc:
+        raise LabelError(str(exc)) from None
     labels = legend.classify(rgb, where=str(path))
     counts = np.bincount(labels[labels >= 0].ravel(), minlength=len(legend.classes))
     missing = [c for c, n in zip(legend.classes, counts) if n == 0]

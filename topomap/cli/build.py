@@ -102,6 +102,16 @@ def plan_jobs(maps: list[Path], out: str | None, fmt: str, pictures: dict[str, P
                 p = p / f"{m.stem}_{name}.png"
             pics[name] = p
         jobs.append(Job(m, graph_out, pics))
+    seen: dict[str, str] = {}
+    for job in jobs:
+        named = [("-o", job.graph_out)] + [("--" + n.replace("_", "-"), p) for n, p in job.pictures.items()]
+        for flag, p in named:
+            if p is None or str(p) == "-":
+                continue
+            key = str(Path(p).resolve())
+            if key in seen:
+                raise UsageError(f"{p}: given twice as an output (both {seen[key]} and {flag})")
+            seen[key] = flag
     return jobs
 
 
@@ -129,6 +139,7 @@ def _build_and_write(job: Job, shared: Shared, reporter: Reporter):
     from topomap import render
     from topomap.cli.options import load_grid
     from topomap.config import load_config
+    from topomap.features import spec_from_config
     from topomap.io import atomic_write, check_writable
     from topomap.legend import load_legend
     from topomap.model import load_model
@@ -143,6 +154,10 @@ def _build_and_write(job: Job, shared: Shared, reporter: Reporter):
     cfg = load_config(shared.config_path, shared.overrides)
     legend = load_legend(shared.legend_path)
     model = load_model(shared.model_path)
+    model.check_settings(
+        n_beams=cfg.scan.n_beams, max_range_m=cfg.scan.max_range_m, features=spec_from_config(cfg),
+        unknown_blocks_beams=cfg.map.unknown_blocks_beams, where=str(shared.model_path or "default model"),
+    )
     if legend.classes != model.classes and any(job.pictures[n] for n in ("labels", "raw_labels", "overlay")):
         from topomap.errors import LabelError
 

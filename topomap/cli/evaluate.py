@@ -17,21 +17,14 @@ app.add_typer(evaluate_app, name="evaluate")
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON.")]
 
 
-def _read_image(path: Path, *, mode: str | None = None):
-    import numpy as np
-    from PIL import Image
+def _read_image(path: Path, *, mode: str):
+    from topomap.errors import LabelError, MapError
+    from topomap.grid import read_image
 
-    from topomap.errors import LabelError
-
-    if not path.is_file():
-        raise LabelError(f"{path}: {'is a folder' if path.is_dir() else 'does not exist'}")
     try:
-        with Image.open(path) as im:
-            if mode is None:
-                return np.asarray(im)
-            return np.asarray(im.convert(mode))
-    except Exception as exc:
-        raise LabelError(f"{path}: cannot read image ({exc.__class__.__name__})") from None
+        return read_image(path, max_cells=50_000_000, mode=mode)
+    except MapError as exc:
+        raise LabelError(str(exc)) from None
 
 
 @evaluate_app.command("labels")
@@ -72,7 +65,7 @@ def segments_cmd(
     from topomap.errors import LabelError
     from topomap.evaluate import segmentation_scores
 
-    seg = _read_image(segments)
+    seg = _read_image(segments, mode="I")
     if seg.ndim != 2:
         raise LabelError(f"{segments}: expected a single-channel image of region ids")
     g = _read_image(gt, mode="L")

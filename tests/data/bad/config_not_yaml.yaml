@@ -1,0 +1,1 @@
+scan: [n_beams: 90

@@ -1,0 +1,2 @@
+map:
+  max_cell: 1000

@@ -1,0 +1,2 @@
+mapp:
+  max_cells: 1000

@@ -1,0 +1,3 @@
+room: 300
+corridor: 100
+doorway: 50

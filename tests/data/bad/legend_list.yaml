@@ -1,0 +1,3 @@
+- room
+- corridor
+- doorway

@@ -1,0 +1,2 @@
+room: {grey: 1
+corridor: 2
