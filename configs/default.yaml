@@ -43,6 +43,8 @@ relaxation:
 regions:
   min_room_area_m2: 1.0      # smaller room/corridor regions take their main neighbour's label
   min_door_area_m2: 0.1      # smaller doorway regions do the same
+  max_door_area_m2: 3.0      # larger doorway regions are clutter between furniture, not doors,
+                             # and do the same (topomap's addition to the paper; 0: no bound)
 
 hmm:
   stay_below_m: 0.05         # a step shorter than this is the action Stay

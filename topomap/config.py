@@ -85,6 +85,7 @@ class RegionSettings:
 
     min_room_area_m2: float = 1.0  # smaller room/corridor regions take a neighbour's label
     min_door_area_m2: float = 0.1  # smaller doorway regions do the same
+    max_door_area_m2: float = 3.0  # larger doorway regions are clutter, not doors (0: no bound)
 
 
 @dataclass(frozen=True)
@@ -143,6 +144,7 @@ _NON_NEGATIVE = {
     ("relaxation", "tolerance"),
     ("regions", "min_room_area_m2"),
     ("regions", "min_door_area_m2"),
+    ("regions", "max_door_area_m2"),
     ("hmm", "stay_below_m"),
 }
 

@@ -98,6 +98,7 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, wh
     labels = correct_labels(
         relaxed, classes=model.classes, resolution=grid.resolution,
         min_room_area_m2=config.regions.min_room_area_m2, min_door_area_m2=config.regions.min_door_area_m2,
+        max_door_area_m2=config.regions.max_door_area_m2 or None,
     ).astype(np.int16)
     regions = find_regions(labels)
     pk = p[..., :k]
