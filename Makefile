@@ -33,10 +33,18 @@ test: $(TSTAMP)
 test-nojit: $(TSTAMP)
 	NUMBA_DISABLE_JIT=1 $(BIN)/python -m pytest -q tests -x -k "not slow"
 
+# Long: speed (ray casting, features, training, the largest map), accuracy on the shared
+# benchmark maps (leave-one-map-out, segmentation, HMM) and 10,000 property examples per loader.
 bench: $(TSTAMP)
 	$(BIN)/python benchmarks/raycast.py
 	$(BIN)/python benchmarks/features.py
 	$(BIN)/python benchmarks/training.py
+	$(BIN)/python benchmarks/large.py
+	$(BIN)/python benchmarks/segmentation.py
+	$(BIN)/python benchmarks/real_rates.py topomap/data/default_model.json
+	$(BIN)/python benchmarks/loo.py --save-models build/loo
+	$(BIN)/python benchmarks/hmm.py --models build/loo
+	$(BIN)/python benchmarks/properties.py
 
 # The shipped default model: synthetic buildings only, reproducible from the seed.
 model: $(STAMP)
