@@ -71,3 +71,9 @@ def test_bad_files(tmp_path):
 def test_parse_override_value_is_yaml():
     assert parse_override("a.b=true") == {"a": {"b": True}}
     assert parse_override("a.b=1e-3") == {"a": {"b": 1e-3}}
+
+
+def test_whole_float_is_an_integer_setting():
+    assert load_config(None, ["map.max_cells=1e9"]).map.max_cells == 1_000_000_000
+    with pytest.raises(ConfigError, match=r"map.max_cells must be an integer, found 1.5"):
+        load_config(None, ["map.max_cells=1.5"])

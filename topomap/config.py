@@ -157,6 +157,8 @@ def _coerce(where: str, key: str, value: Any, default: Any) -> Any:
             return value
         raise ConfigError(f"{name} must be true or false, found {value!r}")
     if isinstance(default, int):
+        if isinstance(value, float) and value.is_integer() and abs(value) < 2**63:
+            value = int(value)  # 1e9 from YAML or --set is a whole number
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"{name} must be an integer, found {value!r}")
         return value
