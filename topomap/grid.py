@@ -461,14 +461,18 @@ class Grid:
         The exact inverse of :meth:`cell_to_world` (for drawing; :meth:`world_to_cell`
         gives the containing cell).
         """
+        u, v = self._map_cells(x, y)
+        return (self.shape[0] - 0.5) - v, u - 0.5
+
+    def _map_cells(self, x, y):
+        """Map-frame point → (u, v) in cells from the origin along the image's x and y axes."""
         dx = np.asarray(x, dtype=np.float64) - self.origin[0]
         dy = np.asarray(y, dtype=np.float64) - self.origin[1]
         yaw = self.origin[2]
         if yaw != 0.0:
             cs, sn = math.cos(yaw), math.sin(yaw)
             dx, dy = cs * dx + sn * dy, -sn * dx + cs * dy
-        res = self.resolution
-        return (self.shape[0] - 0.5) - dy / res, dx / res - 0.5
+        return dx / self.resolution, dy / self.resolution
 
     def world_to_cell(self, x, y):
         """The cell containing a map-frame point.
@@ -487,15 +491,9 @@ class Grid:
         scalar = np.ndim(x) == 0 and np.ndim(y) == 0
         # Points far off the map (even 1e308 or NaN) give cells far off the map, no warnings.
         with np.errstate(over="ignore", invalid="ignore"):
-            dx = np.asarray(x, dtype=np.float64) - self.origin[0]
-            dy = np.asarray(y, dtype=np.float64) - self.origin[1]
-            yaw = self.origin[2]
-            if yaw != 0.0:
-                cs, sn = math.cos(yaw), math.sin(yaw)
-                dx, dy = cs * dx + sn * dy, -sn * dx + cs * dy
-            res = self.resolution
-            fc = np.floor(dx / res)
-            fr = np.floor(dy / res)
+            u, v = self._map_cells(x, y)
+            fc = np.floor(u)
+            fr = np.floor(v)
         far = float(2**62)
         col = np.nan_to_num(np.clip(fc, -far, far), nan=-far).astype(np.int64)
         row = (self.shape[0] - 1) - np.nan_to_num(np.clip(fr, -far, far), nan=far).astype(np.int64)
