@@ -50,7 +50,7 @@ def score_map(image: Path, gt: Path, model, config, folder: Path):
 
     t = time.perf_counter()
     grid = load_map(ipa_yaml(image, folder))
-    result = build(grid, model, config, where=str(image), doors_as_edges=True)
+    result = build(grid, model, config, doors_as_edges=True)
     seconds = time.perf_counter() - t
     gt_grey = np.asarray(Image.open(gt).convert("L"))
     score = segmentation_scores(result.segments, gt_grey)
@@ -71,7 +71,7 @@ def labelled_rates(model, config):
         m = read_labelled_map(p, legend)
         state = np.where(m.free, FREE, OCCUPIED).astype(np.uint8)
         grid = grid_from_state(state, resolution=m.resolution, source=str(p))
-        r = build(grid, model, config, where=str(p))
+        r = build(grid, model, config)
         k = len(legend.classes)
         rates = [label_rates(x, m.labels, n_classes=k).rate for x in (r.raw_labels, r.relaxed_labels, r.labels)]
         rows.append((m.name, *rates))

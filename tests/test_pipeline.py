@@ -63,10 +63,10 @@ def test_model_refuses_other_scan_settings(tiny_model_path, building_dir):
 
     m = load_model(tiny_model_path)
     grid = load_map(building_dir / "synth_000.yaml")
-    with pytest.raises(ModelError, match=r"trained with scans of 360 beams"):
-        build(grid, m, load_config(None, ["scan.n_beams=180"]), where="x")
+    with pytest.raises(ModelError, match=r"m.json: trained with scans of 360 beams"):
+        build(grid, m, load_config(None, ["scan.n_beams=180"]), model_name="m.json")
     with pytest.raises(ModelError, match=r"gap_thresholds_m"):
-        build(grid, m, load_config(None, ["features.gap_thresholds_m=[1.0]"]), where="x")
+        build(grid, m, load_config(None, ["features.gap_thresholds_m=[1.0]"]), model_name="m.json")
 
 
 @pytest.fixture(scope="module")

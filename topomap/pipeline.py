@@ -64,9 +64,13 @@ def classify_cells(grid: Grid, model, config: Config, *, progress: Callable[[flo
     return z
 
 
-def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, where: str = "map",
+def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, model_name: str = "model",
           progress: Callable[[str, float], None] | None = None) -> BuildResult:
-    """Run the whole pipeline on one map."""
+    """Run the whole pipeline on one map.
+
+    Raises ModelError (naming ``model_name``) when the model was trained with other scan or
+    feature settings than ``config``.
+    """
     from topomap.features import spec_from_config
     from topomap.graph import build_graph
     from topomap.regions import correct_labels, find_regions
@@ -74,7 +78,7 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, wh
 
     model.check_settings(
         n_beams=config.scan.n_beams, max_range_m=config.scan.max_range_m, features=spec_from_config(config),
-        unknown_blocks_beams=config.map.unknown_blocks_beams, where=where,
+        unknown_blocks_beams=config.map.unknown_blocks_beams, where=model_name,
     )
     tell = progress or (lambda _stage, _frac: None)
     seconds = {}

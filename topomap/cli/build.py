@@ -139,7 +139,6 @@ def _build_and_write(job: Job, shared: Shared, reporter: Reporter):
     from topomap import render
     from topomap.cli.options import load_grid
     from topomap.config import load_config
-    from topomap.features import spec_from_config
     from topomap.io import atomic_write, check_writable
     from topomap.legend import load_legend
     from topomap.model import load_model
@@ -154,10 +153,6 @@ def _build_and_write(job: Job, shared: Shared, reporter: Reporter):
     cfg = load_config(shared.config_path, shared.overrides)
     legend = load_legend(shared.legend_path)
     model = load_model(shared.model_path)
-    model.check_settings(
-        n_beams=cfg.scan.n_beams, max_range_m=cfg.scan.max_range_m, features=spec_from_config(cfg),
-        unknown_blocks_beams=cfg.map.unknown_blocks_beams, where=str(shared.model_path or "default model"),
-    )
     if legend.classes != model.classes and any(job.pictures[n] for n in ("labels", "raw_labels", "overlay")):
         from topomap.errors import LabelError
 
@@ -172,7 +167,8 @@ def _build_and_write(job: Job, shared: Shared, reporter: Reporter):
             reporter.detail(f"{job.map_path}: {stage}")
             last["stage"] = stage
 
-    result = build(grid, model, cfg, doors_as_edges=shared.doors_as_edges, where=str(job.map_path), progress=progress)
+    result = build(grid, model, cfg, doors_as_edges=shared.doors_as_edges,
+                   model_name=str(shared.model_path or "default model"), progress=progress)
     G = result.graph
     writer = {"graphml": graph_io.to_graphml, "json": graph_io.to_json, "geojson": graph_io.to_geojson}[shared.fmt]
     blobs: list[tuple[Path | str, bytes]] = []
