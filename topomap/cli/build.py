@@ -160,12 +160,14 @@ def _build_and_write(job: Job, shared: Shared, reporter: Reporter):
             f"{legend.source}: legend classes {list(legend.classes)} differ from the model's {list(model.classes)}"
         )
     grid = load_grid(job.map_path, resolution=shared.resolution, config=cfg, reporter=reporter)
-    last = {"stage": None}
+    last = {"stage": None, "quarter": 0}
 
     def progress(stage: str, frac: float) -> None:
-        if stage != last["stage"]:
-            reporter.detail(f"{job.map_path}: {stage}")
-            last["stage"] = stage
+        quarter = int(4 * frac)
+        if stage != last["stage"] or (stage == "classify" and quarter > last["quarter"] and frac < 1):
+            done = f" {25 * quarter} %" if stage == "classify" else ""
+            reporter.progress(f"{job.map_path}: {stage}{done}")
+            last["stage"], last["quarter"] = stage, quarter
 
     result = build(grid, model, cfg, doors_as_edges=shared.doors_as_edges,
                    model_name=str(shared.model_path or "default model"), progress=progress)

@@ -54,6 +54,11 @@ class Reporter:
         if not self.quiet:
             print(f"topomap: {message}", file=sys.stderr, flush=True)
 
+    def progress(self, message: str) -> None:
+        """A stage of a long job: shown on a terminal or with -v, never with -q."""
+        if not self.quiet and (self.verbose or sys.stderr.isatty()):
+            print(f"topomap: {message}", file=sys.stderr, flush=True)
+
     def detail(self, message: str) -> None:
         if self.verbose and not self.quiet:
             print(f"topomap: {message}", file=sys.stderr, flush=True)
