@@ -45,6 +45,8 @@ regions:
   min_door_area_m2: 0.1      # smaller doorway regions do the same
   max_door_area_m2: 3.0      # larger doorway regions are clutter between furniture, not doors,
                              # and do the same (topomap's addition to the paper; 0: no bound)
+  max_enclosed_area_m2: 5.0  # a region up to this size whose only neighbour is one room or
+                             # corridor region (no door of its own) joins it (addition; 0: off)
 
 hmm:
   stay_below_m: 0.05         # a step shorter than this is the action Stay

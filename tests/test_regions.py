@@ -159,6 +159,18 @@ def test_doorway_larger_than_max_door_area_flips():
         correct(lab, max_door_area_m2=-1.0)
 
 
+def test_enclosed_pocket_joins_its_only_neighbour():
+    lab = np.full((30, 30), ROOM)
+    lab[10:20, 10:20] = CORR  # 1 m² of corridor inside a room, no door of its own
+    assert np.array_equal(correct(lab), lab)  # off by default
+    assert np.all(correct(lab, max_enclosed_area_m2=1.5) == ROOM)
+    assert np.array_equal(correct(lab, max_enclosed_area_m2=0.5), lab)  # larger than the bound
+    lab[10:20, 9] = DOOR  # with a doorway of its own it has a door as neighbour: stays
+    lab[10:20, 8] = ROOM
+    out = correct(lab, max_enclosed_area_m2=1.5, min_door_area_m2=0.05)
+    assert np.array_equal(out[10:20, 10:20], lab[10:20, 10:20])
+
+
 def test_small_region_takes_label_of_longest_border():
     lab = np.full((10, 10), -1)
     lab[:, :5] = CORR

@@ -86,6 +86,7 @@ class RegionSettings:
     min_room_area_m2: float = 1.0  # smaller room/corridor regions take a neighbour's label
     min_door_area_m2: float = 0.1  # smaller doorway regions do the same
     max_door_area_m2: float = 3.0  # larger doorway regions are clutter, not doors (0: no bound)
+    max_enclosed_area_m2: float = 5.0  # smaller pockets with one non-door neighbour join it (0: off)
 
 
 @dataclass(frozen=True)
@@ -145,6 +146,7 @@ _NON_NEGATIVE = {
     ("regions", "min_room_area_m2"),
     ("regions", "min_door_area_m2"),
     ("regions", "max_door_area_m2"),
+    ("regions", "max_enclosed_area_m2"),
     ("hmm", "stay_below_m"),
 }
 

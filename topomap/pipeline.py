@@ -103,6 +103,7 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
         relaxed, classes=model.classes, resolution=grid.resolution,
         min_room_area_m2=config.regions.min_room_area_m2, min_door_area_m2=config.regions.min_door_area_m2,
         max_door_area_m2=config.regions.max_door_area_m2 or None,
+        max_enclosed_area_m2=config.regions.max_enclosed_area_m2,
     ).astype(np.int16)
     regions = find_regions(labels)
     pk = p[..., :k]

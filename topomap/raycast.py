@@ -70,6 +70,11 @@ _BINS_PER_CELL = 4
 _CLEARANCE_EPS = 1e-4
 #: Start cells per parallel task of the kernel.
 _CHUNK = 256
+#: Tile (rows x columns) in which the kernel orders start cells.
+_TILE_H = 16
+_TILE_W = 16
+#: Clearance value of a blocking cell (uint8 clearance grid).
+_BLOCKED = 255
 _HALF_SQRT2 = math.sqrt(0.5)
 
 
@@ -175,16 +180,17 @@ def _trace_templates(adx, ady, sx, sy, t_cap, max_len, off_r, off_c, entry_t, le
 
 @njit(cache=True, parallel=True)
 def _cast_rays(clearance, starts, start_bin, offsets, entry_bin, entry_t, lut, lut_off, lut_bin,
-               last, resolution, max_range, out, chunk):
+               last, resolution, max_range, out, dest, chunk):
     """Exact ranges of all beams from a block of start cells (sphere-traced template walk).
 
     All distances inside are in *bins* of ``1 / _BINS_PER_CELL`` cells, except ``entry_t``.
 
     Parameters
     ----------
-    clearance : (Hp * Wp,) int16
-        Padded grid, flattened: -1 for blocking cells, otherwise the number of whole
-        bins every point of the cell's closed square is away from every blocking square.
+    clearance : (Hp * Wp,) uint8
+        Padded grid, flattened: 255 for blocking cells, otherwise the number of whole
+        bins (capped at 254) every point of the cell's closed square is away from every
+        blocking square.
     starts : (N,) int64
         Flat indices of the start cells in the padded grid.
     start_bin : (N,) int64
@@ -198,8 +204,11 @@ def _cast_rays(clearance, starts, start_bin, offsets, entry_bin, entry_t, lut, l
         at most ``last[k]``; ``lut_off`` / ``lut_bin`` hold that entry's offset and bin.
     last : (n_beams,) int64
         Index of beam k's sentinel (first entry at or beyond the cap).
-    out : (N, n_beams) float64
-        Ranges in metres, ``min(t · resolution, max_range)``.
+    out : (M, n_beams) float64
+        Ranges in metres, ``min(t · resolution, max_range)``; start cell i goes to
+        row ``dest[i]``.
+    dest : (N,) int64
+        Output row of each start cell.
     chunk : int
         Start cells per parallel task.
     """
@@ -249,7 +258,7 @@ def _cast_rays(clearance, starts, start_bin, offsets, entry_bin, entry_t, lut, l
                 while True:
                     if not d0:
                         v = clearance[s0 + o0]
-                        if v < 0 or j0 >= last_k:
+                        if v == 255 or j0 >= last_k:
                             d0 = True
                         else:
                             b = min(n0 + v, b_last)
@@ -265,7 +274,7 @@ def _cast_rays(clearance, starts, start_bin, offsets, entry_bin, entry_t, lut, l
                             n0 = n_far if far else n_step
                     if not d1:
                         v = clearance[s1 + o1]
-                        if v < 0 or j1 >= last_k:
+                        if v == 255 or j1 >= last_k:
                             d1 = True
                         else:
                             b = min(n1 + v, b_last)
@@ -281,7 +290,7 @@ def _cast_rays(clearance, starts, start_bin, offsets, entry_bin, entry_t, lut, l
                             n1 = n_far if far else n_step
                     if not d2:
                         v = clearance[s2 + o2]
-                        if v < 0 or j2 >= last_k:
+                        if v == 255 or j2 >= last_k:
                             d2 = True
                         else:
                             b = min(n2 + v, b_last)
@@ -297,7 +306,7 @@ def _cast_rays(clearance, starts, start_bin, offsets, entry_bin, entry_t, lut, l
                             n2 = n_far if far else n_step
                     if not d3:
                         v = clearance[s3 + o3]
-                        if v < 0 or j3 >= last_k:
+                        if v == 255 or j3 >= last_k:
                             d3 = True
                         else:
                             b = min(n3 + v, b_last)
@@ -314,13 +323,13 @@ def _cast_rays(clearance, starts, start_bin, offsets, entry_bin, entry_t, lut, l
                     if d0 and d1 and d2 and d3:
                         break
                 t = entry_k[j0] * resolution
-                out[i0, k] = t if t < max_range else max_range
+                out[dest[i0], k] = t if t < max_range else max_range
                 t = entry_k[j1] * resolution
-                out[i1, k] = t if t < max_range else max_range
+                out[dest[i1], k] = t if t < max_range else max_range
                 t = entry_k[j2] * resolution
-                out[i2, k] = t if t < max_range else max_range
+                out[dest[i2], k] = t if t < max_range else max_range
                 t = entry_k[j3] * resolution
-                out[i3, k] = t if t < max_range else max_range
+                out[dest[i3], k] = t if t < max_range else max_range
 
 
 class _Prepared:
@@ -340,8 +349,10 @@ class _Prepared:
         square_clr = ndimage.distance_transform_edt(~near)
         S = _BINS_PER_CELL
         clr = np.floor((square_clr - _CLEARANCE_EPS) * S)
-        clr = np.clip(clr, 0, np.iinfo(np.int16).max - 1).astype(np.int16)
-        clr[padded] = -1
+        # capped at 254 bins (capping only shortens skips, so results stay exact);
+        # uint8 halves the grid's cache footprint
+        clr = np.clip(clr, 0, _BLOCKED - 1).astype(np.uint8)
+        clr[padded] = _BLOCKED
         self.clearance = clr.ravel()
         # From the centre itself the free distance is at least the square clearance + ½.
         self.start_clearance = (square_clr + 0.5 - _CLEARANCE_EPS).ravel()
@@ -389,12 +400,18 @@ class _Prepared:
         self.max_range = float(max_range)
 
     def cast(self, rows, cols, out):
-        starts = (rows.astype(np.int64) + 1) * self.wp + (cols.astype(np.int64) + 1)
+        rows = rows.astype(np.int64)
+        cols = cols.astype(np.int64)
+        # walk the cells in small 2-D tiles: neighbouring rays share cache lines
+        dest = np.lexsort((cols, rows, cols // _TILE_W, rows // _TILE_H))
+        rows = rows[dest]
+        cols = cols[dest]
+        starts = (rows + 1) * self.wp + (cols + 1)
         start_bin = np.floor(self.start_clearance[starts] * _BINS_PER_CELL).astype(np.int64)
         np.clip(start_bin, 0, self.n_bins - 1, out=start_bin)
         _cast_rays(self.clearance, starts, start_bin, self.offsets, self.entry_bin, self.entry_t,
                    self.lut, self.lut_off, self.lut_bin, self.last, self.resolution,
-                   self.max_range, out, _CHUNK)
+                   self.max_range, out, dest, _CHUNK)
 
 
 def _check_n_beams(n_beams) -> int:

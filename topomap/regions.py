@@ -267,8 +267,8 @@ def _best_neighbour(reg: Regions) -> np.ndarray:
 
 
 def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
-                   min_door_area_m2=0.1, max_door_area_m2=None, door_class="doorway",
-                   max_passes=100) -> np.ndarray:
+                   min_door_area_m2=0.1, max_door_area_m2=None, max_enclosed_area_m2=0.0,
+                   door_class="doorway", max_passes=100) -> np.ndarray:
     """Region correction (paper §1.4.2), repeated until nothing changes.
 
     In each pass the regions are recomputed from the current labels, then:
@@ -278,7 +278,10 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
     2. a ``door_class`` region with area below ``min_door_area_m2`` or with fewer than two
        neighbour regions does the same;
     3. (topomap's addition, off with ``None``) so does a ``door_class`` region larger than
-       ``max_door_area_m2``: no door opening is that big, it is clutter between furniture.
+       ``max_door_area_m2``: no door opening is that big, it is clutter between furniture;
+    4. (topomap's addition, off with 0) so does a non-door region of at most
+       ``max_enclosed_area_m2`` whose only neighbour is one non-door region: a pocket of
+       another class inside a room or corridor, with no door of its own.
 
     Same-label neighbours merge because the next pass recomputes the regions. Regions
     without any neighbour keep their label.
@@ -328,7 +331,8 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
         raise ConfigError(f"resolution must be a positive number of metres, found {resolution}")
     for key, val in (("min_room_area_m2", min_room_area_m2),
                      ("min_door_area_m2", min_door_area_m2),
-                     ("max_door_area_m2", 0.0 if max_door_area_m2 is None else max_door_area_m2)):
+                     ("max_door_area_m2", 0.0 if max_door_area_m2 is None else max_door_area_m2),
+                     ("max_enclosed_area_m2", max_enclosed_area_m2)):
         if not (np.isfinite(val) and val >= 0):
             raise ConfigError(f"{key} must be a number >= 0, found {val}")
     if int(max_passes) < 1:
@@ -349,6 +353,12 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
         small = np.where(is_door, area < min_door_area_m2, area < min_room_area_m2)
         if max_door_area_m2 is not None:
             small |= is_door & (area > max_door_area_m2)
+        if max_enclosed_area_m2 > 0:
+            best0 = _best_neighbour(reg)
+            nb_is_door = np.zeros(reg.n, bool)
+            has = best0[1:] > 0
+            nb_is_door[has] = reg.label[best0[1:][has] - 1] == door
+            small |= (~is_door) & (n_nb == 1) & ~nb_is_door & (area <= max_enclosed_area_m2)
         bad = (small | (is_door & (n_nb < 2))) & (n_nb > 0)
         cand = np.flatnonzero(bad) + 1
         if cand.size == 0:
