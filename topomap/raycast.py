@@ -47,7 +47,9 @@ conservative (they may stop early, never late), so the last cells before a wall 
 visited one by one and the result stays exact. The map is padded with a ring of
 blocking cells, which is exactly the border rule and makes the border test free.
 The kernel walks one beam over a chunk of start cells (its template stays in L1) and
-four start cells in lockstep, so that their chains of dependent loads overlap.
+four start cells in lockstep, so that their chains of dependent loads overlap. The
+start cells are reordered into 16 × 16 tiles (results go back to the caller's order),
+so that neighbouring rays of a chunk read the same cache lines of the clearance grid.
 """
 
 from __future__ import annotations
@@ -69,7 +71,7 @@ _BINS_PER_CELL = 4
 #: distance transform (a square root of an integer) before rounding down to bins.
 _CLEARANCE_EPS = 1e-4
 #: Start cells per parallel task of the kernel.
-_CHUNK = 256
+_CHUNK = 1024
 #: Tile (rows x columns) in which the kernel orders start cells.
 _TILE_H = 16
 _TILE_W = 16
