@@ -22,11 +22,12 @@ sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1]
 from benchmarks.common import IPA_LEGEND, LABELED, load  # noqa: E402
 
 
-def classify_labelled(m, model, config) -> np.ndarray:
-    """Raw decision-list labels (H, W) of a labelled map's free cells (−1 elsewhere)."""
+def classify_labelled(m, model, config, *, cells=None) -> np.ndarray:
+    """Raw decision-list labels (H, W) of a labelled map's free cells, or of ``cells``
+    ``(rows, cols)`` only (−1 elsewhere)."""
     from topomap.training import map_features
 
-    rows, cols = np.nonzero(m.free)
+    rows, cols = np.nonzero(m.free) if cells is None else cells
     X = map_features(m.free, rows, cols, resolution=m.resolution, config=config, spec=model.features)
     pred = np.full(m.labels.shape, -1, dtype=np.int16)
     pred[rows, cols] = np.argmax(model.histogram(X), axis=1)

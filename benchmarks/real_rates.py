@@ -43,17 +43,11 @@ def paint_errors(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
 
 
 def classify_some(m, model, config, fraction: float, *, seed: int = 0) -> np.ndarray:
-    """Like ``classify_labelled`` on a random ``fraction`` of the free cells (−1 on the others)."""
-    from topomap.training import map_features
-
+    """``classify_labelled`` on a random ``fraction`` of the free cells (−1 on the others)."""
     rows, cols = np.nonzero(m.free)
     keep = np.sort(np.random.default_rng(seed).choice(len(rows), size=max(1, int(fraction * len(rows))),
                                                       replace=False))
-    rows, cols = rows[keep], cols[keep]
-    X = map_features(m.free, rows, cols, resolution=m.resolution, config=config, spec=model.features)
-    pred = np.full(m.labels.shape, -1, dtype=np.int16)
-    pred[rows, cols] = np.argmax(model.histogram(X), axis=1)
-    return pred
+    return classify_labelled(m, model, config, cells=(rows[keep], cols[keep]))
 
 
 def main(argv: list[str] | None = None) -> None:

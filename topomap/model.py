@@ -85,9 +85,13 @@ class Model:
     def to_bytes(self) -> bytes:
         return (json.dumps(self.to_dict(), indent=1, sort_keys=True, allow_nan=False) + "\n").encode()
 
-    def check_settings(self, *, n_beams: int, max_range_m: float, features, unknown_blocks_beams: bool,
-                       where: str) -> None:
-        """Refuse to run with scan or feature settings other than the ones trained with."""
+    def check_settings(self, config, *, where: str) -> None:
+        """Refuse to run with scan or feature settings (of a Config) other than the trained ones."""
+        from topomap.features import spec_from_config
+
+        n_beams, max_range_m = config.scan.n_beams, config.scan.max_range_m
+        unknown_blocks_beams = config.map.unknown_blocks_beams
+        features = spec_from_config(config)
         if int(self.scan["n_beams"]) != n_beams or float(self.scan["max_range_m"]) != max_range_m:
             raise ModelError(
                 f"{where}: trained with scans of {self.scan['n_beams']} beams, max range "

@@ -41,23 +41,30 @@ class BuildResult:
     seconds: dict[str, float] = field(default_factory=dict)
 
 
-def classify_cells(grid: Grid, model, config: Config, *, progress: Callable[[float], None] | None = None) -> np.ndarray:
-    """Class histograms z (H, W, K) float32 for every free cell (eq. 1.5)."""
+def iter_feature_blocks(blocking: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, resolution: float,
+                        config: Config, spec, noise_std: float = 0.0, rng=None):
+    """Simulated scans at the given cells, block by block, as features: ``(start, X)``
+    with ``X (n, F) float32`` for cells ``start .. start + n``."""
     from topomap.features import compute_features
     from topomap.raycast import iter_scan_blocks
 
+    for start, ranges in iter_scan_blocks(
+        blocking, rows, cols, resolution=resolution, n_beams=config.scan.n_beams,
+        max_range=config.scan.max_range_m, block_size=config.scan.block_size, noise_std=noise_std, rng=rng,
+    ):
+        yield start, compute_features(ranges, spec=spec)
+
+
+def classify_cells(grid: Grid, model, config: Config, *, progress: Callable[[float], None] | None = None) -> np.ndarray:
+    """Class histograms z (H, W, K) float32 for every free cell (eq. 1.5)."""
     free = grid.free
     rows, cols = np.nonzero(free)
     k = len(model.classes)
     z = np.zeros((*free.shape, k), dtype=np.float32)
     n = len(rows)
-    for start, ranges in iter_scan_blocks(
-        grid.blocking(unknown_blocks=config.map.unknown_blocks_beams), rows, cols,
-        resolution=grid.resolution, n_beams=config.scan.n_beams, max_range=config.scan.max_range_m,
-        block_size=config.scan.block_size,
-    ):
-        stop = start + len(ranges)
-        X = compute_features(ranges, spec=model.features)
+    for start, X in iter_feature_blocks(grid.blocking(unknown_blocks=config.map.unknown_blocks_beams), rows, cols,
+                                        resolution=grid.resolution, config=config, spec=model.features):
+        stop = start + len(X)
         z[rows[start:stop], cols[start:stop]] = model.histogram(X)
         if progress is not None:
             progress(stop / n)
@@ -71,15 +78,11 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
     Raises ModelError (naming ``model_name``) when the model was trained with other scan or
     feature settings than ``config``.
     """
-    from topomap.features import spec_from_config
     from topomap.graph import build_graph
     from topomap.regions import correct_labels, find_regions
     from topomap.relaxation import compatibilities, relax
 
-    model.check_settings(
-        n_beams=config.scan.n_beams, max_range_m=config.scan.max_range_m, features=spec_from_config(config),
-        unknown_blocks_beams=config.map.unknown_blocks_beams, where=model_name,
-    )
+    model.check_settings(config, where=model_name)
     tell = progress or (lambda _stage, _frac: None)
     seconds = {}
     free = grid.free

@@ -159,17 +159,14 @@ def stratified_samples(maps: list[LabelledMap], n_classes: int, n_samples: int,
 
 def map_features(free: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, resolution: float, config: Config,
                  spec, rng: np.random.Generator | None = None) -> np.ndarray:
-    """Features (N, F) float32 of the scans simulated at the given free cells."""
-    from topomap.features import compute_features
-    from topomap.raycast import iter_scan_blocks
+    """Features (N, F) float32 of the scans simulated at the given free cells (with the
+    training range noise)."""
+    from topomap.pipeline import iter_feature_blocks
 
     X = np.empty((len(rows), len(spec.names)), dtype=np.float32)
-    for start, ranges in iter_scan_blocks(
-        ~free, rows, cols, resolution=resolution, n_beams=config.scan.n_beams,
-        max_range=config.scan.max_range_m, block_size=config.scan.block_size,
-        noise_std=config.training.noise_std_m, rng=rng,
-    ):
-        X[start:start + len(ranges)] = compute_features(ranges, spec=spec)
+    for start, block in iter_feature_blocks(~free, rows, cols, resolution=resolution, config=config, spec=spec,
+                                            noise_std=config.training.noise_std_m, rng=rng):
+        X[start:start + len(block)] = block
     return X
 
 

@@ -52,7 +52,7 @@ def track(
 
     from topomap.config import load_config
     from topomap.errors import LabelError
-    from topomap.features import compute_features, spec_from_config
+    from topomap.features import compute_features
     from topomap.hmm import actions_from_poses, forward_filter, parse_carmen, read_poses_csv, resample_scan
     from topomap.io import atomic_write, check_writable
     from topomap.model import load_model
@@ -63,8 +63,7 @@ def track(
         check_writable(out, overwrite=overwrite)
     cfg = load_config(config, set_ or ())
     mdl = load_model(model)
-    mdl.check_settings(n_beams=cfg.scan.n_beams, max_range_m=cfg.scan.max_range_m, features=spec_from_config(cfg),
-                       unknown_blocks_beams=cfg.map.unknown_blocks_beams, where=str(model or "default model"))
+    mdl.check_settings(cfg, where=str(model or "default model"))
     grid = load_grid(map_path, resolution=resolution, config=cfg, reporter=reporter)
     free = grid.free
     n_beams = cfg.scan.n_beams
