@@ -8,10 +8,12 @@ split by stage so each stays readable:
 - ``tests/naive_boosting.py``   stumps by brute force over every threshold and interval
 - ``tests/naive_relaxation.py`` one relaxation step with explicit loops over neighbours
 - ``tests/naive_regions.py``    region connections by a brute-force pair loop
+- ``tests/naive_hmm.py``        the HMM filter as a sum over every label path, KL by loops
 """
 
 from tests.naive_boosting import *  # noqa: F401,F403
 from tests.naive_features import *  # noqa: F401,F403
+from tests.naive_hmm import *  # noqa: F401,F403
 from tests.naive_raycast import *  # noqa: F401,F403
 from tests.naive_regions import *  # noqa: F401,F403
 from tests.naive_relaxation import *  # noqa: F401,F403

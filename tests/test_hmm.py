@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from tests.naive_hmm import naive_filter_by_paths, naive_log_forward, naive_observation_likelihood
 from topomap.errors import LabelError, TrajectoryError
 from topomap.hmm import (
     LaserReading,
@@ -84,6 +85,56 @@ def test_forward_filter_by_hand_two_classes():
     kl0 = 0.8 * math.log(0.8 / 0.3) + 0.2 * math.log(0.2 / 0.7)
     assert bel[0, 0] == pytest.approx(1 / (1 + math.exp(-kl0)), rel=1e-5)
     np.testing.assert_allclose(bel.sum(axis=1), 1.0)
+
+
+def test_observation_likelihood_matches_naive_loops():
+    rng = np.random.default_rng(3)
+    z = rng.dirichlet(np.full(3, 0.3), size=60)
+    z[:5, 1] = 0.0  # zero bins, as the decision list produces for confident outputs
+    z[:5] /= z[:5].sum(axis=1, keepdims=True)
+    zbar = rng.dirichlet(np.ones(3), size=3)
+    np.testing.assert_allclose(observation_likelihood(z, zbar), naive_observation_likelihood(z, zbar),
+                               rtol=1e-10)
+
+
+def test_forward_filter_matches_sum_over_label_paths():
+    # Bel(l_t) of eq. (1.3) is the marginal of the joint over all label paths l_0..l_t
+    rng = np.random.default_rng(11)
+    for trial in range(4):
+        K = 3 if trial % 2 == 0 else 2
+        T = 6
+        z = rng.dirichlet(np.full(K, 0.5), size=T)
+        zbar = rng.dirichlet(np.full(K, 2.0), size=K)
+        move = rng.dirichlet(np.ones(K), size=K) + 2 * np.eye(K)
+        move /= move.sum(axis=1, keepdims=True)
+        stay = stay_transitions(K, smoothing=0.05)
+        moved = rng.random(T) < 0.6
+        bel = forward_filter(z, moved, zbar=zbar, move=move, stay=stay)
+        ref = naive_filter_by_paths(naive_observation_likelihood(z, zbar), moved, move, stay)
+        np.testing.assert_allclose(bel, ref, rtol=1e-9, atol=1e-12)
+
+
+def test_forward_filter_long_confident_sequence_is_stable():
+    # thousands of confident, partly contradicting observations (as along a 200 m walk) and a
+    # sticky Move matrix: no underflow, rows sum to 1, same as the log-space recursion
+    rng = np.random.default_rng(5)
+    T, K = 3000, 3
+    truth = np.repeat(rng.integers(0, K, T // 50), 50)
+    z = np.full((T, K), 1e-9)
+    z[np.arange(T), truth] = 1.0
+    flip = rng.random(T) < 0.15
+    z[flip] = np.roll(z[flip], 1, axis=1)
+    z /= z.sum(axis=1, keepdims=True)
+    zbar = np.array([[0.94, 0.03, 0.03], [0.03, 0.93, 0.04], [0.2, 0.05, 0.75]])
+    move = np.array([[0.986, 0.002, 0.012], [0.004, 0.977, 0.019], [0.26, 0.12, 0.62]])
+    moved = np.ones(T, bool)
+    bel = forward_filter(z, moved, zbar=zbar, move=move, stay=stay_transitions(K))
+    assert np.all(np.isfinite(bel)) and np.all(bel > 0)
+    np.testing.assert_allclose(bel.sum(axis=1), 1.0)
+    ref = naive_log_forward(naive_observation_likelihood(z, zbar), moved, move, stay_transitions(K))
+    np.testing.assert_allclose(bel, ref, rtol=1e-7, atol=1e-12)
+    # and the filter does help here: isolated flips are corrected
+    assert np.mean(bel.argmax(axis=1) == truth) > np.mean(z.argmax(axis=1) == truth) + 0.05
 
 
 def test_forward_filter_smooths_a_single_wrong_observation():
