@@ -72,6 +72,29 @@ def test_large_open_map_long_skips():
     _compare(blocking, rows[pick], cols[pick], resolution=0.05, n_beams=97, max_range=2.0)
 
 
+@pytest.mark.parametrize("width", [9000, 28000])
+def test_very_long_rays_coarser_bins_and_wide_index_field(width):
+    # Rays longer than 8191 cells get coarser skip bins (bins_per_cell < 4); beyond ~27,000
+    # cells the template index needs more than 16 bits of the packed word. Both stay exact.
+    from topomap.raycast import _Prepared
+
+    rng = np.random.default_rng(width)
+    blocking = np.zeros((5, width), dtype=bool)
+    blocking[rng.integers(0, 5, 40), rng.integers(0, width, 40)] = True
+    blocking[2, [0, width - 1]] = False
+    prep = _Prepared(blocking, 1e-3, 8, 1e6)
+    assert prep.bins_per_cell < 4
+    assert (prep.j_mask > 0xFFFF) == (width > 27000)
+    rows = np.array([2, 2, 1])
+    cols = np.array([0, width - 1, width // 2])
+    rows, cols = rows[~blocking[rows, cols]], cols[~blocking[rows, cols]]
+    _compare(blocking, rows, cols, resolution=1e-3, n_beams=8, max_range=1e6)
+    # axis beams along the free middle row run the whole length of the map
+    free_row = np.zeros((3, width), dtype=bool)
+    got = cast_scans(free_row, np.array([1]), np.array([0]), resolution=1e-3, n_beams=4, max_range=1e6)
+    np.testing.assert_allclose(got[0], [(width - 0.5) * 1e-3, 1.5e-3, 0.5e-3, 1.5e-3], rtol=0, atol=ATOL)
+
+
 def test_single_free_cell_stops_at_border():
     res = 0.1
     dx, dy = naive_directions(12)

@@ -42,11 +42,15 @@ every start cell. These *templates* are computed once per call (a grid traversal
 nearest blocking square (exactly: the Euclidean distance transform of the 3 × 3 dilation
 of the blocking cells), so when the ray enters cell j at ``t_j`` it is free until
 ``t_j + clearance``, and every template entry before that is skipped through a per-beam
-table from distance (in bins of 1/4 cell, rounded down) to template index. Skips are
+table from distance (in bins of 1/4 cell, rounded down; coarser for rays longer than
+8191 cells) to template index. Skips are
 conservative (they may stop early, never late), so the last cells before a wall are
 visited one by one and the result stays exact. The map is padded with a ring of
 blocking cells, which is exactly the border rule and makes the border test free.
-The kernel walks one beam over a chunk of start cells (its template stays in L1) and
+A ray's whole state is one 64-bit word (cell offset, template index, distance bin, with
+the sign bit marking the end of the template), so a step is two loads: the clearance
+under the ray and the next word (the following entry, or the skip target).
+The kernel walks one beam over a chunk of start cells (its tables stay in cache) and
 four start cells in lockstep, so that their chains of dependent loads overlap. The
 start cells are reordered into 16 × 16 tiles (results go back to the caller's order),
 so that neighbouring rays of a chunk read the same cache lines of the clearance grid.
@@ -65,7 +69,7 @@ from topomap.errors import ConfigError, TopomapError
 
 __all__ = ["scan_angles", "cast_scans", "iter_scan_blocks"]
 
-#: Look-up bins per cell of ray length for the distance → template index table.
+#: Look-up bins per cell of ray length for the distance → template index table (at most).
 _BINS_PER_CELL = 4
 #: Safety margin (cells) subtracted from every clearance: covers float rounding in the
 #: distance transform (a square root of an integer) before rounding down to bins.
@@ -181,11 +185,16 @@ def _trace_templates(adx, ady, sx, sy, t_cap, max_len, off_r, off_c, entry_t, le
 
 
 @njit(cache=True, parallel=True)
-def _cast_rays(clearance, starts, start_bin, offsets, entry_bin, entry_t, lut, lut_off, lut_bin,
-               last, resolution, max_range, out, dest, chunk):
+def _cast_rays(clearance, starts, start_bin, step_word, jump_word, entry_t, j_shift, j_mask, bin_shift,
+               b_last, resolution, max_range, out, dest, chunk):
     """Exact ranges of all beams from a block of start cells (sphere-traced template walk).
 
-    All distances inside are in *bins* of ``1 / _BINS_PER_CELL`` cells, except ``entry_t``.
+    A ray's state is one int64 *word* naming a template entry j of its beam: bits 0-31 the
+    flat index offset of the cell (signed), bits ``j_shift …`` the index j, the top bits
+    (from ``bin_shift``) ``floor(entry_t · bins_per_cell)``; the sentinel entry (at or
+    beyond the cap) has all bin bits set, so its word is negative. One step is one load of
+    the clearance under the ray and one load of the next word: the entry after j, or, when
+    the clearance is at least one bin, the first entry at or beyond ``bin + clearance``.
 
     Parameters
     ----------
@@ -197,15 +206,15 @@ def _cast_rays(clearance, starts, start_bin, offsets, entry_bin, entry_t, lut, l
         Flat indices of the start cells in the padded grid.
     start_bin : (N,) int64
         Whole bins of free distance around each start cell centre.
-    offsets, entry_bin : (n_beams, L) int32
-        Flat index offset and ``floor(entry_t · bins_per_cell)`` of template entry j of beam k.
+    step_word : (n_beams, L) int64
+        ``step_word[k, j]`` = the word of entry j + 1 of beam k.
+    jump_word : (n_beams, B) int64
+        ``jump_word[k, b]`` = the word of the first entry with ``entry_t >= b / bins_per_cell``
+        (at most the sentinel).
     entry_t : (n_beams, L) float64
-        Entry distance (cells) of template entry j; the sentinel at ``last[k]`` holds the cap.
-    lut : (n_beams, B) int32
-        ``lut[k, b]`` = first template index j with ``entry_t[k, j] >= b / bins_per_cell``,
-        at most ``last[k]``; ``lut_off`` / ``lut_bin`` hold that entry's offset and bin.
-    last : (n_beams,) int64
-        Index of beam k's sentinel (first entry at or beyond the cap).
+        Entry distance (cells) of template entry j; the sentinel holds the cap.
+    j_shift, j_mask, bin_shift, b_last : int
+        Word layout, and the last valid bin (``B - 1``).
     out : (M, n_beams) float64
         Ranges in metres, ``min(t · resolution, max_range)``; start cell i goes to
         row ``dest[i]``.
@@ -215,150 +224,88 @@ def _cast_rays(clearance, starts, start_bin, offsets, entry_bin, entry_t, lut, l
         Start cells per parallel task.
     """
     n = starts.shape[0]
-    n_beams = offsets.shape[0]
-    b_last = lut.shape[1] - 1
+    n_beams = jump_word.shape[0]
     n_chunks = (n + chunk - 1) // chunk
+    low = np.int64(0xFFFFFFFF)
     for ci in prange(n_chunks):
         begin = ci * chunk
         stop = min(n, begin + chunk)
         for k in range(n_beams):
-            # one beam over the chunk: its template and table rows stay in L1
-            last_k = last[k]
-            off_k = offsets[k]
-            bin_k = entry_bin[k]
+            # one beam over the chunk: its tables stay in cache
+            step_k = step_word[k]
+            jump_k = jump_word[k]
             entry_k = entry_t[k]
-            lut_k = lut[k]
-            lut_off_k = lut_off[k]
-            lut_bin_k = lut_bin[k]
-            # Four start cells walk in lockstep: their dependency chains (load offset ->
-            # load clearance -> load table) overlap instead of waiting on each other.
+            # Four start cells walk in lockstep: their dependency chains (load clearance ->
+            # load word) overlap instead of waiting on each other.
             for i in range(begin, stop, 4):
                 i0 = i
-                s0 = starts[i0]
-                j0 = lut_k[start_bin[i0]]
-                o0 = lut_off_k[start_bin[i0]]
-                n0 = lut_bin_k[start_bin[i0]]
-                d0 = False
                 i1 = i + 1 if i + 1 < stop else i
-                s1 = starts[i1]
-                j1 = lut_k[start_bin[i1]]
-                o1 = lut_off_k[start_bin[i1]]
-                n1 = lut_bin_k[start_bin[i1]]
-                d1 = False
                 i2 = i + 2 if i + 2 < stop else i
-                s2 = starts[i2]
-                j2 = lut_k[start_bin[i2]]
-                o2 = lut_off_k[start_bin[i2]]
-                n2 = lut_bin_k[start_bin[i2]]
-                d2 = False
                 i3 = i + 3 if i + 3 < stop else i
+                s0 = starts[i0]
+                s1 = starts[i1]
+                s2 = starts[i2]
                 s3 = starts[i3]
-                j3 = lut_k[start_bin[i3]]
-                o3 = lut_off_k[start_bin[i3]]
-                n3 = lut_bin_k[start_bin[i3]]
+                x0 = jump_k[start_bin[i0]]
+                x1 = jump_k[start_bin[i1]]
+                x2 = jump_k[start_bin[i2]]
+                x3 = jump_k[start_bin[i3]]
+                d0 = False
+                d1 = False
+                d2 = False
                 d3 = False
                 while True:
                     if not d0:
-                        v = clearance[s0 + o0]
-                        if v == 255 or j0 >= last_k:
+                        v = clearance[s0 + np.int32(x0 & low)]
+                        if v == 255 or x0 < 0:
                             d0 = True
                         else:
-                            b = min(n0 + v, b_last)
-                            j_far = lut_k[b]
-                            o_far = lut_off_k[b]
-                            n_far = lut_bin_k[b]
-                            j_step = j0 + 1
-                            o_step = off_k[j_step]
-                            n_step = bin_k[j_step]
-                            far = j_far > j0
-                            j0 = j_far if far else j_step
-                            o0 = o_far if far else o_step
-                            n0 = n_far if far else n_step
+                            far = jump_k[min((x0 >> bin_shift) + v, b_last)]
+                            near = step_k[(x0 >> j_shift) & j_mask]
+                            x0 = far if v > 0 else near
                     if not d1:
-                        v = clearance[s1 + o1]
-                        if v == 255 or j1 >= last_k:
+                        v = clearance[s1 + np.int32(x1 & low)]
+                        if v == 255 or x1 < 0:
                             d1 = True
                         else:
-                            b = min(n1 + v, b_last)
-                            j_far = lut_k[b]
-                            o_far = lut_off_k[b]
-                            n_far = lut_bin_k[b]
-                            j_step = j1 + 1
-                            o_step = off_k[j_step]
-                            n_step = bin_k[j_step]
-                            far = j_far > j1
-                            j1 = j_far if far else j_step
-                            o1 = o_far if far else o_step
-                            n1 = n_far if far else n_step
+                            far = jump_k[min((x1 >> bin_shift) + v, b_last)]
+                            near = step_k[(x1 >> j_shift) & j_mask]
+                            x1 = far if v > 0 else near
                     if not d2:
-                        v = clearance[s2 + o2]
-                        if v == 255 or j2 >= last_k:
+                        v = clearance[s2 + np.int32(x2 & low)]
+                        if v == 255 or x2 < 0:
                             d2 = True
                         else:
-                            b = min(n2 + v, b_last)
-                            j_far = lut_k[b]
-                            o_far = lut_off_k[b]
-                            n_far = lut_bin_k[b]
-                            j_step = j2 + 1
-                            o_step = off_k[j_step]
-                            n_step = bin_k[j_step]
-                            far = j_far > j2
-                            j2 = j_far if far else j_step
-                            o2 = o_far if far else o_step
-                            n2 = n_far if far else n_step
+                            far = jump_k[min((x2 >> bin_shift) + v, b_last)]
+                            near = step_k[(x2 >> j_shift) & j_mask]
+                            x2 = far if v > 0 else near
                     if not d3:
-                        v = clearance[s3 + o3]
-                        if v == 255 or j3 >= last_k:
+                        v = clearance[s3 + np.int32(x3 & low)]
+                        if v == 255 or x3 < 0:
                             d3 = True
                         else:
-                            b = min(n3 + v, b_last)
-                            j_far = lut_k[b]
-                            o_far = lut_off_k[b]
-                            n_far = lut_bin_k[b]
-                            j_step = j3 + 1
-                            o_step = off_k[j_step]
-                            n_step = bin_k[j_step]
-                            far = j_far > j3
-                            j3 = j_far if far else j_step
-                            o3 = o_far if far else o_step
-                            n3 = n_far if far else n_step
+                            far = jump_k[min((x3 >> bin_shift) + v, b_last)]
+                            near = step_k[(x3 >> j_shift) & j_mask]
+                            x3 = far if v > 0 else near
                     if d0 and d1 and d2 and d3:
                         break
-                t = entry_k[j0] * resolution
+                t = entry_k[(x0 >> j_shift) & j_mask] * resolution
                 out[dest[i0], k] = t if t < max_range else max_range
-                t = entry_k[j1] * resolution
+                t = entry_k[(x1 >> j_shift) & j_mask] * resolution
                 out[dest[i1], k] = t if t < max_range else max_range
-                t = entry_k[j2] * resolution
+                t = entry_k[(x2 >> j_shift) & j_mask] * resolution
                 out[dest[i2], k] = t if t < max_range else max_range
-                t = entry_k[j3] * resolution
+                t = entry_k[(x3 >> j_shift) & j_mask] * resolution
                 out[dest[i3], k] = t if t < max_range else max_range
 
 
 class _Prepared:
-    """Everything computed once per call: padded clearance grid, templates, tables."""
+    """Everything computed once per call: padded clearance grid, templates, word tables."""
 
     def __init__(self, blocking, resolution, n_beams, max_range):
         h, w = blocking.shape
         hp, wp = h + 2, w + 2
         self.wp = wp
-        padded = np.ones((hp, wp), dtype=bool)
-        padded[1:-1, 1:-1] = blocking      # the ring of blocking cells is the map border
-        # Distance between the closed squares of a free cell and of the nearest blocking
-        # cell = distance from the cell centre to the nearest centre of a cell within
-        # chessboard distance 1 of a blocking cell (the nearest point of an integer box
-        # to an integer point is an integer point), hence the EDT of the 3 x 3 dilation.
-        near = ndimage.binary_dilation(padded, structure=np.ones((3, 3), dtype=bool))
-        square_clr = ndimage.distance_transform_edt(~near)
-        S = _BINS_PER_CELL
-        clr = np.floor((square_clr - _CLEARANCE_EPS) * S)
-        # capped at 254 bins (capping only shortens skips, so results stay exact);
-        # uint8 halves the grid's cache footprint
-        clr = np.clip(clr, 0, _BLOCKED - 1).astype(np.uint8)
-        clr[padded] = _BLOCKED
-        self.clearance = clr.ravel()
-        # From the centre itself the free distance is at least the square clearance + ½.
-        self.start_clearance = (square_clr + 0.5 - _CLEARANCE_EPS).ravel()
-
         diag = math.hypot(hp, wp) + 2.0
         t_cap = min(max_range / resolution, diag)
         dx, dy = _beam_directions(n_beams)
@@ -368,6 +315,30 @@ class _Prepared:
         sy = np.where(dy > 0, -1, 1).astype(np.int64)  # up = decreasing row
         # crossings up to t: <= t·|dx| + t·|dy| + 2, a corner adds one more entry
         max_len = int(math.ceil(t_cap * (float(np.max(adx + ady)) + 1.0))) + 8
+        # Word layout (see _cast_rays): 32 bits of offset, then j, then the bin; the bin
+        # field's top bit is the word's sign bit, set only in the sentinel.
+        j_bits = max(16, (max_len + 1).bit_length())
+        bin_bits = 32 - j_bits
+        bins_per_cell = min(float(_BINS_PER_CELL), (2 ** (bin_bits - 1) - 3) / t_cap)
+        S = bins_per_cell
+
+        padded = np.ones((hp, wp), dtype=bool)
+        padded[1:-1, 1:-1] = blocking      # the ring of blocking cells is the map border
+        # Distance between the closed squares of a free cell and of the nearest blocking
+        # cell = distance from the cell centre to the nearest centre of a cell within
+        # chessboard distance 1 of a blocking cell (the nearest point of an integer box
+        # to an integer point is an integer point), hence the EDT of the 3 x 3 dilation.
+        near = ndimage.binary_dilation(padded, structure=np.ones((3, 3), dtype=bool))
+        square_clr = ndimage.distance_transform_edt(~near)
+        clr = np.floor((square_clr - _CLEARANCE_EPS) * S)
+        # capped at 254 bins (capping only shortens skips, so results stay exact);
+        # uint8 halves the grid's cache footprint
+        clr = np.clip(clr, 0, _BLOCKED - 1).astype(np.uint8)
+        clr[padded] = _BLOCKED
+        self.clearance = clr.ravel()
+        # From the centre itself the free distance is at least the square clearance + ½.
+        self.start_clearance = (square_clr + 0.5 - _CLEARANCE_EPS).ravel()
+
         off_r = np.zeros((n_beams, max_len + 1), dtype=np.int64)
         off_c = np.zeros((n_beams, max_len + 1), dtype=np.int64)
         entry_t = np.full((n_beams, max_len + 1), t_cap, dtype=np.float64)
@@ -383,20 +354,27 @@ class _Prepared:
         off_c[beyond] = 0
         last = np.array([np.searchsorted(entry_t[k], t_cap, side="left")
                          for k in range(n_beams)], dtype=np.int64)
-        offsets = (off_r * wp + off_c).astype(np.int32)
-        entry_bin = np.floor(entry_t * S).astype(np.int32)
+        n_len = max_len + 1
+        j = np.broadcast_to(np.arange(n_len, dtype=np.int64), (n_beams, n_len))
+        bins = np.floor(entry_t * S).astype(np.int64)
+        bins[j >= last[:, None]] = 2 ** bin_bits - 1          # the sentinel: negative word
+        offsets = (off_r * wp + off_c) & 0xFFFFFFFF
+        words = (offsets | (j << 32) | (bins << (32 + j_bits))).astype(np.uint64).view(np.int64)
+        step = np.empty_like(words)
+        step[:, :-1] = words[:, 1:]
+        step[:, -1] = words[:, -1]
         n_bins = int(t_cap * S) + 2
         bounds = np.arange(n_bins, dtype=np.float64) / S
-        lut = np.empty((n_beams, n_bins), dtype=np.int32)
+        first = np.empty((n_beams, n_bins), dtype=np.int64)
         for k in range(n_beams):
-            lut[k] = np.minimum(np.searchsorted(entry_t[k], bounds, side="left"), last[k])
-        self.offsets = offsets
-        self.entry_bin = entry_bin
+            first[k] = np.minimum(np.searchsorted(entry_t[k], bounds, side="left"), last[k])
+        self.step_word = step
+        self.jump_word = np.ascontiguousarray(np.take_along_axis(words, first, axis=1))
         self.entry_t = entry_t
-        self.last = last
-        self.lut = lut
-        self.lut_off = np.ascontiguousarray(np.take_along_axis(offsets, lut, axis=1))
-        self.lut_bin = np.ascontiguousarray(np.take_along_axis(entry_bin, lut, axis=1))
+        self.j_shift = 32
+        self.j_mask = 2 ** j_bits - 1
+        self.bin_shift = 32 + j_bits
+        self.bins_per_cell = S
         self.n_bins = n_bins
         self.resolution = float(resolution)
         self.max_range = float(max_range)
@@ -409,10 +387,10 @@ class _Prepared:
         rows = rows[dest]
         cols = cols[dest]
         starts = (rows + 1) * self.wp + (cols + 1)
-        start_bin = np.floor(self.start_clearance[starts] * _BINS_PER_CELL).astype(np.int64)
+        start_bin = np.floor(self.start_clearance[starts] * self.bins_per_cell).astype(np.int64)
         np.clip(start_bin, 0, self.n_bins - 1, out=start_bin)
-        _cast_rays(self.clearance, starts, start_bin, self.offsets, self.entry_bin, self.entry_t,
-                   self.lut, self.lut_off, self.lut_bin, self.last, self.resolution,
+        _cast_rays(self.clearance, starts, start_bin, self.step_word, self.jump_word, self.entry_t,
+                   self.j_shift, self.j_mask, self.bin_shift, self.n_bins - 1, self.resolution,
                    self.max_range, out, dest, _CHUNK)
 
 
