@@ -49,7 +49,7 @@ bench: $(TSTAMP)
 # The shipped default model: synthetic buildings only, reproducible from the seed.
 model: $(STAMP)
 	rm -rf build/train
-	$(BIN)/topomap synth -o build/train --count 32 --seed 2026
+	$(BIN)/topomap synth -o build/train --count 96 --seed 2026
 	$(BIN)/topomap train build/train/*_labels.png -o topomap/data/default_model.json --overwrite \
 		--set training.n_samples=150000 --set training.noise_std_m=0.03 \
 		--set training.sampling=equal --set boosting.order_rate=samples

@@ -32,8 +32,10 @@ def _build(kind, seed, **kw):
 
 @pytest.fixture(scope="module")
 def noisy():
-    """One building of each type, with furniture, rotation and noise as drawn."""
-    return [_build(k, 11) for k in KINDS]
+    """One building of each type, with furniture, rotation and noise as drawn; four more with a
+    diagonal corridor and dead-end stubs."""
+    strips = dict(diagonal_corridor_prob=1.0, corridor_stub_prob=1.0, rotate_prob=0.0)
+    return [_build(k, 11) for k in KINDS] + [_build(k, 13, **strips) for k in ("spine", "ring", "lab", "comb")]
 
 
 @pytest.fixture(scope="module")
@@ -213,6 +215,62 @@ def test_realistic_sizes():
         assert frac[ROOM] > 0.4 and 0.05 < frac[CORRIDOR] < 0.5 and 0.01 < frac[DOORWAY] < 0.1, frac
 
 
+def test_atrium_hall_is_one_big_room_and_corridor_halls_are_long():
+    # Full-size buildings, axis-aligned and clean.
+    plain = dict(noise_prob=0.0, furniture_prob=0.0, rotate_prob=0.0)
+    for seed in range(4):
+        b = generate_building(np.random.default_rng([seed, 99]), kind="atrium", **plain)
+        gt, m = ndi.label(b.gt_segmentation == 255, structure=N8)
+        room = np.bincount(gt[b.labels == ROOM], minlength=m + 1)
+        assert room.max() * b.resolution**2 > 60.0, seed  # the hall, 8-16 m x 10-22 m
+        # An 11-13 m wide hall runs along the columns, at least hall_aspect (3.5) times as long.
+        h = generate_building(np.random.default_rng([seed, 98]), kind="hall", hall_width_m=(11.0, 13.0), **plain)
+        corr = h.labels == CORRIDOR
+        width = 2.0 * ndi.distance_transform_edt(h.labels >= 0)[corr].max() * h.resolution
+        length = np.ptp(np.nonzero(corr)[1]) * h.resolution
+        assert length >= 3.2 * width, (seed, length, width)
+
+
+def test_diagonal_corridor_strip():
+    from topomap.synth import _diagonal_corridor
+
+    # A 40 m x 4 m corridor along the columns between two 6 m deep room blocks, 0.1 m cells.
+    sid = np.zeros((170, 420), dtype=np.int32)
+    sid[10:70, 10:410] = 2
+    sid[70:100, 10:410] = 1
+    sid[100:160, 10:410] = 3
+    before = sid.copy()
+    for seed in range(6):
+        s = before.copy()
+        assert _diagonal_corridor(np.random.default_rng(seed), s, [(70, 10, 100, 410)], 0.1, (10, 10, 160, 410),
+                                  (6.0, 16.0), (30.0, 60.0))
+        new = (s == 1) & (before != 1)
+        assert new.sum() * 0.01 > 3.0 * 2.4  # at least 3 m long, at least 0.8 x 3 m wide
+        assert not new[:10].any() and not new[160:].any() and not new[:, :10].any() and not new[:, 410:].any()
+        # The strip runs at 30-60 degrees to the corridor: its cells' principal axis.
+        r, c = np.nonzero(new)
+        w, v = np.linalg.eigh(np.cov(np.stack([r, c])))
+        ang = np.degrees(np.arctan2(abs(v[0, 1]), abs(v[1, 1])))
+        assert 25.0 <= ang <= 65.0, (seed, ang)
+        # Each room keeps a single piece; nothing else changed.
+        for k in (2, 3):
+            _, n = ndi.label(s == k)
+            assert n <= 1
+        assert set(np.unique(s[before != s])) <= {0, 1}
+        assert ((before != s) <= ((before == 2) | (before == 3))).all()
+    # Same seed, same strip; too short a corridor gives no strip.
+    a, b = before.copy(), before.copy()
+    _diagonal_corridor(np.random.default_rng(3), a, [(70, 10, 100, 410)], 0.1, (10, 10, 160, 410), (6.0, 16.0),
+                       (30.0, 60.0))
+    _diagonal_corridor(np.random.default_rng(3), b, [(70, 10, 100, 410)], 0.1, (10, 10, 160, 410), (6.0, 16.0),
+                       (30.0, 60.0))
+    np.testing.assert_array_equal(a, b)
+    c = before.copy()
+    assert not _diagonal_corridor(np.random.default_rng(0), c, [(70, 10, 100, 100)], 0.1, (10, 10, 160, 410),
+                                  (6.0, 16.0), (30.0, 60.0))
+    np.testing.assert_array_equal(c, before)
+
+
 # --------------------------------------------------------------------------- files
 
 
@@ -256,5 +314,11 @@ def test_custom_legend_and_errors(tmp_path, clean):
         generate_building(0, kind="castle")
     with pytest.raises(ConfigError, match="door_width_m"):
         generate_building(0, door_width_m=(1.2, 0.8))
+    with pytest.raises(ConfigError, match="hall_aspect"):
+        generate_building(0, hall_aspect=0.0)
+    with pytest.raises(ConfigError, match="diagonal_angle_deg"):
+        generate_building(0, diagonal_angle_deg=(30.0, 95.0))
+    with pytest.raises(ConfigError, match="atrium_depth_m"):
+        generate_building(0, atrium_depth_m=(16.0, 8.0))
     with pytest.raises(ConfigError, match="count"):
         synth_buildings(tmp_path, count=0)

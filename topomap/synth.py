@@ -9,12 +9,15 @@ A building is made by a small layout grammar, all sizes in metres:
 1. **Tartan plan.** Row bands and column bands, each a *block* band (``B``) or a *corridor*
    band (``C``). A corridor band is corridor over a span of the crossing bands; every other
    tartan cell is a block of rooms (or void: outside). The building types (straight spine,
-   T, cross, L, ring, comb, wide hall, lab) are choices of bands and spans.
+   T, cross, L, ring, comb, wide hall, lab, atrium: a big hall that is one room) are
+   choices of bands and spans.
 2. **Blocks → rooms.** Neighbouring blocks are merged at random (always when one is too
    narrow for a room); each block is cut into rooms perpendicular to the side that faces a
    corridor; deep blocks get a second row of rooms behind the first, reached through them.
 3. **Snapping.** The resolution is drawn, every coordinate becomes a cell index
    (equal metres → equal cells, so rooms still tile the plan).
+   Optionally a corridor at an angle to the plan is cut through the rooms (a room it cuts
+   in two keeps its larger piece).
 4. **Doors.** From the corridor outwards (breadth first), each room gets a door to the
    corridor or to a room already reached; a few extra doors join rooms. Unreachable rooms
    become void.
@@ -24,8 +27,9 @@ A building is made by a small layout grammar, all sizes in metres:
    the real labelled maps); the ground-truth segmentation is the plan with a two-cell line
    across each opening.
 6. **Clutter, rotation, noise.** Furniture (desks along walls, chairs, conference tables,
-   pillars) inside rooms; optionally the whole building is rotated (nearest neighbour, so
-   walls and labels stay consistent); jagged wall edges, speckle and small unknown gaps.
+   pillars; a row of pillars in big rooms) inside rooms; optionally the whole building is
+   rotated (nearest neighbour, so walls and labels stay consistent); jagged wall edges,
+   speckle and small unknown gaps.
 
 Everything that is random is drawn from one :class:`numpy.random.Generator`; the same seed
 gives identical arrays and identical files.
@@ -70,7 +74,7 @@ DEFAULT_COLOURS: dict[str, tuple[int, int, int]] = {
 }
 
 #: Building types :func:`generate_building` knows.
-KINDS = ("spine", "ring", "T", "L", "hall", "comb", "lab", "cross")
+KINDS = ("spine", "ring", "T", "L", "hall", "comb", "lab", "cross", "atrium")
 
 # map_saver's trinary grey values.
 FREE_VALUE, OCCUPIED_VALUE, UNKNOWN_VALUE = 254, 0, 205
@@ -128,6 +132,7 @@ class _Tartan:
     deep_m: float  # blocks deeper than this get a second row of rooms
     room_void_prob: float = 0.0  # rooms dropped at random (isolated rooms along a hall)
     extra_door_prob: float = 0.07
+    single: set = None  # {(i, j)} block cells that stay one room each (halls labelled room)
 
 
 def _u(rng, lohi):
@@ -234,7 +239,35 @@ def _sample_tartan(rng, kind, s):
             if rng.random() < 0.5:
                 r = 2 if col_spans[1] == (1, 2) else 0
                 rows[r] = ("B", float(rng.uniform(6.0, 14.0)))
+        # A hall labelled corridor is long (like Fr101's): at least ``hall_aspect`` times as
+        # long as wide; compact big halls are rooms (kind "atrium").
+        total = sum(b[1] for b in cols)
+        need = s["hall_aspect"] * rows[1][1]
+        if total < need:
+            fixed = sum(b[1] for b in cols if b[0] == "C")
+            k = (need - fixed) / (total - fixed)
+            cols = [(kd, size if kd == "C" else size * k) for kd, size in cols]
         return _Tartan(rows, cols, {1: (0, len(cols) - 1)}, col_spans, set(), room_void_prob=0.3, **office)
+
+    if kind == "atrium":
+        # A big hall that is one room (like lab_d's), on a corridor, with offices beside it and
+        # rooms behind it reached through it.
+        rows = [("B", D()), ("C", C()), ("B", _u(rng, s["atrium_depth_m"]))]
+        if rng.random() < 0.6:
+            rows.append(("B", _u(rng, s["room_depth_m"])))
+        if rng.random() < 0.3:  # no offices across the corridor
+            rows = rows[1:]
+        hall_i = [i for i, b in enumerate(rows) if b[0] == "C"][0] + 1
+        cols = [("B", _u(rng, s["atrium_length_m"]))]
+        hall_j = 0
+        if rng.random() < 0.7:
+            cols.insert(0, ("B", float(rng.uniform(5.0, 16.0))))
+            hall_j = 1
+        if rng.random() < 0.7:
+            cols.append(("B", float(rng.uniform(5.0, 16.0))))
+        ci = hall_i - 1
+        return _Tartan(rows, cols, {ci: (0, len(cols) - 1)}, {}, set(), single={(hall_i, hall_j)},
+                       extra_door_prob=0.2, **office)
 
     raise ConfigError(f"synth kind: unknown building type {kind!r}, expected one of {', '.join(KINDS)}")
 
@@ -378,6 +411,7 @@ def _plan_spaces(rng, t):
                 if k == "C"]
     # Blocks as band-index ranges (i0, i1, j0, j1), merged at random; narrow ones always.
     blocks = [(i, i, j, j) for (i, j), k in kinds.items() if k == "B"]
+    single = t.single or set()
     min_w = t.room_width_m[0]
 
     def size(b):
@@ -391,11 +425,13 @@ def _plan_spaces(rng, t):
             a = blocks[ia]
             ha, wa = size(a)
             narrow = min(ha, wa) < min_w
+            if single & {(a[0], a[2])}:
+                continue
             if not narrow and rng.random() > 0.15:
                 continue
             partners = []
             for ib, b in enumerate(blocks):
-                if ib == ia:
+                if ib == ia or single & {(b[0], b[2])}:
                     continue
                 if (a[0], a[1]) == (b[0], b[1]) and (a[3] + 1 == b[2] or b[3] + 1 == a[2]):
                     partners.append(ib)
@@ -424,12 +460,88 @@ def _plan_spaces(rng, t):
             side, n = _contact(rect, cr)
             if n > 0:
                 front[side] = front.get(side, 0.0) + n
-        rooms_b = _subdivide(rng, rect, front, t)
+        rooms_b = [rect] if (b[0], b[2]) in single else _subdivide(rng, rect, front, t)
         rooms += rooms_b
         outer = [rect[0] == 0.0, rect[2] == H, rect[1] == 0.0, rect[3] == W]
         if (outer[0] or outer[1]) and (outer[2] or outer[3]):
             corners.append((rect, (outer[0], outer[2])))
     return corridor, rooms, corners, (float(H), float(W))
+
+
+def _diagonal_corridor(rng, sid, corridor_rects, res, bounds, length_m, angle_deg, window=3, width_factor=(0.8, 1.2),
+                       longest=True, min_width_m=0.0):
+    """Cut a straight corridor at an angle to the plan through ``sid`` (in place).
+
+    The strip leaves a point on the centre line of the longest corridor rectangle (or, with
+    ``longest`` False, of one drawn with odds in proportion to its length) at ``angle_deg``
+    (drawn) to its axis, ``width_factor`` (drawn) times as wide as that corridor but at least
+    ``min_width_m``, and ``length_m`` long (drawn; shortened to stay inside ``bounds`` =
+    (r0, c0, r1, c1) cells). Its cells
+    become corridor (id 1); a room the strip cuts in two keeps its largest piece, the other
+    pieces become outside (id 0); pieces count as joined only through a channel wider than
+    ``window`` cells (the wall window), so each room keeps one free component. Returns True
+    when a strip was drawn.
+    """
+    if longest:
+        rect = max(corridor_rects, key=lambda r: max(r[2] - r[0], r[3] - r[1]))
+    else:
+        sizes = np.array([max(r[2] - r[0], r[3] - r[1]) for r in corridor_rects], dtype=np.float64)
+        rect = corridor_rects[int(rng.choice(len(corridor_rects), p=sizes / sizes.sum()))]
+    r0, c0, r1, c1 = rect
+    along_cols = (c1 - c0) >= (r1 - r0)
+    width = (r1 - r0) if along_cols else (c1 - c0)
+    length_along = (c1 - c0) if along_cols else (r1 - r0)
+    if length_along < 4 * width:
+        return False
+    f = float(rng.uniform(0.15, 0.85))
+    if along_cols:
+        p = np.array([(r0 + r1) / 2.0, c0 + f * (c1 - c0)])
+    else:
+        p = np.array([r0 + f * (r1 - r0), (c0 + c1) / 2.0])
+    phi = math.radians(float(rng.uniform(*angle_deg)))
+    s_along = 1.0 if rng.random() < 0.5 else -1.0
+    s_across = 1.0 if rng.random() < 0.5 else -1.0
+    a, b = s_along * math.cos(phi), s_across * math.sin(phi)
+    d = np.array([b, a]) if along_cols else np.array([a, b])  # (row, col) unit direction
+    hw = max(0.5 * width * float(rng.uniform(*width_factor)), 0.5 * min_width_m / res)
+    length = float(rng.uniform(*length_m)) / res
+    # Shorten so the strip (and its half width) stays inside the bounds.
+    br0, bc0, br1, bc1 = bounds
+    for k, (lo, hi) in enumerate(((br0, br1), (bc0, bc1))):
+        if d[k] > 1e-9:
+            length = min(length, (hi - 1 - hw - p[k]) / d[k])
+        elif d[k] < -1e-9:
+            length = min(length, (lo + hw - p[k]) / d[k])
+    if length * res < 3.0:
+        return False
+    H, W = sid.shape
+    rr, cc = np.mgrid[0:H, 0:W].astype(np.float64)
+    rr += 0.5 - p[0]
+    cc += 0.5 - p[1]
+    t = rr * d[0] + cc * d[1]
+    n = -rr * d[1] + cc * d[0]
+    strip = (t >= 0.0) & (t <= length) & (np.abs(n) <= hw)
+    cut = np.unique(sid[strip])
+    sid[strip] = 1
+    for k in cut:
+        if k < 2:
+            continue
+        # Pieces as the free space will see them: joined only through channels wider than
+        # the walls (``window`` cells); every cell goes with its nearest piece.
+        rows, cols = np.nonzero(sid == k)
+        box = (slice(rows.min(), rows.max() + 1), slice(cols.min(), cols.max() + 1))
+        mask = sid[box] == k
+        core = ndi.binary_erosion(mask, structure=np.ones((window + 2, window + 2), dtype=bool))
+        comp, m = ndi.label(core)
+        if m == 0:
+            sid[box][mask] = 0
+            continue
+        if m > 1:
+            big = int(np.argmax(np.bincount(comp.ravel())[1:])) + 1
+            idx = ndi.distance_transform_edt(comp == 0, return_distances=False, return_indices=True)
+            nearest = comp[idx[0], idx[1]]
+            sid[box][mask & (nearest != big)] = 0
+    return True
 
 
 # --------------------------------------------------------------------------- doors
@@ -562,6 +674,25 @@ def _furnish_room(rng, furn, rect, res, forbid):
     # Loose chairs and bins.
     for _ in range(int(rng.integers(0, 7))):
         _disc(furn, rng.uniform(r0, r1), rng.uniform(c0, c1), rng.uniform(0.08, 0.25) * m, forbid)
+
+
+def _pillar_row(rng, furn, rect, res, forbid):
+    """A row of pillars (0.15–0.35 m radius, 2.5–5 m apart) along the long side of a big room."""
+    r0, c0, r1, c1 = rect
+    rad = rng.uniform(0.15, 0.35) / res
+    step = rng.uniform(2.5, 5.0) / res
+    along_cols = (c1 - c0) >= (r1 - r0)
+    lo, hi = (c0, c1) if along_cols else (r0, r1)
+    a0, a1 = (r0, r1) if along_cols else (c0, c1)
+    # Against a wall (touching it) or free-standing a third to a half of the way across.
+    f = float(rng.choice([0.0, 1.0])) if rng.random() < 0.5 else float(rng.uniform(0.3, 0.5))
+    across = a0 + rad + f * (a1 - a0 - 2 * rad)
+    n = max(2, int((hi - lo) / step))
+    for x in np.linspace(lo + (hi - lo) / (2 * n), hi - (hi - lo) / (2 * n), n):
+        if along_cols:
+            _disc(furn, across, x, rad, forbid)
+        else:
+            _disc(furn, x, across, rad, forbid)
 
 
 def _dot(mask, r, c, radius, forbid=None):
@@ -750,11 +881,19 @@ def generate_building(
     door_width_m=(0.75, 1.2),
     wide_door_prob=0.1,
     wall_thickness_m=(0.1, 0.3),
-    furniture_prob=0.5,
+    furniture_prob=0.7,
     leg_furniture_prob=0.6,
     noise_prob=0.6,
     rotate_prob=0.3,
     corner_cut_prob=0.3,
+    hall_aspect=3.5,
+    atrium_depth_m=(8.0, 16.0),
+    atrium_length_m=(10.0, 22.0),
+    diagonal_corridor_prob=0.0,
+    diagonal_length_m=(6.0, 16.0),
+    diagonal_angle_deg=(30.0, 60.0),
+    corridor_stub_prob=0.0,
+    stub_length_m=(3.0, 9.0),
 ):
     """Generate one labelled synthetic building.
 
@@ -777,6 +916,11 @@ def generate_building(
     corridor_width_m, hall_width_m, room_width_m, room_depth_m : (float, float)
         Ranges (metres) of corridor width, wide-hall width, office width along the corridor
         and depth of one row of offices.
+    hall_aspect : float
+        A wide hall labelled corridor (kind ``hall``) is at least this many times as long as
+        it is wide (the blocks along it are stretched to fit).
+    atrium_depth_m, atrium_length_m : (float, float)
+        Ranges (metres) of the big hall of an ``atrium`` building, which is one room.
     wide_corridor_width_m : (float, float)
         Corridor widths (metres) of the ``wide_corridor_prob`` share of the buildings that
         have wide corridors (like the real maps' 3–5 m corridors).
@@ -788,6 +932,16 @@ def generate_building(
     furniture_prob, noise_prob, rotate_prob, corner_cut_prob : float
         Probability that the building has furniture, sensor noise, an arbitrary rotation,
         and (per outer corner) a diagonal or rounded corner.
+    diagonal_corridor_prob : float
+        Probability that a corridor at ``diagonal_angle_deg`` (degrees, drawn) to the plan,
+        ``diagonal_length_m`` long (drawn), leaves the longest corridor through the rooms.
+    diagonal_length_m, diagonal_angle_deg : (float, float)
+        Ranges of the diagonal corridor's length (metres) and angle to its parent corridor.
+    corridor_stub_prob : float
+        Probability that one to three dead-end corridors (0.6–1 times the corridor's width,
+        at least 1.2 m, ``stub_length_m`` long) leave the corridors at right angles.
+    stub_length_m : (float, float)
+        Range of the stubs' length (metres).
     leg_furniture_prob : float
         Share of the furnished buildings whose furniture is drawn as a laser sees it at leg
         height (table legs, four single-cell legs per chair, as in the real ``_furnitures``
@@ -800,6 +954,15 @@ def generate_building(
     rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
     _check_range("corridor_width_m", corridor_width_m)
     _check_range("hall_width_m", hall_width_m)
+    _check_range("atrium_depth_m", atrium_depth_m)
+    _check_range("atrium_length_m", atrium_length_m)
+    _check_range("diagonal_length_m", diagonal_length_m)
+    _check_range("diagonal_angle_deg", diagonal_angle_deg)
+    _check_range("stub_length_m", stub_length_m)
+    if not diagonal_angle_deg[1] < 90.0:
+        raise ConfigError(f"synth diagonal_angle_deg: must stay below 90 degrees, found {diagonal_angle_deg}")
+    if not hall_aspect > 0:
+        raise ConfigError(f"synth hall_aspect: must be positive, found {hall_aspect}")
     _check_range("wide_corridor_width_m", wide_corridor_width_m)
     _check_range("room_width_m", room_width_m)
     _check_range("room_depth_m", room_depth_m)
@@ -818,7 +981,8 @@ def generate_building(
     if rng.random() < wide_corridor_prob:
         corridor_width_m = wide_corridor_width_m
     sizes = dict(corridor_width_m=corridor_width_m, hall_width_m=hall_width_m, room_width_m=room_width_m,
-                 room_depth_m=room_depth_m)
+                 room_depth_m=room_depth_m, atrium_depth_m=atrium_depth_m, atrium_length_m=atrium_length_m,
+                 hall_aspect=hall_aspect)
 
     # 1-2. plan in metres
     t = _sample_tartan(rng, kind, sizes)
@@ -876,6 +1040,15 @@ def generate_building(
             rad = min(a, b)
             cut = (dr < rad) & (dc < rad) & ((rad - dr) ** 2 + (rad - dc) ** 2 > rad * rad)
         sid[r0:r1, c0:c1][cut] = 0
+    # A corridor at an angle to the plan, through the rooms (like lab_ipa's diagonal one).
+    bounds = (off, off, H - off, W - off)
+    diagonal = diagonal_corridor_prob > 0 and rng.random() < diagonal_corridor_prob and _diagonal_corridor(
+        rng, sid, spaces[1][1], res, bounds, diagonal_length_m, diagonal_angle_deg, window=s)
+    # Dead-end corridor stubs at right angles (like intel's), one to three.
+    if corridor_stub_prob > 0 and rng.random() < corridor_stub_prob:
+        for _ in range(int(rng.integers(1, 4))):
+            diagonal |= _diagonal_corridor(rng, sid, spaces[1][1], res, bounds, stub_length_m, (90.0, 90.0), window=s,
+                                           width_factor=(0.6, 1.0), longest=False, min_width_m=1.2)
     area = np.bincount(sid.ravel(), minlength=len(spaces)) * res * res
     alive = [k >= 1 and (k == 1 or area[k] >= _MIN_ROOM_AREA_M2) for k in range(len(spaces))]
     if t.room_void_prob > 0:  # isolated rooms along a hall; at least three rooms stay
@@ -975,6 +1148,13 @@ def generate_building(
                            _door_region(axis, band_lo, start - 1, width + 2, 0, band_hi - band_lo, sid.shape),
                            (first, second)))
     free = inside & ~wall
+    if diagonal:  # slivers the strip left behind walls: free pockets not joined to the corridor
+        comp, n = ndi.label(free, structure=_N8)
+        joined = np.bincount(comp[free & (sid == 1)], minlength=n + 1) > 0
+        joined[0] = True
+        pocket = ~joined[comp]
+        wall |= pocket
+        free &= ~pocket
     space_kind = np.array([-1] + [sp[0] for sp in spaces[1:]], dtype=np.int8)
     cls = np.where(free, space_kind[sid], -1).astype(np.int8)
     for *regs, (first, second) in door_boxes:
@@ -996,7 +1176,13 @@ def generate_building(
                 continue
             for r0, c0, r1, c1 in spaces[k][1]:
                 inner = (r0 + s // 2 + 1, c0 + s // 2 + 1, r1 - s // 2 - 1, c1 - s // 2 - 1)
-                furnish(rng, furn, inner, res, keep_clear)
+                forbid = keep_clear
+                if diagonal:  # the room may have lost part of its rectangle to the strip
+                    forbid = keep_clear.copy()
+                    forbid[r0:r1, c0:c1] |= sid[r0:r1, c0:c1] != k
+                furnish(rng, furn, inner, res, forbid)
+                if (inner[2] - inner[0]) * (inner[3] - inner[1]) * res * res > 60.0 and rng.random() < 0.6:
+                    _pillar_row(rng, furn, inner, res, forbid)
         # A few pillars along the corridor walls.
         for r0, c0, r1, c1 in spaces[1][1]:
             for _ in range(int(rng.poisson(0.5))):
