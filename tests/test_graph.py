@@ -196,6 +196,31 @@ def test_doors_as_edges_merges_with_direct_connection_and_keeps_lone_doors():
     assert G.edges[corr, left]["border_m"] == 0.0
 
 
+def test_doors_as_edges_two_doors_between_one_pair_are_all_kept():
+    # room and corridor joined by two doorways: one edge, both doors with their positions
+    lab = room_door_corridor()
+    lab[4:8, 10] = -1
+    lab[2:4, 10] = DOOR      # 2 cells wide
+    lab[6:9, 10] = DOOR      # 3 cells wide
+    reg, G = build(lab, doors_as_edges=True)
+    (u, v, e), = G.edges(data=True)
+    top, bottom = int(reg.ids[2, 10]), int(reg.ids[6, 10])
+    assert e["doors"] == sorted([top, bottom])
+    tw = make_to_world(lab.shape)
+    want = {}
+    for rid, rows in ((top, [2, 3]), (bottom, [6, 7, 8])):
+        x, y = tw(np.array(rows), np.full(len(rows), 10))
+        want[rid] = (x.mean(), y.mean(), len(rows) * RES)
+    for rid, (x, y), w in zip(e["doors"], e["doors_xy"], e["doors_width_m"]):
+        assert (x, y, w) == pytest.approx(want[rid])
+    # the edge's own door is the widest one
+    assert e["door"] == bottom and e["door_width_m"] == pytest.approx(3 * RES)
+    # GraphML keeps the lists as JSON text
+    (_, _, e2), = read_graphml(to_graphml(G)).edges(data=True)
+    assert json.loads(e2["doors_xy"]) == e["doors_xy"]
+    assert json.loads(e2["doors"]) == e["doors"]
+
+
 def test_graph_attrs_numpy_values_become_plain():
     lab = room_door_corridor()
     _, G = build(lab, graph_attrs={"model_id": "abc", "n": np.int64(3),

@@ -134,6 +134,25 @@ def test_overlay_grey_legend_uses_palette_and_draws_door_edges():
     assert DEFAULT_PALETTE[2] in present  # door marker filled with the doorway tint
 
 
+def test_overlay_marks_every_door_of_an_edge():
+    state, lab = toy()
+    lab[6:10, 14] = -1
+    state[6:10, 14] = 1
+    lab[2:4, 14] = 2          # two doorways join the same room and corridor
+    lab[11:14, 14] = 2
+    state[lab >= 0] = 0
+    reg, G, tc = graph_of(lab, doors_as_edges=True)
+    assert G.number_of_edges() == 1
+    (_, _, e), = G.edges(data=True)
+    assert len(e["doors_xy"]) == 2
+    img = np.array(render_overlay(state, lab, reg, G, colours=[200, 120, 60], to_cell=tc,
+                                  legend=False, target_px=600))
+    s = img.shape[0] // lab.shape[0]
+    for x, y in e["doors_xy"]:
+        r, c = tc(x, y)
+        assert tuple(img[int((r + 0.5) * s), int((c + 0.5) * s)]) == DEFAULT_PALETTE[2]
+
+
 def test_overlay_png_is_deterministic():
     state, lab = toy()
     outs = []

@@ -117,7 +117,8 @@ def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
         cell-edge length, m) and ``x``, ``y`` (contact point). Door edges also carry
         ``door`` (id of the widest door), ``door_width_m`` (the narrower of the door's two
         borders, i.e. the passage width), ``door_x``, ``door_y`` and ``doors`` (all door
-        ids joining the pair); ``border_m`` is 0 when the pair only meets through doors.
+        ids joining the pair, with ``doors_xy`` [[x, y], ...] and ``doors_width_m`` of each, in the
+        same order); ``border_m`` is 0 when the pair only meets through doors.
         Graph attributes: ``classes``, ``resolution_m``, ``doors_as_edges``, then
         ``graph_attrs``.
 
@@ -201,10 +202,13 @@ def _doors_to_edges(G: nx.Graph, door_class: str) -> None:
                         "door_x": dd["x"], "door_y": dd["y"]}
                 if not G.has_edge(u, v):
                     G.add_edge(u, v, border_m=0.0, x=dd["x"], y=dd["y"], doors=[int(d)],
-                               **door)
+                               doors_xy=[[dd["x"], dd["y"]]], doors_width_m=[width], **door)
                     continue
                 e = G.edges[u, v]
-                e["doors"] = sorted(e.get("doors", []) + [int(d)])
+                # every door of the pair, in door-id order (doors are visited by id)
+                e["doors"] = e.get("doors", []) + [int(d)]
+                e["doors_xy"] = e.get("doors_xy", []) + [[dd["x"], dd["y"]]]
+                e["doors_width_m"] = e.get("doors_width_m", []) + [width]
                 # Keep the widest door's attributes (doors visited by id: ties keep the lower).
                 if "door" not in e or width > e["door_width_m"]:
                     e.update(door)
