@@ -47,6 +47,10 @@ table from distance (in bins of 1/4 cell, rounded down; coarser for rays longer 
 conservative (they may stop early, never late), so the last cells before a wall are
 visited one by one and the result stays exact. The map is padded with a ring of
 blocking cells, which is exactly the border rule and makes the border test free.
+A ray only moves away from the squares behind it, so each beam walks on the clearance
+grid of its quadrant of travel (distances to the blocking squares on that side only:
+about a fifth fewer steps); the four diagonal beams keep the isotropic grid, because
+at the exact corners they pass they also touch the side cells behind.
 A ray's whole state is one 64-bit word (cell offset, template index, distance bin, with
 the sign bit marking the end of the template), so a step is two loads: the clearance
 under the ray and the next word (the following entry, or the skip target).
@@ -185,8 +189,8 @@ def _trace_templates(adx, ady, sx, sy, t_cap, max_len, off_r, off_c, entry_t, le
 
 
 @njit(cache=True, parallel=True)
-def _cast_rays(clearance, starts, start_bin, step_word, jump_word, entry_t, j_shift, j_mask, bin_shift,
-               b_last, resolution, max_range, out, dest, chunk):
+def _cast_rays(clearances, beam_grid, starts, start_bin, step_word, jump_word, entry_t, j_shift, j_mask,
+               bin_shift, b_last, resolution, max_range, out, dest, chunk):
     """Exact ranges of all beams from a block of start cells (sphere-traced template walk).
 
     A ray's state is one int64 *word* naming a template entry j of its beam: bits 0-31 the
@@ -198,10 +202,13 @@ def _cast_rays(clearance, starts, start_bin, step_word, jump_word, entry_t, j_sh
 
     Parameters
     ----------
-    clearance : (Hp * Wp,) uint8
-        Padded grid, flattened: 255 for blocking cells, otherwise the number of whole
-        bins (capped at 254) every point of the cell's closed square is away from every
-        blocking square.
+    clearances : (G, Hp * Wp) uint8
+        Padded clearance grids, flattened: 255 for blocking cells, otherwise the number of
+        whole bins (capped at 254) every point of the cell's closed square is away from every
+        blocking square that a ray of the grid's beams can still reach (see
+        :func:`_quadrant_clearance`).
+    beam_grid : (n_beams,) int64
+        The clearance grid each beam walks on.
     starts : (N,) int64
         Flat indices of the start cells in the padded grid.
     start_bin : (N,) int64
@@ -235,6 +242,7 @@ def _cast_rays(clearance, starts, start_bin, step_word, jump_word, entry_t, j_sh
             step_k = step_word[k]
             jump_k = jump_word[k]
             entry_k = entry_t[k]
+            clearance = clearances[beam_grid[k]]
             # Four start cells walk in lockstep: their dependency chains (load clearance ->
             # load word) overlap instead of waiting on each other.
             for i in range(begin, stop, 4):
@@ -299,6 +307,59 @@ def _cast_rays(clearance, starts, start_bin, step_word, jump_word, entry_t, j_sh
                 out[dest[i3], k] = t if t < max_range else max_range
 
 
+@njit(cache=True, parallel=True)
+def _quadrant_clearance(padded, sx, sy, bins_per_cell, eps, out):
+    """Square clearance towards one quadrant, in whole bins (uint8, 255 = blocking).
+
+    For the free cell (r, c): the distance between its closed square and the nearest
+    blocking square (r', c') with ``sx (c' − c) >= 0`` and ``sy (r' − r) >= 0``, i.e. the
+    blocking cells a ray can still touch after it entered the cell while heading
+    ``sx`` in columns and ``sy`` in rows: every later point of such a ray lies strictly on
+    that side of the entry point (which is on the cell's boundary), so the squares behind
+    it are out of reach. Rounded down to bins after subtracting ``eps`` and capped at 254,
+    like the isotropic clearance. Exact, by one pass per row for the nearest blocking
+    column on the ``sx`` side, then for each cell a walk over rows in the ``sy``
+    direction that stops once the row distance alone exceeds the best distance found.
+    """
+    hp, wp = padded.shape
+    far = wp + 1
+    nxt = np.empty((hp, wp), np.int64)
+    for r in prange(hp):
+        d = far
+        for i in range(wp):
+            c = wp - 1 - i if sx > 0 else i
+            if padded[r, c]:
+                d = 0
+            elif d < far:
+                d += 1
+            nxt[r, c] = d
+    cap = (_BLOCKED - 1) / bins_per_cell + 2.0
+    cap2 = cap * cap
+    for r in prange(hp):
+        for c in range(wp):
+            if padded[r, c]:
+                out[r, c] = _BLOCKED
+                continue
+            best = cap2
+            k = 0
+            while True:
+                rr = r + sy * k
+                if rr < 0 or rr >= hp:
+                    break
+                dy = k - 1 if k > 0 else 0
+                if dy * dy >= best:
+                    break
+                dc = nxt[rr, c]
+                if dc < far:
+                    dx = dc - 1 if dc > 0 else 0
+                    d2 = dx * dx + dy * dy
+                    if d2 < best:
+                        best = d2
+                k += 1
+            v = math.floor((math.sqrt(best) - eps) * bins_per_cell)
+            out[r, c] = min(max(v, 0), _BLOCKED - 1)
+
+
 class _Prepared:
     """Everything computed once per call: padded clearance grid, templates, word tables."""
 
@@ -335,7 +396,19 @@ class _Prepared:
         # uint8 halves the grid's cache footprint
         clr = np.clip(clr, 0, _BLOCKED - 1).astype(np.uint8)
         clr[padded] = _BLOCKED
-        self.clearance = clr.ravel()
+        # One grid per quadrant of travel (a ray ignores what lies behind it), and the
+        # isotropic one for the diagonal beams: they pass exact grid corners, where the
+        # tie rule makes them touch side cells behind the corner.
+        quads = ((1, 1), (1, -1), (-1, 1), (-1, -1))
+        grids = np.empty((len(quads) + 1, hp, wp), dtype=np.uint8)
+        for g, (qx, qy) in enumerate(quads):
+            _quadrant_clearance(padded, qx, qy, S, _CLEARANCE_EPS, grids[g])
+        grids[len(quads)] = clr
+        self.clearances = grids.reshape(len(quads) + 1, hp * wp)
+        k = np.arange(n_beams)
+        diagonal = ((8 * k) % n_beams == 0) & ((4 * k) % n_beams != 0)
+        self.beam_grid = np.where(diagonal, len(quads),
+                                  [quads.index((int(a), int(b))) for a, b in zip(sx, sy)]).astype(np.int64)
         # From the centre itself the free distance is at least the square clearance + ½.
         self.start_clearance = (square_clr + 0.5 - _CLEARANCE_EPS).ravel()
 
@@ -389,7 +462,7 @@ class _Prepared:
         starts = (rows + 1) * self.wp + (cols + 1)
         start_bin = np.floor(self.start_clearance[starts] * self.bins_per_cell).astype(np.int64)
         np.clip(start_bin, 0, self.n_bins - 1, out=start_bin)
-        _cast_rays(self.clearance, starts, start_bin, self.step_word, self.jump_word, self.entry_t,
+        _cast_rays(self.clearances, self.beam_grid, starts, start_bin, self.step_word, self.jump_word, self.entry_t,
                    self.j_shift, self.j_mask, self.bin_shift, self.n_bins - 1, self.resolution,
                    self.max_range, out, dest, _CHUNK)
 
