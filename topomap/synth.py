@@ -146,6 +146,19 @@ def _block_depth(rng, p):
     return _u(rng, p["room_depth_m"])
 
 
+def _flanked(rng, core, prob, width_m):
+    """``[core]`` with, each with probability ``prob``, a block band of ``width_m`` (drawn)
+    before and after it; returns the bands and the index of ``core``."""
+    bands = [core]
+    at = 0
+    if rng.random() < prob:
+        bands.insert(0, ("B", float(rng.uniform(*width_m))))
+        at = 1
+    if rng.random() < prob:
+        bands.append(("B", float(rng.uniform(*width_m))))
+    return bands, at
+
+
 def _sample_tartan(rng, kind, s):
     """Bands and spans of one building of type ``kind``; ``s`` holds the size settings."""
     office = dict(room_width_m=s["room_width_m"], room_depth_m=s["room_depth_m"], deep_m=8.0)
@@ -160,13 +173,7 @@ def _sample_tartan(rng, kind, s):
         rows = [("B", D(p)), ("C", C()), ("B", D(p))]
         if rng.random() < 0.15:  # one-sided corridor
             rows = rows[1:] if rng.random() < 0.5 else rows[:2]
-        cols = [("B", float(rng.uniform(16.0, 46.0)))]
-        main = 0
-        if rng.random() < 0.5:
-            cols.insert(0, ("B", float(rng.uniform(3.0, 6.0))))
-            main = 1
-        if rng.random() < 0.5:
-            cols.append(("B", float(rng.uniform(3.0, 6.0))))
+        cols, main = _flanked(rng, ("B", float(rng.uniform(16.0, 46.0))), 0.5, (3.0, 6.0))
         ci = [i for i, b in enumerate(rows) if b[0] == "C"][0]
         row_spans = {ci: (main, main)}
         col_spans = {}
@@ -258,13 +265,7 @@ def _sample_tartan(rng, kind, s):
         if rng.random() < 0.3:  # no offices across the corridor
             rows = rows[1:]
         hall_i = [i for i, b in enumerate(rows) if b[0] == "C"][0] + 1
-        cols = [("B", _u(rng, s["atrium_length_m"]))]
-        hall_j = 0
-        if rng.random() < 0.7:
-            cols.insert(0, ("B", float(rng.uniform(5.0, 16.0))))
-            hall_j = 1
-        if rng.random() < 0.7:
-            cols.append(("B", float(rng.uniform(5.0, 16.0))))
+        cols, hall_j = _flanked(rng, ("B", _u(rng, s["atrium_length_m"])), 0.7, (5.0, 16.0))
         ci = hall_i - 1
         return _Tartan(rows, cols, {ci: (0, len(cols) - 1)}, {}, set(), single={(hall_i, hall_j)},
                        extra_door_prob=0.2, **office)
