@@ -323,7 +323,7 @@ def _quadrant_clearance(padded, sx, sy, bins_per_cell, eps, out):
     """
     hp, wp = padded.shape
     far = wp + 1
-    nxt = np.empty((hp, wp), np.int64)
+    nxt = np.empty((hp, wp), np.int32)
     for r in prange(hp):
         d = far
         for i in range(wp):
