@@ -39,8 +39,7 @@ every start cell. These *templates* are computed once per call (a grid traversal
 ``max_range`` or the map diagonal); walking a ray is then a table look-up
 ``blocking[start + offset_j]``. The walk is accelerated by sphere tracing: the
 *square clearance* of a free cell is the distance between its closed square and the
-nearest blocking square (exactly: the Euclidean distance transform of the 3 × 3 dilation
-of the blocking cells), so when the ray enters cell j at ``t_j`` it is free until
+nearest blocking square (computed exactly, see :func:`_quadrant_clearance`), so when the ray enters cell j at ``t_j`` it is free until
 ``t_j + clearance``, and every template entry before that is skipped through a per-beam
 table from distance (in bins of 1/4 cell, rounded down; coarser for rays longer than
 8191 cells) to template index. Skips are
@@ -67,7 +66,6 @@ from collections.abc import Iterator
 
 import numpy as np
 from numba import njit, prange
-from scipy import ndimage
 
 from topomap.errors import ConfigError, TopomapError
 
@@ -385,32 +383,22 @@ class _Prepared:
 
         padded = np.ones((hp, wp), dtype=bool)
         padded[1:-1, 1:-1] = blocking      # the ring of blocking cells is the map border
-        # Distance between the closed squares of a free cell and of the nearest blocking
-        # cell = distance from the cell centre to the nearest centre of a cell within
-        # chessboard distance 1 of a blocking cell (the nearest point of an integer box
-        # to an integer point is an integer point), hence the EDT of the 3 x 3 dilation.
-        near = ndimage.binary_dilation(padded, structure=np.ones((3, 3), dtype=bool))
-        square_clr = ndimage.distance_transform_edt(~near)
-        clr = np.floor((square_clr - _CLEARANCE_EPS) * S)
-        # capped at 254 bins (capping only shortens skips, so results stay exact);
-        # uint8 halves the grid's cache footprint
-        clr = np.clip(clr, 0, _BLOCKED - 1).astype(np.uint8)
-        clr[padded] = _BLOCKED
-        # One grid per quadrant of travel (a ray ignores what lies behind it), and the
-        # isotropic one for the diagonal beams: they pass exact grid corners, where the
-        # tie rule makes them touch side cells behind the corner.
+        # One clearance grid per quadrant of travel (a ray ignores what lies behind it), and
+        # the isotropic one, the nearest over all four sides, for the diagonal beams: they
+        # pass exact grid corners, where the tie rule makes them touch side cells behind.
         quads = ((1, 1), (1, -1), (-1, 1), (-1, -1))
         grids = np.empty((len(quads) + 1, hp, wp), dtype=np.uint8)
         for g, (qx, qy) in enumerate(quads):
             _quadrant_clearance(padded, qx, qy, S, _CLEARANCE_EPS, grids[g])
-        grids[len(quads)] = clr
+        np.minimum.reduce(grids[:len(quads)], out=grids[len(quads)])
         self.clearances = grids.reshape(len(quads) + 1, hp * wp)
         k = np.arange(n_beams)
         diagonal = ((8 * k) % n_beams == 0) & ((4 * k) % n_beams != 0)
         self.beam_grid = np.where(diagonal, len(quads),
                                   [quads.index((int(a), int(b))) for a, b in zip(sx, sy)]).astype(np.int64)
-        # From the centre itself the free distance is at least the square clearance + ½.
-        self.start_clearance = (square_clr + 0.5 - _CLEARANCE_EPS).ravel()
+        # From the centre itself the free distance is at least the square clearance + ½:
+        # floor((d + ½) S) >= floor(d S) + floor(S / 2) whole bins.
+        self.start_bins = self.clearances[len(quads)].astype(np.int64) + int(S // 2)
 
         off_r = np.zeros((n_beams, max_len + 1), dtype=np.int64)
         off_c = np.zeros((n_beams, max_len + 1), dtype=np.int64)
@@ -460,7 +448,7 @@ class _Prepared:
         rows = rows[dest]
         cols = cols[dest]
         starts = (rows + 1) * self.wp + (cols + 1)
-        start_bin = np.floor(self.start_clearance[starts] * self.bins_per_cell).astype(np.int64)
+        start_bin = self.start_bins[starts]
         np.clip(start_bin, 0, self.n_bins - 1, out=start_bin)
         _cast_rays(self.clearances, self.beam_grid, starts, start_bin, self.step_word, self.jump_word, self.entry_t,
                    self.j_shift, self.j_mask, self.bin_shift, self.n_bins - 1, self.resolution,
