@@ -137,7 +137,7 @@ def main() -> None:
                                    n_beams=N_BEAMS, max_range=MAX_RANGE)))
         prep = time.perf_counter() - t0
         print(f"  max |kernel - naive| on {sample.size} cells: {err:.2e} m; "
-              f"times include the per-call set-up (~{prep:.2f} s: distance transform, templates)")
+              f"times include the per-call set-up (~{prep:.2f} s: clearance grids, templates)")
     numba.set_num_threads(max_threads)
     print(f"load average at end: {os.getloadavg()}")
 

@@ -74,7 +74,7 @@ __all__ = ["scan_angles", "cast_scans", "iter_scan_blocks"]
 #: Look-up bins per cell of ray length for the distance → template index table (at most).
 _BINS_PER_CELL = 4
 #: Safety margin (cells) subtracted from every clearance: covers float rounding in the
-#: distance transform (a square root of an integer) before rounding down to bins.
+#: clearance (a square root of an integer) before rounding down to bins.
 _CLEARANCE_EPS = 1e-4
 #: Start cells per parallel task of the kernel.
 _CHUNK = 1024
@@ -541,7 +541,7 @@ def iter_scan_blocks(blocking, rows, cols, *, resolution, n_beams=360, max_range
     """Simulated scans from many cells, one block of cells at a time.
 
     Memory stays bounded by ``block_size × n_beams`` ranges plus the per-call tables
-    (templates, distance transform), which are computed once, before the first block.
+    (templates, clearance grids), which are computed once, before the first block.
 
     Parameters
     ----------
