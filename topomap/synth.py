@@ -132,7 +132,7 @@ class _Tartan:
     deep_m: float  # blocks deeper than this get a second row of rooms
     room_void_prob: float = 0.0  # rooms dropped at random (isolated rooms along a hall)
     extra_door_prob: float = 0.07
-    single: set = None  # {(i, j)} block cells that stay one room each (halls labelled room)
+    single: frozenset = frozenset()  # {(i, j)} block cells that stay one room each (halls labelled room)
 
 
 def _u(rng, lohi):
@@ -267,7 +267,7 @@ def _sample_tartan(rng, kind, s):
         hall_i = [i for i, b in enumerate(rows) if b[0] == "C"][0] + 1
         cols, hall_j = _flanked(rng, ("B", _u(rng, s["atrium_length_m"])), 0.7, (5.0, 16.0))
         ci = hall_i - 1
-        return _Tartan(rows, cols, {ci: (0, len(cols) - 1)}, {}, set(), single={(hall_i, hall_j)},
+        return _Tartan(rows, cols, {ci: (0, len(cols) - 1)}, {}, set(), single=frozenset({(hall_i, hall_j)}),
                        extra_door_prob=0.2, **office)
 
     raise ConfigError(f"synth kind: unknown building type {kind!r}, expected one of {', '.join(KINDS)}")
@@ -412,7 +412,7 @@ def _plan_spaces(rng, t):
                 if k == "C"]
     # Blocks as band-index ranges (i0, i1, j0, j1), merged at random; narrow ones always.
     blocks = [(i, i, j, j) for (i, j), k in kinds.items() if k == "B"]
-    single = t.single or set()
+    single = t.single
     min_w = t.room_width_m[0]
 
     def size(b):
@@ -426,13 +426,13 @@ def _plan_spaces(rng, t):
             a = blocks[ia]
             ha, wa = size(a)
             narrow = min(ha, wa) < min_w
-            if single & {(a[0], a[2])}:
+            if (a[0], a[2]) in single:
                 continue
             if not narrow and rng.random() > 0.15:
                 continue
             partners = []
             for ib, b in enumerate(blocks):
-                if ib == ia or single & {(b[0], b[2])}:
+                if ib == ia or (b[0], b[2]) in single:
                     continue
                 if (a[0], a[1]) == (b[0], b[1]) and (a[3] + 1 == b[2] or b[3] + 1 == a[2]):
                     partners.append(ib)
