@@ -105,3 +105,24 @@ def test_errors_are_one_line(room_map, capsys, argv, code, message):
     assert len(lines) == 1, err
     assert re.search(message, lines[0]), lines[0]
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("quiet, verbose", [(False, True), (False, False), (True, False)])
+def test_verbose_shows_topomap_detail_not_other_libraries(capsys, quiet, verbose):
+    import logging
+
+    from topomap.cli.options import Reporter
+
+    Reporter(quiet=quiet, verbose=verbose)
+    logging.getLogger("PIL.PngImagePlugin").debug("STREAM b'IHDR' 16 13")
+    logging.getLogger("numba.core").info("compiling")
+    logging.getLogger("topomap.regions").debug("own detail")
+    logging.getLogger("topomap.grid").warning("own warning")
+    logging.getLogger("PIL.Image").warning("library warning")
+    err = capsys.readouterr().err
+    assert "STREAM" not in err and "compiling" not in err
+    assert ("own detail" in err) == verbose
+    assert ("topomap: warning: own warning" in err) == (not quiet)
+    assert ("library warning" in err) == (not quiet)
+    logging.basicConfig(level=logging.WARNING, force=True)
+    logging.getLogger("topomap").setLevel(logging.NOTSET)

@@ -45,10 +45,13 @@ class Reporter:
     def __init__(self, *, quiet: bool = False, verbose: bool = False):
         self.quiet = quiet
         self.verbose = verbose
-        level = logging.ERROR if quiet else (logging.DEBUG if verbose else logging.WARNING)
         handler = logging.StreamHandler(sys.stderr)
         handler.setFormatter(_Formatter())
-        logging.basicConfig(level=level, handlers=[handler], force=True)
+        # Other libraries (PIL, numba) speak only of warnings; -v shows topomap's own detail.
+        logging.basicConfig(level=logging.ERROR if quiet else logging.WARNING, handlers=[handler],
+                            force=True)
+        logging.getLogger("topomap").setLevel(
+            logging.ERROR if quiet else (logging.DEBUG if verbose else logging.WARNING))
 
     def info(self, message: str) -> None:
         if not self.quiet:
