@@ -64,6 +64,8 @@ def oracle_hmm_rate(walks, n_classes: int) -> float:
     Transitions: label changes counted along the walks; P(z | l): the confusion of argmax z
     (add-one smoothed). A reference ceiling, not reachable by a model trained elsewhere.
     """
+    from topomap.hmm import filter_likelihoods
+
     K = n_classes
     A = np.ones((K, K))
     E = np.ones((K, K))
@@ -75,13 +77,8 @@ def oracle_hmm_rate(walks, n_classes: int) -> float:
     right = n = 0
     for z, _bel, truth in walks:
         lik = E[:, np.argmax(z, axis=1)].T  # eq. (1.3) with P(z | l) = E[l, argmax z]
-        b = np.full(K, 1.0 / K)
-        for t in range(len(lik)):
-            if t:
-                b = b @ A
-            b = lik[t] * b
-            b /= b.sum()
-            right += int(np.argmax(b) == truth[t])
+        bel = filter_likelihoods(lik, np.ones(len(lik), dtype=bool), move=A, stay=A)
+        right += int(np.sum(np.argmax(bel, axis=1) == truth))
         n += len(lik)
     return right / n
 

@@ -35,6 +35,7 @@ __all__ = [
     "learn_move_transitions",
     "stay_transitions",
     "forward_filter",
+    "filter_likelihoods",
     "actions_from_poses",
     "parse_carmen",
     "resample_scan",
@@ -313,16 +314,35 @@ def forward_filter(z_seq, moved, *, zbar, move, stay):
         Bel(l_t); rows sum to 1.
     """
     z_seq = np.asarray(z_seq, dtype=np.float64)
-    moved = np.asarray(moved, dtype=bool)
-    move = np.asarray(move, dtype=np.float64)
-    stay = np.asarray(stay, dtype=np.float64)
     if z_seq.ndim != 2:
         raise ValueError(f"z_seq must be (T, K), got {z_seq.shape}")
     T, _ = z_seq.shape
+    lik = observation_likelihood(z_seq, zbar) if T else np.zeros((0, np.shape(zbar)[0]))
+    return filter_likelihoods(lik, moved, move=move, stay=stay)
+
+
+def filter_likelihoods(lik, moved, *, move, stay):
+    """The recursion of :func:`forward_filter` for given observation likelihoods.
+
+    Parameters
+    ----------
+    lik : (T, K) array_like of float
+        P(z_t | l) per pose and class (any positive scale).
+    moved, move, stay
+        As in :func:`forward_filter`.
+
+    Returns
+    -------
+    (T, K) ndarray of float64
+        Bel(l_t); rows sum to 1.
+    """
+    lik = np.asarray(lik, dtype=np.float64)
+    moved = np.asarray(moved, dtype=bool)
+    move = np.asarray(move, dtype=np.float64)
+    stay = np.asarray(stay, dtype=np.float64)
+    T, K = lik.shape
     if moved.shape != (T,):
         raise ValueError(f"moved must be ({T},), got {moved.shape}")
-    lik = observation_likelihood(z_seq, zbar) if T else np.zeros((0, np.shape(zbar)[0]))
-    K = lik.shape[1]
     for name, m in (("move", move), ("stay", stay)):
         if m.shape != (K, K):
             raise ValueError(f"{name} must be ({K}, {K}), got {m.shape}")
