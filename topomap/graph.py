@@ -200,10 +200,8 @@ def _doors_to_edges(G: nx.Graph, door_class: str) -> None:
                 width = _rv(min(G.edges[d, u]["border_m"], G.edges[d, v]["border_m"]))
                 door = {"door": int(d), "door_width_m": width,
                         "door_x": dd["x"], "door_y": dd["y"]}
-                if not G.has_edge(u, v):
-                    G.add_edge(u, v, border_m=0.0, x=dd["x"], y=dd["y"], doors=[int(d)],
-                               doors_xy=[[dd["x"], dd["y"]]], doors_width_m=[width], **door)
-                    continue
+                if not G.has_edge(u, v):  # the pair meets only through doors
+                    G.add_edge(u, v, border_m=0.0, x=dd["x"], y=dd["y"])
                 e = G.edges[u, v]
                 # every door of the pair, in door-id order (doors are visited by id)
                 e["doors"] = e.get("doors", []) + [int(d)]

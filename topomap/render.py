@@ -137,8 +137,8 @@ def render_overlay(state, labels, regions, G, *, colours: Sequence, to_cell: Cal
     G : networkx.Graph
         From :func:`topomap.graph.build_graph`: nodes with ``x``, ``y``, ``n_cells``,
         ``class_index``, ``label``; edges with ``x``, ``y`` (contact) and, for door edges,
-        ``door_x``, ``door_y`` (the widest door; the line goes through it) and optionally
-        ``doors_xy`` (every door, each marked).
+        ``door_x``, ``door_y`` (the widest door; the line goes through it) and ``doors_xy``
+        (every door, each marked).
     colours : sequence
         Per class an RGB triple or grey value; a grey-only legend is replaced by
         :data:`DEFAULT_PALETTE` so the tints stay visible.
@@ -236,9 +236,7 @@ def render_overlay(state, labels, regions, G, *, colours: Sequence, to_cell: Cal
     door_fill = tuple(int(c) for c in tints[door_k]) if door_k is not None else (255, 255, 255)
     for u, v in sorted((min(e), max(e)) for e in G.edges):
         e = G.edges[u, v]
-        # every door joining the pair (an edge can have several), else the one door
-        spots = e.get("doors_xy") or ([[e["door_x"], e["door_y"]]] if "door_x" in e and "door_y" in e else [])
-        for x, y in spots:
+        for x, y in e.get("doors_xy", ()):  # every door joining the pair
             cx, cy = px(x, y)
             half = r_min
             draw.rectangle([cx - half, cy - half, cx + half, cy + half], fill=door_fill,
