@@ -39,8 +39,8 @@ every start cell. These *templates* are computed once per call (a grid traversal
 ``max_range`` or the map diagonal); walking a ray is then a table look-up
 ``blocking[start + offset_j]``. The walk is accelerated by sphere tracing: the
 *square clearance* of a free cell is the distance between its closed square and the
-nearest blocking square (computed exactly, see :func:`_quadrant_clearance`), so when the ray enters cell j at ``t_j`` it is free until
-``t_j + clearance``, and every template entry before that is skipped through a per-beam
+nearest blocking square (computed exactly, see :func:`_quadrant_clearance`), so when the
+ray enters cell j at ``t_j`` it is free until ``t_j + clearance``, and every template entry before that is skipped through a per-beam
 table from distance (in bins of 1/4 cell, rounded down; coarser for rays longer than
 8191 cells) to template index. Skips are
 conservative (they may stop early, never late), so the last cells before a wall are
@@ -81,6 +81,8 @@ _CHUNK = 1024
 #: Tile (rows x columns) in which the kernel orders start cells.
 _TILE_H = 16
 _TILE_W = 16
+#: Low bits of a ray's state word that hold the flat cell offset (see _cast_rays).
+_OFFSET_BITS = 32
 #: Clearance value of a blocking cell (uint8 clearance grid).
 _BLOCKED = 255
 _HALF_SQRT2 = math.sqrt(0.5)
@@ -104,6 +106,12 @@ def scan_angles(n_beams: int) -> np.ndarray:
     return 2.0 * np.pi * np.arange(n_beams, dtype=np.float64) / n_beams
 
 
+def _diagonal_beams(n_beams: int) -> np.ndarray:
+    """(n_beams,) bool: the beams at odd multiples of 45°, which pass exact grid corners."""
+    k = np.arange(n_beams)
+    return ((8 * k) % n_beams == 0) & ((4 * k) % n_beams != 0)
+
+
 def _beam_directions(n_beams: int) -> tuple[np.ndarray, np.ndarray]:
     """Unit directions (dx, dy) of the beams, dy pointing up (= decreasing row).
 
@@ -115,7 +123,7 @@ def _beam_directions(n_beams: int) -> tuple[np.ndarray, np.ndarray]:
     dx = np.cos(angles)
     dy = np.sin(angles)
     axis = (4 * k) % n_beams == 0
-    diag = ((8 * k) % n_beams == 0) & ~axis
+    diag = _diagonal_beams(n_beams)
     dx[axis] = np.round(dx[axis])
     dy[axis] = np.round(dy[axis])
     dx[diag] = np.copysign(_HALF_SQRT2, dx[diag])
@@ -374,10 +382,12 @@ class _Prepared:
         sy = np.where(dy > 0, -1, 1).astype(np.int64)  # up = decreasing row
         # crossings up to t: <= t·|dx| + t·|dy| + 2, a corner adds one more entry
         max_len = int(math.ceil(t_cap * (float(np.max(adx + ady)) + 1.0))) + 8
-        # Word layout (see _cast_rays): 32 bits of offset, then j, then the bin; the bin
+        # Word layout (see _cast_rays): the offset, then j, then the bin; the bin
         # field's top bit is the word's sign bit, set only in the sentinel.
         j_bits = max(16, (max_len + 1).bit_length())
-        bin_bits = 32 - j_bits
+        bin_bits = 64 - _OFFSET_BITS - j_bits
+        self.j_shift = _OFFSET_BITS
+        self.bin_shift = _OFFSET_BITS + j_bits
         bins_per_cell = min(float(_BINS_PER_CELL), (2 ** (bin_bits - 1) - 3) / t_cap)
         S = bins_per_cell
 
@@ -392,9 +402,7 @@ class _Prepared:
             _quadrant_clearance(padded, qx, qy, S, _CLEARANCE_EPS, grids[g])
         np.minimum.reduce(grids[:len(quads)], out=grids[len(quads)])
         self.clearances = grids.reshape(len(quads) + 1, hp * wp)
-        k = np.arange(n_beams)
-        diagonal = ((8 * k) % n_beams == 0) & ((4 * k) % n_beams != 0)
-        self.beam_grid = np.where(diagonal, len(quads),
+        self.beam_grid = np.where(_diagonal_beams(n_beams), len(quads),
                                   [quads.index((int(a), int(b))) for a, b in zip(sx, sy)]).astype(np.int64)
         # From the centre itself the free distance is at least the square clearance + ½:
         # floor((d + ½) S) >= floor(d S) + floor(S / 2) whole bins.
@@ -420,7 +428,7 @@ class _Prepared:
         bins = np.floor(entry_t * S).astype(np.int64)
         bins[j >= last[:, None]] = 2 ** bin_bits - 1          # the sentinel: negative word
         offsets = (off_r * wp + off_c) & 0xFFFFFFFF
-        words = (offsets | (j << 32) | (bins << (32 + j_bits))).astype(np.uint64).view(np.int64)
+        words = (offsets | (j << self.j_shift) | (bins << self.bin_shift)).astype(np.uint64).view(np.int64)
         step = np.empty_like(words)
         step[:, :-1] = words[:, 1:]
         step[:, -1] = words[:, -1]
@@ -432,9 +440,7 @@ class _Prepared:
         self.step_word = step
         self.jump_word = np.ascontiguousarray(np.take_along_axis(words, first, axis=1))
         self.entry_t = entry_t
-        self.j_shift = 32
         self.j_mask = 2 ** j_bits - 1
-        self.bin_shift = 32 + j_bits
         self.bins_per_cell = S
         self.n_bins = n_bins
         self.resolution = float(resolution)
