@@ -231,8 +231,8 @@ def test_atrium_hall_is_one_big_room_and_corridor_halls_are_long():
         assert length >= 3.2 * width, (seed, length, width)
 
 
-def test_diagonal_corridor_strip():
-    from topomap.synth import _diagonal_corridor
+def test_corridor_strip_strip():
+    from topomap.synth import _corridor_strip
 
     # A 40 m x 4 m corridor along the columns between two 6 m deep room blocks, 0.1 m cells.
     sid = np.zeros((170, 420), dtype=np.int32)
@@ -242,7 +242,7 @@ def test_diagonal_corridor_strip():
     before = sid.copy()
     for seed in range(6):
         s = before.copy()
-        assert _diagonal_corridor(np.random.default_rng(seed), s, [(70, 10, 100, 410)], 0.1, (10, 10, 160, 410),
+        assert _corridor_strip(np.random.default_rng(seed), s, [(70, 10, 100, 410)], 0.1, (10, 10, 160, 410),
                                   (6.0, 16.0), (30.0, 60.0))
         new = (s == 1) & (before != 1)
         assert new.sum() * 0.01 > 3.0 * 2.4  # at least 3 m long, at least 0.8 x 3 m wide
@@ -260,13 +260,13 @@ def test_diagonal_corridor_strip():
         assert ((before != s) <= ((before == 2) | (before == 3))).all()
     # Same seed, same strip; too short a corridor gives no strip.
     a, b = before.copy(), before.copy()
-    _diagonal_corridor(np.random.default_rng(3), a, [(70, 10, 100, 410)], 0.1, (10, 10, 160, 410), (6.0, 16.0),
+    _corridor_strip(np.random.default_rng(3), a, [(70, 10, 100, 410)], 0.1, (10, 10, 160, 410), (6.0, 16.0),
                        (30.0, 60.0))
-    _diagonal_corridor(np.random.default_rng(3), b, [(70, 10, 100, 410)], 0.1, (10, 10, 160, 410), (6.0, 16.0),
+    _corridor_strip(np.random.default_rng(3), b, [(70, 10, 100, 410)], 0.1, (10, 10, 160, 410), (6.0, 16.0),
                        (30.0, 60.0))
     np.testing.assert_array_equal(a, b)
     c = before.copy()
-    assert not _diagonal_corridor(np.random.default_rng(0), c, [(70, 10, 100, 100)], 0.1, (10, 10, 160, 410),
+    assert not _corridor_strip(np.random.default_rng(0), c, [(70, 10, 100, 100)], 0.1, (10, 10, 160, 410),
                                   (6.0, 16.0), (30.0, 60.0))
     np.testing.assert_array_equal(c, before)
 

@@ -469,9 +469,9 @@ def _plan_spaces(rng, t):
     return corridor, rooms, corners, (float(H), float(W))
 
 
-def _diagonal_corridor(rng, sid, corridor_rects, res, bounds, length_m, angle_deg, window=3, width_factor=(0.8, 1.2),
+def _corridor_strip(rng, sid, corridor_rects, res, bounds, length_m, angle_deg, window=3, width_factor=(0.8, 1.2),
                        longest=True, min_width_m=0.0):
-    """Cut a straight corridor at an angle to the plan through ``sid`` (in place).
+    """Cut a straight corridor at an angle to its parent corridor through ``sid`` (in place).
 
     The strip leaves a point on the centre line of the longest corridor rectangle (or, with
     ``longest`` False, of one drawn with odds in proportion to its length) at ``angle_deg``
@@ -1043,13 +1043,14 @@ def generate_building(
         sid[r0:r1, c0:c1][cut] = 0
     # A corridor at an angle to the plan, through the rooms (like lab_ipa's diagonal one).
     bounds = (off, off, H - off, W - off)
-    diagonal = diagonal_corridor_prob > 0 and rng.random() < diagonal_corridor_prob and _diagonal_corridor(
+    # ``strips``: some corridor strip was cut through the rooms (diagonal corridor or stubs).
+    strips = diagonal_corridor_prob > 0 and rng.random() < diagonal_corridor_prob and _corridor_strip(
         rng, sid, spaces[1][1], res, bounds, diagonal_length_m, diagonal_angle_deg, window=s)
     # Dead-end corridor stubs at right angles (like intel's), one to three.
     if corridor_stub_prob > 0 and rng.random() < corridor_stub_prob:
         for _ in range(int(rng.integers(1, 4))):
-            diagonal |= _diagonal_corridor(rng, sid, spaces[1][1], res, bounds, stub_length_m, (90.0, 90.0), window=s,
-                                           width_factor=(0.6, 1.0), longest=False, min_width_m=1.2)
+            strips |= _corridor_strip(rng, sid, spaces[1][1], res, bounds, stub_length_m, (90.0, 90.0), window=s,
+                                      width_factor=(0.6, 1.0), longest=False, min_width_m=1.2)
     area = np.bincount(sid.ravel(), minlength=len(spaces)) * res * res
     alive = [k >= 1 and (k == 1 or area[k] >= _MIN_ROOM_AREA_M2) for k in range(len(spaces))]
     if t.room_void_prob > 0:  # isolated rooms along a hall; at least three rooms stay
@@ -1149,7 +1150,7 @@ def generate_building(
                            _door_region(axis, band_lo, start - 1, width + 2, 0, band_hi - band_lo, sid.shape),
                            (first, second)))
     free = inside & ~wall
-    if diagonal:  # slivers the strip left behind walls: free pockets not joined to the corridor
+    if strips:  # slivers the strips left behind walls: free pockets not joined to the corridor
         comp, n = ndi.label(free, structure=_N8)
         joined = np.bincount(comp[free & (sid == 1)], minlength=n + 1) > 0
         joined[0] = True
@@ -1178,7 +1179,7 @@ def generate_building(
             for r0, c0, r1, c1 in spaces[k][1]:
                 inner = (r0 + s // 2 + 1, c0 + s // 2 + 1, r1 - s // 2 - 1, c1 - s // 2 - 1)
                 forbid = keep_clear
-                if diagonal:  # the room may have lost part of its rectangle to the strip
+                if strips:  # the room may have lost part of its rectangle to a strip
                     forbid = keep_clear.copy()
                     forbid[r0:r1, c0:c1] |= sid[r0:r1, c0:c1] != k
                 furnish(rng, furn, inner, res, forbid)
