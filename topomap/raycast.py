@@ -40,9 +40,12 @@ every start cell. These *templates* are computed once per call (a grid traversal
 ``blocking[start + offset_j]``. The walk is accelerated by sphere tracing: the
 *square clearance* of a free cell is the distance between its closed square and the
 nearest blocking square (computed exactly, see :func:`_quadrant_clearance`), so when the
-ray enters cell j at ``t_j`` it is free until ``t_j + clearance``, and every template entry before that is skipped through a per-beam
-table from distance (in bins of 1/4 cell, rounded down; coarser for rays longer than
-8191 cells) to template index. Skips are
+ray leaves cell j at ``t_{j+1}`` it is free until ``t_{j+1} + clearance`` (the stretch
+inside the cell is a point of its square, so the clearance holds from the exit on), and
+every template entry before that is skipped through a per-beam table from distance (in
+bins of 1/4 cell, rounded down; coarser for rays longer than 8191 cells) to template
+index (about a quarter fewer steps than skipping from the entry). The first jump from the
+start centre uses the start square's clearance on the beam's grid + ½. Skips are
 conservative (they may stop early, never late), so the last cells before a wall are
 visited one by one and the result stays exact. The map is padded with a ring of
 blocking cells, which is exactly the border rule and makes the border test free.
@@ -201,10 +204,12 @@ def _cast_rays(clearances, beam_grid, starts, start_bin, step_word, jump_word, e
 
     A ray's state is one int64 *word* naming a template entry j of its beam: bits 0-31 the
     flat index offset of the cell (signed), bits ``j_shift …`` the index j, the top bits
-    (from ``bin_shift``) ``floor(entry_t · bins_per_cell)``; the sentinel entry (at or
+    (from ``bin_shift``) ``floor(t_exit · bins_per_cell)``, ``t_exit`` the distance where the
+    ray leaves cell j (the entry distance of entry j + 1); the sentinel entry (at or
     beyond the cap) has all bin bits set, so its word is negative. One step is one load of
     the clearance under the ray and one load of the next word: the entry after j, or, when
-    the clearance is at least one bin, the first entry at or beyond ``bin + clearance``.
+    the clearance is at least one bin, the first entry at or beyond ``bin + clearance``
+    (beyond entry j, since ``t_exit >= t_j``).
 
     Parameters
     ----------
@@ -217,8 +222,9 @@ def _cast_rays(clearances, beam_grid, starts, start_bin, step_word, jump_word, e
         The clearance grid each beam walks on.
     starts : (N,) int64
         Flat indices of the start cells in the padded grid.
-    start_bin : (N,) int64
-        Whole bins of free distance around each start cell centre.
+    start_bin : (G, N) int64
+        Whole bins of free distance from each start cell centre towards the blocking squares
+        of each clearance grid: the start square's clearance + ``floor(bins_per_cell / 2)``.
     step_word : (n_beams, L) int64
         ``step_word[k, j]`` = the word of entry j + 1 of beam k.
     jump_word : (n_beams, B) int64
@@ -249,6 +255,7 @@ def _cast_rays(clearances, beam_grid, starts, start_bin, step_word, jump_word, e
             jump_k = jump_word[k]
             entry_k = entry_t[k]
             clearance = clearances[beam_grid[k]]
+            start_k = start_bin[beam_grid[k]]
             # Four start cells walk in lockstep: their dependency chains (load clearance ->
             # load word) overlap instead of waiting on each other.
             for i in range(begin, stop, 4):
@@ -260,10 +267,10 @@ def _cast_rays(clearances, beam_grid, starts, start_bin, step_word, jump_word, e
                 s1 = starts[i1]
                 s2 = starts[i2]
                 s3 = starts[i3]
-                x0 = jump_k[start_bin[i0]]
-                x1 = jump_k[start_bin[i1]]
-                x2 = jump_k[start_bin[i2]]
-                x3 = jump_k[start_bin[i3]]
+                x0 = jump_k[start_k[i0]]
+                x1 = jump_k[start_k[i1]]
+                x2 = jump_k[start_k[i2]]
+                x3 = jump_k[start_k[i3]]
                 d0 = False
                 d1 = False
                 d2 = False
@@ -404,9 +411,10 @@ class _Prepared:
         self.clearances = grids.reshape(len(quads) + 1, hp * wp)
         self.beam_grid = np.where(_diagonal_beams(n_beams), len(quads),
                                   [quads.index((int(a), int(b))) for a, b in zip(sx, sy)]).astype(np.int64)
-        # From the centre itself the free distance is at least the square clearance + ½:
-        # floor((d + ½) S) >= floor(d S) + floor(S / 2) whole bins.
-        self.start_bins = self.clearances[len(quads)].astype(np.int64) + int(S // 2)
+        # From the centre itself the free distance is at least the square clearance + ½ (on
+        # its way to a square the ray first crosses the start square's boundary, ½ away):
+        # floor((d + ½) S) >= floor(d S) + floor(S / 2) whole bins, per grid (cast()).
+        self.start_extra = int(S // 2)
 
         off_r = np.zeros((n_beams, max_len + 1), dtype=np.int64)
         off_c = np.zeros((n_beams, max_len + 1), dtype=np.int64)
@@ -425,7 +433,13 @@ class _Prepared:
                          for k in range(n_beams)], dtype=np.int64)
         n_len = max_len + 1
         j = np.broadcast_to(np.arange(n_len, dtype=np.int64), (n_beams, n_len))
-        bins = np.floor(entry_t * S).astype(np.int64)
+        # The word's bin is that of the cell's *exit* (the next entry's distance): the whole
+        # stretch of the ray inside the closed square is a point of the square, so the
+        # clearance holds from the exit on.
+        exit_t = np.empty_like(entry_t)
+        exit_t[:, :-1] = entry_t[:, 1:]
+        exit_t[:, -1] = t_cap
+        bins = np.floor(exit_t * S).astype(np.int64)
         bins[j >= last[:, None]] = 2 ** bin_bits - 1          # the sentinel: negative word
         offsets = (off_r * wp + off_c) & 0xFFFFFFFF
         words = (offsets | (j << self.j_shift) | (bins << self.bin_shift)).astype(np.uint64).view(np.int64)
@@ -454,7 +468,7 @@ class _Prepared:
         rows = rows[dest]
         cols = cols[dest]
         starts = (rows + 1) * self.wp + (cols + 1)
-        start_bin = self.start_bins[starts]
+        start_bin = self.clearances[:, starts].astype(np.int64) + self.start_extra
         np.clip(start_bin, 0, self.n_bins - 1, out=start_bin)
         _cast_rays(self.clearances, self.beam_grid, starts, start_bin, self.step_word, self.jump_word, self.entry_t,
                    self.j_shift, self.j_mask, self.bin_shift, self.n_bins - 1, self.resolution,
