@@ -95,16 +95,18 @@ def test_very_long_rays_coarser_bins_and_wide_index_field(width):
     np.testing.assert_allclose(got[0], [(width - 0.5) * 1e-3, 1.5e-3, 0.5e-3, 1.5e-3], rtol=0, atol=ATOL)
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_quadrant_clearance_equals_brute_force(seed):
+@pytest.mark.parametrize("seed, size, density", [(0, 30, 0.4), (1, 30, 0.4), (2, 30, 0.4), (3, 30, 0.4),
+                                                  (4, 150, 0.0004), (5, 160, 0.0002)])
+def test_quadrant_clearance_equals_brute_force(seed, size, density):
     # the distance from each free cell's square to the nearest blocking square on its
-    # (sx, sy) side, in whole quarter-cell bins, against a loop over every blocking cell
+    # (sx, sy) side, in whole quarter-cell bins, against a loop over every blocking cell;
+    # the big sparse grids have clearances beyond the 254-bin cap (63.5 cells)
     from topomap.raycast import _quadrant_clearance
 
     rng = np.random.default_rng(seed)
-    h, w = (int(v) for v in rng.integers(2, 30, size=2))
+    h, w = (int(v) for v in rng.integers(2 if size < 100 else size - 10, size, size=2))
     padded = np.ones((h + 2, w + 2), dtype=bool)
-    padded[1:-1, 1:-1] = rng.random((h, w)) < rng.uniform(0.02, 0.4)
+    padded[1:-1, 1:-1] = rng.random((h, w)) < rng.uniform(0.02, 1.0) * density
     blocked = np.argwhere(padded)
     for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
         got = np.empty(padded.shape, dtype=np.uint8)
@@ -117,6 +119,8 @@ def test_quadrant_clearance_equals_brute_force(seed):
             gap = np.maximum(np.abs(side - [r, c]) - 1, 0)
             d = np.sqrt((gap ** 2).sum(axis=1)).min()  # the ring guarantees one on each side
             assert got[r, c] == min(254, max(0, math.floor((d - 1e-4) * 4))), (sx, sy, r, c)
+        if size > 100:
+            assert (got == 254).any()
 
 
 def test_single_free_cell_stops_at_border():

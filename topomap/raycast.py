@@ -88,6 +88,8 @@ _TILE_W = 16
 _OFFSET_BITS = 32
 #: Clearance value of a blocking cell (uint8 clearance grid).
 _BLOCKED = 255
+#: Columns per parallel task of the clearance envelope pass.
+_QC_BLOCK = 64
 _HALF_SQRT2 = math.sqrt(0.5)
 
 
@@ -330,9 +332,14 @@ def _quadrant_clearance(padded, sx, sy, bins_per_cell, eps, out):
     ``sx`` in columns and ``sy`` in rows: every later point of such a ray lies strictly on
     that side of the entry point (which is on the cell's boundary), so the squares behind
     it are out of reach. Rounded down to bins after subtracting ``eps`` and capped at 254,
-    like the isotropic clearance. Exact, by one pass per row for the nearest blocking
-    column on the ``sx`` side, then for each cell a walk over rows in the ``sy``
-    direction that stops once the row distance alone exceeds the best distance found.
+    like the isotropic clearance.
+
+    Exact, in O(cells): one pass per row gives the gap ``g(r', c)`` (whole cells) to the
+    nearest blocking column on the ``sx`` side; then for each column the squared distance
+    ``min(g(r)², min_{k >= 1} (k − 1)² + g(r + sy k)²)`` is a lower envelope of unit
+    parabolas whose centres all lie ahead of the query, which moves away from them: a
+    parabola once beaten by a nearer one stays beaten, so a deque (pruned at both ends,
+    integer arithmetic throughout) answers every row of the column in amortised O(1).
     """
     hp, wp = padded.shape
     far = wp + 1
@@ -348,29 +355,66 @@ def _quadrant_clearance(padded, sx, sy, bins_per_cell, eps, out):
             nxt[r, c] = d
     cap = (_BLOCKED - 1) / bins_per_cell + 2.0
     cap2 = cap * cap
-    for r in prange(hp):
-        for c in range(wp):
-            if padded[r, c]:
-                out[r, c] = _BLOCKED
-                continue
-            best = cap2
-            k = 0
-            while True:
-                rr = r + sy * k
-                if rr < 0 or rr >= hp:
-                    break
-                dy = k - 1 if k > 0 else 0
-                if dy * dy >= best:
-                    break
-                dc = nxt[rr, c]
-                if dc < far:
-                    dx = dc - 1 if dc > 0 else 0
-                    d2 = dx * dx + dy * dy
-                    if d2 < best:
-                        best = d2
-                k += 1
-            v = math.floor((math.sqrt(best) - eps) * bins_per_cell)
-            out[r, c] = min(max(v, 0), _BLOCKED - 1)
+    icap2 = np.int64(math.ceil(cap2))
+    # Columns in blocks, rows outer: every access runs along a row. Each column has its
+    # deque in the slots [bot[c] .. top[c]] of cen[:, c] / val[:, c].
+    n_blocks = (wp + _QC_BLOCK - 1) // _QC_BLOCK
+    cen = np.empty((hp, wp), np.int32)
+    val = np.empty((hp, wp), np.int32)
+    for bi in prange(n_blocks):
+        c0 = bi * _QC_BLOCK
+        c1 = min(wp, c0 + _QC_BLOCK)
+        bot = np.zeros(c1 - c0, np.int64)
+        top = np.full(c1 - c0, -1, np.int64)
+        for i in range(hp):
+            r = hp - 1 - i if sy > 0 else i
+            s = sy * r
+            u = s + 1           # rows k >= 1 ahead cost (k - 1)² + f: parabolas at u
+            for c in range(c0, c1):
+                q = c - c0
+                b0 = bot[q]
+                t0 = top[q]
+                g = nxt[r, c]
+                gx = g - 1 if g > 0 else 0
+                if padded[r, c]:
+                    out[r, c] = _BLOCKED
+                else:
+                    while t0 > b0:
+                        a0 = cen[b0, c] - u
+                        a1 = cen[b0 + 1, c] - u
+                        if a1 * a1 + val[b0 + 1, c] <= a0 * a0 + val[b0, c]:
+                            b0 += 1
+                        else:
+                            break
+                    best = cap2
+                    if t0 >= b0:
+                        a0 = cen[b0, c] - u
+                        best = min(best, float(a0 * a0 + val[b0, c]))
+                    if g < far:
+                        best = min(best, float(gx * gx))
+                    v = math.floor((math.sqrt(best) - eps) * bins_per_cell)
+                    out[r, c] = min(max(v, 0), _BLOCKED - 1)
+                # this row joins the envelope for the rows behind it (a gap beyond the cap
+                # never matters)
+                f = np.int64(gx) * gx
+                if g < far and f < icap2:
+                    while t0 > b0:
+                        # drop the top b if the new parabola overtakes it no later than b
+                        # overtakes the one below it, p: x(b, new) >= x(p, b), crossings
+                        # x(far, near) = (far² − near² + f_far − f_near) / (2 (far − near))
+                        pb = np.int64(cen[t0 - 1, c])
+                        fb = np.int64(val[t0 - 1, c])
+                        b = np.int64(cen[t0, c])
+                        vb = np.int64(val[t0, c])
+                        if (b * b - s * s + vb - f) * (pb - b) >= (pb * pb - b * b + fb - vb) * (b - s):
+                            t0 -= 1
+                        else:
+                            break
+                    t0 += 1
+                    cen[t0, c] = s
+                    val[t0, c] = f
+                bot[q] = b0
+                top[q] = t0
 
 
 class _Prepared:
