@@ -57,3 +57,45 @@ def naive_contact_candidates(mids, tol=1e-9):
     mean = m.mean(axis=0)
     d = ((m - mean) ** 2).sum(axis=1)
     return m[d <= d.min() + tol]
+
+
+def naive_touching_pairs(ids, n):
+    """Every 8-adjacent pair of cells of two different regions, with numpy masks.
+
+    Forward directions (0, 1), (1, -1), (1, 0), (1, 1) in that order, each in raster order
+    of the first cell: code ``min * (n + 1) + max``, midpoint row, column, 4-adjacent or not.
+    """
+    H, W = ids.shape
+    codes, mid_r, mid_c, edge = [], [], [], []
+    rows, cols = np.indices((H, W))
+    for dr, dc in ((0, 1), (1, -1), (1, 0), (1, 1)):
+        r1 = H - dr
+        c0, c1 = max(0, -dc), W - max(0, dc)
+        if r1 <= 0 or c1 <= c0:
+            continue
+        p = ids[:r1, c0:c1]
+        q = ids[dr:r1 + dr, c0 + dc:c1 + dc]
+        m = (p > 0) & (q > 0) & (p != q)
+        a = np.minimum(p[m], q[m]).astype(np.int64)
+        b = np.maximum(p[m], q[m]).astype(np.int64)
+        codes.append(a * (n + 1) + b)
+        mid_r.append(rows[:r1, c0:c1][m] + 0.5 * dr)
+        mid_c.append(cols[:r1, c0:c1][m] + 0.5 * dc)
+        edge.append(np.full(a.shape, abs(dr) + abs(dc) == 1))
+    if not codes:
+        return np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, bool)
+    return tuple(np.concatenate(x) for x in (codes, mid_r, mid_c, edge))
+
+
+def naive_raster_ids(labels):
+    """Region ids 1..n numbered in raster order of first cells, from scipy.ndimage.label."""
+    part = naive_region_partition(labels)
+    ids = np.zeros(part.shape, np.int32)
+    flat = part.ravel()
+    nz = np.flatnonzero(flat)
+    _, first = np.unique(flat[nz], return_index=True)
+    order = np.argsort(nz[first])  # regions by their first cell
+    lut = np.zeros(flat.max() + 1 if flat.size else 1, np.int32)
+    lut[np.unique(flat[nz])[order]] = np.arange(1, order.size + 1)
+    ids.ravel()[:] = lut[flat]
+    return ids

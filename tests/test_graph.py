@@ -362,3 +362,55 @@ def test_empty_map_gives_empty_graph():
     assert json.loads(to_geojson(G))["features"] == []
     assert json.loads(to_json(G))["nodes"] == []
     assert read_graphml(to_graphml(G)).number_of_nodes() == 0
+
+
+def _random_rings(rng, n):
+    """Outer contours of random blobs (skimage.find_contours, as build_graph takes them)
+    plus random closed walks on the half-cell lattice and a few tiny chains."""
+    from skimage.measure import find_contours
+
+    rings = []
+    for _ in range(n):
+        h, w = rng.integers(2, 30, size=2)
+        mask = np.pad(rng.random((h, w)) < rng.uniform(0.4, 0.95), 1).astype(float)
+        rings += find_contours(mask, 0.5, fully_connected="high")
+        steps = rng.integers(-2, 3, size=(int(rng.integers(2, 60)), 2)) * 0.5
+        walk = np.cumsum(steps, axis=0)
+        rings.append(np.vstack([walk, walk[:1]]))
+    rings += [np.array([[1.0, 2.0]]), np.array([[0.0, 0.0], [0.5, 1.0]]), np.array([[0.0, 0.0], [3.0, 0.5], [0.0, 0.0]])]
+    return rings
+
+
+@pytest.mark.parametrize("tol", [0.0, 0.3, 0.5, 1.0, 2.5])
+def test_batched_douglas_peucker_equals_skimage(tol):
+    from skimage.measure import approximate_polygon
+
+    from topomap.graph import _approximate_polygons
+
+    rings = _random_rings(np.random.default_rng(int(10 * tol)), 60)
+    got = _approximate_polygons(rings, tol)
+    assert len(got) == len(rings)
+    for ring, g in zip(rings, got):
+        ref = approximate_polygon(ring, tolerance=tol)
+        assert g.shape == ref.shape and g.tobytes() == ref.tobytes()  # the very same floats
+    assert _approximate_polygons([], tol) == []
+
+
+def test_region_sums_equal_bincount_and_find_objects():
+    from scipy import ndimage
+
+    from topomap.graph import _region_sums
+
+    rng = np.random.default_rng(7)
+    lab = rng.integers(0, 3, size=(23, 31))
+    lab[rng.random(lab.shape) < 0.3] = -1
+    reg = find_regions(lab)
+    conf = rng.random(lab.shape)
+    sr, sc, sf, box = _region_sums(reg.ids, conf, reg.n)
+    rows, cols = np.indices(lab.shape)
+    flat = reg.ids.ravel()
+    for got, w in ((sr, rows), (sc, cols), (sf, conf)):
+        ref = np.bincount(flat, weights=w.ravel(), minlength=reg.n + 1)[1:]
+        assert got.tobytes() == ref.tobytes()
+    slices = ndimage.find_objects(reg.ids, max_label=reg.n)
+    assert box.tolist() == [[a.start, a.stop, b.start, b.stop] for a, b in slices]

@@ -240,3 +240,36 @@ def test_correct_labels_errors():
         correct(lab, max_passes=0)
     with pytest.raises(LabelError, match="class index 3"):
         correct(np.full((2, 2), 3))
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_ids_and_touching_pairs_match_numpy_reference(seed):
+    from tests.naive_regions import naive_raster_ids, naive_touching_pairs
+    from topomap.regions import _touching_pairs
+
+    rng = np.random.default_rng(300 + seed)
+    shape = tuple(int(v) for v in rng.integers(1, 40, size=2))
+    k = int(rng.integers(1, 4))
+    lab = random_labels(rng, shape, k=k, p_free=rng.uniform(0.3, 1))
+    reg = find_regions(lab)
+    np.testing.assert_array_equal(reg.ids, naive_raster_ids(lab))
+    for i in range(reg.n):  # the class of a region is the label of (any of) its cells
+        assert reg.label[i] == lab[reg.ids == i + 1][0]
+    got = _touching_pairs(reg.ids, reg.n)
+    ref = naive_touching_pairs(reg.ids, reg.n)
+    for g, r in zip(got, ref):
+        np.testing.assert_array_equal(g, r)
+
+
+def test_label_components_snake_and_checkerboard():
+    # A snake joins only through its far ends; a checkerboard joins only diagonally.
+    from tests.naive_regions import naive_raster_ids
+
+    snake = np.full((7, 9), -1)
+    snake[0, :] = snake[2, :] = snake[4, :] = snake[6, :] = 0
+    snake[1, -1] = snake[3, 0] = snake[5, -1] = 0
+    board = (np.indices((6, 7)).sum(axis=0) % 2).astype(np.int64)
+    for lab in (snake, board, np.zeros((1, 1), np.int64), np.full((3, 3), -1)):
+        np.testing.assert_array_equal(find_regions(lab).ids, naive_raster_ids(lab))
+    assert find_regions(snake).n == 1
+    assert find_regions(board).n == 2

@@ -213,3 +213,23 @@ def test_label_errors():
         relax(np.ones((2, 2, 2)) / 2, np.ones((2, 2), bool), np.zeros((2, 2)))
     with pytest.raises(ValueError, match="free must be"):
         relax(np.ones((2, 2, 2)) / 2, np.ones((3, 2), bool), np.zeros((3, 3)))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_rows_without_free_cells_and_ragged_spans_match_naive(seed):
+    # The kernel skips the wall columns left and right of each row's free cells and rows
+    # without any; an empty row in the middle of the box and ragged row ends test that.
+    rng = np.random.default_rng(40 + seed)
+    H, W, K = 14, 17, 3
+    z, free, R = _random_case(rng, H, W, K, p_free=0.8)
+    free[rng.integers(2, H - 2)] = False
+    for r in range(H):
+        a, b = sorted(rng.integers(0, W + 1, size=2))
+        free[r, :a] = False
+        free[r, b:] = False
+    free[0, 3] = free[H - 1, W - 1] = True  # keep the box the whole grid
+    expect = naive_initial(z, free)
+    for _ in range(3):
+        expect = naive_relax_step(expect, free, R)
+    res = relax(z, free, R, n_iter=3, tol=0.0)
+    np.testing.assert_allclose(res.p, expect, rtol=1e-12, atol=1e-12)

@@ -28,8 +28,8 @@ from typing import Callable
 
 import networkx as nx
 import numpy as np
-from scipy import ndimage
-from skimage.measure import approximate_polygon, find_contours
+from numba import njit
+from skimage.measure import find_contours
 
 from topomap.errors import LabelError, OutputError
 from topomap.regions import Regions
@@ -53,21 +53,130 @@ def _world(to_world, rows, cols):
     return np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
 
 
-def _outline(mask: np.ndarray, r0: int, c0: int, tol_cells: float, to_world) -> list:
-    """Outer boundary of one region as a closed counter-clockwise ring of [x, y]."""
+@njit(cache=True)
+def _region_sums(ids, conf, n):
+    """Per region id 1..n: sums of row, column and confidence (raster order, as
+    ``np.bincount`` adds them) and the bounding box ``r0, r1, c0, c1`` (stop exclusive)."""
+    H, W = ids.shape
+    sr = np.zeros(n + 1)
+    sc = np.zeros(n + 1)
+    sf = np.zeros(n + 1)
+    box = np.empty((n + 1, 4), np.int64)
+    box[:, 0] = H
+    box[:, 1] = -1
+    box[:, 2] = W
+    box[:, 3] = -1
+    for r in range(H):
+        for c in range(W):
+            i = ids[r, c]
+            if i <= 0:
+                continue
+            sr[i] += r
+            sc[i] += c
+            sf[i] += conf[r, c]
+            box[i, 0] = min(box[i, 0], r)
+            box[i, 1] = max(box[i, 1], r + 1)
+            box[i, 2] = min(box[i, 2], c)
+            box[i, 3] = max(box[i, 3], c + 1)
+    return sr[1:], sc[1:], sf[1:], box[1:]
+
+
+@njit(cache=True)
+def _dp_split(coords, starts, ends, cos_a, sin_a, seg_dist, tolerance):
+    """One Douglas–Peucker round over many chain segments at once.
+
+    For segment ``s`` (points ``starts[s] .. ends[s]`` of ``coords``), the index of the
+    interior point farthest from it (first one on ties), or -1 if none is farther than
+    ``tolerance``. Distances exactly as ``skimage.measure.approximate_polygon`` takes them
+    (perpendicular where the point projects inside the segment, else to the nearer end),
+    with the line's angle terms computed by numpy beforehand.
+    """
+    out = np.full(starts.shape[0], -1, np.int64)
+    for s in range(starts.shape[0]):
+        a = starts[s]
+        b = ends[s]
+        r0 = coords[a, 0]
+        c0 = coords[a, 1]
+        r1 = coords[b, 0]
+        c1 = coords[b, 1]
+        dr = r1 - r0
+        dc = c1 - c0
+        best = -1.0
+        at = -1
+        for i in range(a + 1, b):
+            pr = coords[i, 0]
+            pc = coords[i, 1]
+            dr0 = pr - r0
+            dc0 = pc - c0
+            dr1 = pr - r1
+            dc1 = pc - c1
+            if dr0 * dr + dc0 * dc > 0.0 and (-dr1) * dr - dc1 * dc > 0.0:
+                v = abs(pr * cos_a[s] + pc * sin_a[s] - seg_dist[s])
+            else:
+                v = min(np.sqrt(dc0 * dc0 + dr0 * dr0), np.sqrt(dc1 * dc1 + dr1 * dr1))
+            if v > best:
+                best = v
+                at = i
+        if best > tolerance:
+            out[s] = at
+    return out
+
+
+def _approximate_polygons(rings: list, tolerance: float) -> list:
+    """``skimage.measure.approximate_polygon(ring, tolerance)`` of every ring, same points.
+
+    Douglas–Peucker splits every chain segment independently of the others, so the segments
+    of all rings are split together, one round per recursion level, instead of one Python
+    step per segment. The line angles use numpy's own ``arctan2``/``sin``/``cos`` (they
+    differ from libm's in the last bit now and then), the distances the same float
+    operations in the same order as scikit-image.
+    """
+    if tolerance <= 0 or not rings:
+        return list(rings)
+    sizes = np.array([r.shape[0] for r in rings], np.int64)
+    offs = np.concatenate([[0], np.cumsum(sizes)])
+    coords = np.ascontiguousarray(np.concatenate(rings), dtype=np.float64)
+    chain = np.zeros(coords.shape[0], bool)
+    chain[offs[:-1]] = True
+    chain[offs[1:] - 1] = True
+    starts = offs[:-1].copy()
+    ends = offs[1:] - 1
+    long = ends - starts > 1  # a segment with no interior point never splits
+    starts, ends = starts[long], ends[long]
+    while starts.size:
+        r0, c0 = coords[starts, 0], coords[starts, 1]
+        angle = -np.arctan2(coords[ends, 0] - r0, coords[ends, 1] - c0)
+        sin_a, cos_a = np.sin(angle), np.cos(angle)
+        seg_dist = c0 * sin_a + r0 * cos_a
+        at = _dp_split(coords, starts, ends, cos_a, sin_a, seg_dist, float(tolerance))
+        hit = at >= 0
+        at = at[hit]
+        chain[at] = True
+        starts, ends = np.concatenate([starts[hit], at]), np.concatenate([at, ends[hit]])
+        long = ends - starts > 1
+        starts, ends = starts[long], ends[long]
+    return [coords[a:b][chain[a:b]] for a, b in zip(offs[:-1], offs[1:])]
+
+
+def _outer_ring(mask: np.ndarray):
+    """Outer boundary of one region's cells (bbox-local, padded by one), or None."""
     padded = np.pad(mask.astype(np.float64), 1)
     # Level 0.5 between cell centres; 'high' keeps diagonal-only cells joined (8-connected).
     contours = find_contours(padded, 0.5, fully_connected="high")
     if not contours:
-        return []
+        return None
 
     def shoelace(c):
         return 0.5 * float(np.dot(c[:-1, 0], c[1:, 1]) - np.dot(c[1:, 0], c[:-1, 1]))
 
     # The outer ring encloses every hole, so it has the largest area.
-    ring = max(contours, key=lambda c: (abs(shoelace(c)), c.shape[0]))
-    if tol_cells > 0:
-        ring = approximate_polygon(ring, tolerance=tol_cells)
+    return max(contours, key=lambda c: (abs(shoelace(c)), c.shape[0]))
+
+
+def _ring_world(ring, r0: int, c0: int, to_world) -> list:
+    """A bbox-local ring as a closed counter-clockwise ring of [x, y] in the map frame."""
+    if ring is None:
+        return []
     x, y = _world(to_world, ring[:, 0] + r0 - 1, ring[:, 1] + c0 - 1)
     pts = np.stack([x, y], axis=1)
     signed = 0.5 * float(np.dot(pts[:-1, 0], pts[1:, 1]) - np.dot(pts[1:, 0], pts[:-1, 1]))
@@ -145,26 +254,29 @@ def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
         raise LabelError(f"labels: class index outside the {len(classes)} classes {classes}")
     res = float(resolution)
     n = regions.n
-    flat = ids.ravel()
-    rows, cols = np.indices(ids.shape)
     cnt = regions.n_cells.astype(np.float64)
-    mean_r = np.bincount(flat, weights=rows.ravel(), minlength=n + 1)[1:] / np.maximum(cnt, 1)
-    mean_c = np.bincount(flat, weights=cols.ravel(), minlength=n + 1)[1:] / np.maximum(cnt, 1)
-    mean_conf = np.bincount(flat, weights=conf.ravel(), minlength=n + 1)[1:] / np.maximum(cnt, 1)
+    sum_r, sum_c, sum_conf, box = _region_sums(np.ascontiguousarray(ids, dtype=np.int32),
+                                               np.ascontiguousarray(conf), n)
+    mean_r = sum_r / np.maximum(cnt, 1)
+    mean_c = sum_c / np.maximum(cnt, 1)
+    mean_conf = sum_conf / np.maximum(cnt, 1)
     cx, cy = _world(to_world, mean_r, mean_c)
-    slices = ndimage.find_objects(ids, max_label=n) if n else []
     tol = float(outline_tolerance_m) / res
+    # Outlines on each region's bbox slice; all simplified in one batch.
+    rings = [_outer_ring(ids[r0:r1, c0:c1] == i + 1) for i, (r0, r1, c0, c1) in enumerate(box.tolist())]
+    found = [i for i, ring in enumerate(rings) if ring is not None]
+    for i, ring in zip(found, _approximate_polygons([rings[i] for i in found], tol)):
+        rings[i] = ring
 
     G = nx.Graph()
     G.graph.update({"classes": classes, "resolution_m": res,
                     "doors_as_edges": bool(doors_as_edges)})
     if graph_attrs:
         G.graph.update({str(k): _plain(v) for k, v in graph_attrs.items()})
-    for i in range(n):
+    for i, (r0, r1, c0, c1) in enumerate(box.tolist()):
         rid = i + 1
-        sr, sc = slices[i]
-        br = np.array([sr.start, sr.start, sr.stop, sr.stop], np.float64) - 0.5
-        bc = np.array([sc.start, sc.stop, sc.start, sc.stop], np.float64) - 0.5
+        br = np.array([r0, r0, r1, r1], np.float64) - 0.5
+        bc = np.array([c0, c1, c0, c1], np.float64) - 0.5
         bx, by = _world(to_world, br, bc)
         k = int(regions.label[i])
         G.add_node(rid, **{
@@ -176,7 +288,7 @@ def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
             "min_x": _rc(bx.min()), "min_y": _rc(by.min()),
             "max_x": _rc(bx.max()), "max_y": _rc(by.max()),
             "mean_confidence": _rv(mean_conf[i]),
-            "outline": _outline(ids[sr, sc] == rid, sr.start, sc.start, tol, to_world),
+            "outline": _ring_world(rings[i], r0, c0, to_world),
         })
     if regions.pairs.shape[0]:
         px, py = _world(to_world, regions.contact_rc[:, 0], regions.contact_rc[:, 1])

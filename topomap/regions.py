@@ -37,9 +37,9 @@ __all__ = ["Regions", "find_regions", "correct_labels"]
 logger = logging.getLogger(__name__)
 
 # Forward neighbour offsets (drow, dcol): each unordered 8-neighbour pair of cells is
-# visited exactly once. The first entry and the third are the 4-neighbours.
+# visited exactly once. The first entry and the third are the 4-neighbours (the order
+# _touching_pairs visits them in).
 _FORWARD = ((0, 1), (1, -1), (1, 0), (1, 1))
-_IS_EDGE = (True, False, True, False)
 
 
 @dataclass(frozen=True)
@@ -93,10 +93,23 @@ def _find(parent, i):
 
 
 @njit(cache=True)
+def _union(parent, i, j):
+    ri = _find(parent, i)
+    rj = _find(parent, j)
+    if ri != rj:
+        # Link the larger root under the smaller: roots stay first cells.
+        if ri < rj:
+            parent[rj] = ri
+        else:
+            parent[ri] = rj
+
+
+@njit(cache=True)
 def _label_components(labels):
     """8-connected components of equal labels >= 0 (two-pass union-find).
 
-    Returns ids (H, W) int32, numbered 1..n in raster order of first cells, and n.
+    Returns ids (H, W) int32, numbered 1..n in raster order of first cells, n, and the
+    flat index (r * W + c) of each id's first cell, (n,) int64.
     """
     H, W = labels.shape
     parent = np.arange(H * W, dtype=np.int64)
@@ -106,26 +119,23 @@ def _label_components(labels):
             if v < 0:
                 continue
             i = r * W + c
-            # Backward neighbours: left, up-left, up, up-right.
-            for k in range(4):
-                if k == 0:
-                    rr, cc = r, c - 1
-                else:
-                    rr, cc = r - 1, c + k - 2
-                if rr < 0 or cc < 0 or cc >= W:
-                    continue
-                if labels[rr, cc] != v:
-                    continue
-                ri = _find(parent, i)
-                rj = _find(parent, rr * W + cc)
-                if ri != rj:
-                    # Link the larger root under the smaller: roots stay first cells.
-                    if ri < rj:
-                        parent[rj] = ri
-                    else:
-                        parent[ri] = rj
+            # Backward neighbours: left, up-left, up, up-right. When up has the same
+            # label it is already joined with the other three (each is its 8-neighbour
+            # and was scanned after it), and left likewise with up-left.
+            up = r > 0 and labels[r - 1, c] == v
+            left = c > 0 and labels[r, c - 1] == v
+            if up:
+                _union(parent, i, i - W)
+                continue
+            if left:
+                _union(parent, i, i - 1)
+            elif r > 0 and c > 0 and labels[r - 1, c - 1] == v:
+                _union(parent, i, i - W - 1)
+            if r > 0 and c + 1 < W and labels[r - 1, c + 1] == v:
+                _union(parent, i, i - W + 1)
     ids = np.zeros((H, W), dtype=np.int32)
     comp = np.zeros(H * W, dtype=np.int32)
+    first = np.empty(H * W, dtype=np.int64)
     n = 0
     for r in range(H):
         for c in range(W):
@@ -133,10 +143,11 @@ def _label_components(labels):
                 continue
             root = _find(parent, r * W + c)
             if comp[root] == 0:
+                first[n] = r * W + c
                 n += 1
                 comp[root] = n
             ids[r, c] = comp[root]
-    return ids, n
+    return ids, n, first[:n].copy()
 
 
 def _check_labels(labels, name="labels") -> np.ndarray:
@@ -152,37 +163,56 @@ def _check_labels(labels, name="labels") -> np.ndarray:
     return arr
 
 
+@njit(cache=True)
+def _touching_pairs(ids, n):
+    """Every 8-adjacent cell pair of two different regions, visited once.
+
+    Order: forward direction (``_FORWARD``) first, then raster order of the first cell.
+    Returns code ``a (n + 1) + b`` (a < b the two ids) int64, midpoint row and column
+    float64, and whether the pair shares an edge (4-adjacent), each of length m.
+    """
+    H, W = ids.shape
+    drs = (0, 1, 1, 1)  # _FORWARD
+    dcs = (1, -1, 0, 1)
+    total = 0
+    for pas in range(2):
+        if pas == 1:
+            code = np.empty(total, np.int64)
+            mr = np.empty(total, np.float64)
+            mc = np.empty(total, np.float64)
+            edge = np.empty(total, np.bool_)
+        t = 0
+        for k in range(4):
+            dr = drs[k]
+            dc = dcs[k]
+            c0 = max(0, -dc)
+            c1 = W - max(0, dc)
+            for r in range(H - dr):
+                for c in range(c0, c1):
+                    p = ids[r, c]
+                    if p <= 0:
+                        continue
+                    q = ids[r + dr, c + dc]
+                    if q <= 0 or q == p:
+                        continue
+                    if pas == 1:
+                        a = min(p, q)
+                        b = max(p, q)
+                        code[t] = np.int64(a) * (n + 1) + np.int64(b)
+                        mr[t] = r + 0.5 * dr
+                        mc[t] = c + 0.5 * dc
+                        edge[t] = (k & 1) == 0
+                    t += 1
+        total = t
+    return code, mr, mc, edge
+
+
 def _connections(ids: np.ndarray, n: int):
     """Connected pairs, border lengths, contact counts and contact points."""
-    H, W = ids.shape
-    codes, mid_r, mid_c, edge = [], [], [], []
-    rows, cols = np.indices((H, W))
-    for (dr, dc), is_edge in zip(_FORWARD, _IS_EDGE):
-        # p = (r, c), q = (r + dr, c + dc), both inside the grid.
-        r0, r1 = 0, H - dr
-        c0, c1 = max(0, -dc), W - max(0, dc)
-        if r1 <= r0 or c1 <= c0:
-            continue
-        p = ids[r0:r1, c0:c1]
-        q = ids[r0 + dr:r1 + dr, c0 + dc:c1 + dc]
-        m = (p > 0) & (q > 0) & (p != q)
-        if not m.any():
-            continue
-        a = np.minimum(p[m], q[m]).astype(np.int64)
-        b = np.maximum(p[m], q[m]).astype(np.int64)
-        codes.append(a * (n + 1) + b)
-        rr = rows[r0:r1, c0:c1][m]
-        cc = cols[r0:r1, c0:c1][m]
-        mid_r.append(rr + 0.5 * dr)
-        mid_c.append(cc + 0.5 * dc)
-        edge.append(np.full(a.shape, is_edge))
-    if not codes:
+    code, mr, mc, is_edge = _touching_pairs(np.ascontiguousarray(ids, dtype=np.int32), n)
+    if code.size == 0:
         return (np.zeros((0, 2), np.int32), np.zeros(0, np.int64), np.zeros(0, np.int64),
                 np.zeros((0, 2), np.float64))
-    code = np.concatenate(codes)
-    mr = np.concatenate(mid_r)
-    mc = np.concatenate(mid_c)
-    is_edge = np.concatenate(edge)
     # Raster order of the touching pairs (by midpoint) makes the snap tie-break stable.
     order = np.lexsort((mc, mr))
     code, mr, mc, is_edge = code[order], mr[order], mc[order], is_edge[order]
@@ -227,16 +257,13 @@ def find_regions(labels) -> Regions:
     if lab.size == 0:
         ids = np.zeros(lab.shape, np.int32)
         n = 0
+        first = np.zeros(0, np.int64)
     else:
-        ids, n = _label_components(lab)
+        ids, n, first = _label_components(lab)
     flat = ids.ravel()
     n_cells = np.bincount(flat, minlength=n + 1)[1:].astype(np.int64)
-    label = np.zeros(n, np.int64)
-    if n:
-        # Index of the first cell of each id (ids are numbered in raster order).
-        nz = np.flatnonzero(flat)
-        _, first = np.unique(flat[nz], return_index=True)
-        label = lab.ravel()[nz[first]].astype(np.int64)
+    # The class of each region is the label of its first cell.
+    label = lab.ravel()[first].astype(np.int64)
     pairs, border, contacts, contact = _connections(ids, n)
     return Regions(ids=ids, label=label, n_cells=n_cells, pairs=pairs, border=border,
                    contacts=contacts, contact_rc=contact)

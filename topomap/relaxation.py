@@ -8,8 +8,8 @@ label statistics p(l) and p(l | l′) of the training maps.
 
 Because c_ij and r do not depend on the cell, the support q_i(l) of eq. (1.8) is the
 8-neighbour mean of p times Rᵀ; one sweep of a small numba kernel per iteration computes it
-for every free cell inside the bounding box of the free cells (everything outside is wall and
-never changes).
+for every free cell inside the bounding box of the free cells, row by row between each row's
+first and last free cell (everything outside is wall and never changes).
 """
 
 from __future__ import annotations
@@ -206,49 +206,56 @@ class RelaxationResult:
 
 
 @njit(cache=True, parallel=True)
-def _relax_step(src, dst, free, R, rowmax):  # pragma: no cover - compiled
+def _relax_step(src, dst, free, R, rowmax, lo, hi):  # pragma: no cover - compiled
     # src, dst: (L, h+2, w+2) label planes padded with the wall one-hot; free: (h+2, w+2).
     # Planar layout so that every inner loop runs along a row and vectorises (measured
     # ~3x faster than a cell-by-cell loop over interleaved (h, w, L) data).
+    # Only columns lo[i] <= j < hi[i] of row i hold free cells (j: unpadded column); the
+    # rest are walls, whose value is the same in src and dst, so they are skipped.
     n_labels, h2, w2 = src.shape
     w = w2 - 2
     for i in prange(1, h2 - 1):
-        s = np.empty((n_labels, w))
-        new = np.empty((n_labels, w))
-        tot = np.zeros(w)
-        acc = np.empty(w)
-        # s[k, j]: sum of label k over the 8 neighbours of cell (i, j + 1).
+        j0 = lo[i]
+        n = hi[i] - j0
+        if n <= 0:
+            rowmax[i] = 0.0
+            continue
+        s = np.empty((n_labels, n))
+        new = np.empty((n_labels, n))
+        tot = np.zeros(n)
+        acc = np.empty(n)
+        # s[k, j]: sum of label k over the 8 neighbours of cell (i, j0 + j + 1).
         for k in range(n_labels):
-            a = src[k, i - 1]
-            b = src[k, i]
-            c = src[k, i + 1]
-            for j in range(w):
+            a = src[k, i - 1, j0:]
+            b = src[k, i, j0:]
+            c = src[k, i + 1, j0:]
+            for j in range(n):
                 s[k, j] = (a[j] + a[j + 1] + a[j + 2] + b[j] + b[j + 2]
                            + c[j] + c[j + 1] + c[j + 2])
         # new[k] = p(k) (1 + q(k)), q(k) = (1/8) sum_k2 R[k, k2] s[k2]   (eqs. 1.7, 1.8)
         for k in range(n_labels):
-            for j in range(w):
+            for j in range(n):
                 acc[j] = 1.0
             for k2 in range(n_labels):
                 r = 0.125 * R[k, k2]
-                for j in range(w):
+                for j in range(n):
                     acc[j] += r * s[k2, j]
-            b = src[k, i]
-            for j in range(w):
+            b = src[k, i, j0:]
+            for j in range(n):
                 v = b[j + 1] * acc[j]
                 new[k, j] = v
                 tot[j] += v
         # Walls keep their one-hot; a free cell whose every label is contradicted by all
         # neighbours (only possible with r = -1 exactly) keeps its old distribution.
-        f = free[i]
-        for j in range(w):
+        f = free[i, j0:]
+        for j in range(n):
             if not f[j + 1] or tot[j] <= 0.0:
                 tot[j] = -1.0
         m = 0.0
         for k in range(n_labels):
-            b = src[k, i]
-            d = dst[k, i]
-            for j in range(w):
+            b = src[k, i, j0:]
+            d = dst[k, i, j0:]
+            for j in range(n):
                 old = b[j + 1]
                 t = tot[j]
                 v = new[k, j] / t
@@ -346,11 +353,15 @@ def relax(z, free, R, *, n_iter=50, tol=1e-4):
     free_pad[1:-1, 1:-1] = fbox
     dst = src.copy()
     rowmax = np.zeros(h + 2, dtype=np.float64)
+    # Per padded row, the span of columns (unpadded) that holds its free cells.
+    any_free = free_pad.any(axis=1)
+    lo = np.where(any_free, np.argmax(free_pad, axis=1) - 1, 0).astype(np.int64)
+    hi = np.where(any_free, w + 2 - np.argmax(free_pad[:, ::-1], axis=1) - 1, 0).astype(np.int64)
 
     done = 0
     change = 0.0
     for _ in range(n_iter):
-        _relax_step(src, dst, free_pad, R, rowmax)
+        _relax_step(src, dst, free_pad, R, rowmax, lo, hi)
         src, dst = dst, src
         done += 1
         change = float(rowmax.max())
