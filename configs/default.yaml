@@ -48,5 +48,16 @@ regions:
   max_enclosed_area_m2: 5.0  # a region up to this size whose only neighbour is one room or
                              # corridor region (no door of its own) joins it (addition; 0: off)
 
+doors:                       # geometric doors between spaces the classifier joined (addition)
+  enabled: true
+  min_width_m: 0.6           # clear width of a door opening, between its two jambs
+  max_width_m: 1.4
+  max_depth_m: 0.5           # walking across the opening, each side opens within this
+  open_margin_m: 0.5         # "opens": the free run along the door line grows by this much
+  min_jamb_m: 0.5            # the wall goes on at least this far beyond each end (not chairs)
+  band_m: 0.15               # door lines are thickened by this much on both sides
+  min_side_area_m2: 4.0      # a door must separate two spaces at least this large
+  n_directions: 4            # 2 (0°, 90°) or 4 (also 45°, 135°)
+
 hmm:
   stay_below_m: 0.05         # a step shorter than this is the action Stay

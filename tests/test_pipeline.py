@@ -241,3 +241,37 @@ def test_node_segments_nearest_rule():
     G.add_nodes_from([1, 2])
     out = node_segments(ids, G)
     assert out.tolist() == [[1, 1, 1, 2, 2, 2], [1, 1, 1, 2, 2, 2]]
+
+
+def test_build_paints_geometric_doors(tiny_model_path, monkeypatch):
+    """Two 4 m rooms joined by a 0.9 m gap in a wall, and a classifier that calls every cell
+    room: the gap becomes a doorway between two room regions; with doors off the whole
+    floor stays one room region."""
+    import topomap.pipeline as pipeline
+    from topomap.grid import FREE, OCCUPIED, grid_from_state
+
+    state = np.full((44, 86), OCCUPIED, np.uint8)
+    state[2:42, 2:84] = FREE
+    state[2:42, 42:44] = OCCUPIED          # the wall, 0.2 m thick
+    state[18:27, 42:44] = FREE             # its door: 9 cells = 0.9 m
+    grid = grid_from_state(state, resolution=0.1, source="two_rooms")
+    model = load_model(tiny_model_path)
+    room, door = model.classes.index("room"), model.classes.index("doorway")
+
+    def all_room(grid, model, config, progress=None):
+        z = np.zeros((*grid.free.shape, len(model.classes)), np.float32)
+        z[..., room] = 1.0
+        return z
+
+    monkeypatch.setattr(pipeline, "classify_cells", all_room)
+    on = pipeline.build(grid, model, load_config())
+    assert (on.labels[18:27, 42:44] == door).all()
+    left, right, gap = on.regions.ids[10, 20], on.regions.ids[10, 64], on.regions.ids[22, 42]
+    assert on.regions.n == 3 and len({left, right, gap}) == 3
+    assert on.regions.label[left - 1] == on.regions.label[right - 1] == room
+    assert {tuple(p) for p in on.regions.pairs.tolist()} == {tuple(sorted((left, gap))), tuple(sorted((right, gap)))}
+    assert "doors" in on.seconds
+
+    off = pipeline.build(grid, model, load_config(None, ["doors.enabled=false"]))
+    assert off.regions.n == 1 and (off.labels[grid.free] == room).all()
+    assert "doors" not in off.seconds

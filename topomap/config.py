@@ -90,6 +90,21 @@ class RegionSettings:
 
 
 @dataclass(frozen=True)
+class DoorSettings:
+    """Geometric door detection between spaces the classifier joined (topomap's addition)."""
+
+    enabled: bool = True
+    min_width_m: float = 0.6  # clear width of a door opening, between its jambs
+    max_width_m: float = 1.4
+    max_depth_m: float = 0.5  # each side must open within this (wall + frame thickness)
+    open_margin_m: float = 0.5  # "opens": the free run along the line grows by this much
+    min_jamb_m: float = 0.5  # the wall goes on at least this far beyond each end
+    band_m: float = 0.15  # door lines are thickened by this much on both sides
+    min_side_area_m2: float = 4.0  # a door must separate two spaces at least this large
+    n_directions: int = 4  # 2 (0°, 90°) or 4 (also 45°, 135°)
+
+
+@dataclass(frozen=True)
 class HmmSettings:
     """Trajectory filtering (DESIGN §9)."""
 
@@ -107,6 +122,7 @@ class Config:
     training: TrainingSettings = field(default_factory=TrainingSettings)
     relaxation: RelaxationSettings = field(default_factory=RelaxationSettings)
     regions: RegionSettings = field(default_factory=RegionSettings)
+    doors: DoorSettings = field(default_factory=DoorSettings)
     hmm: HmmSettings = field(default_factory=HmmSettings)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
@@ -148,6 +164,12 @@ _NON_NEGATIVE = {
     ("regions", "max_door_area_m2"),
     ("regions", "max_enclosed_area_m2"),
     ("hmm", "stay_below_m"),
+    ("doors", "min_width_m"),
+    ("doors", "max_depth_m"),
+    ("doors", "open_margin_m"),
+    ("doors", "min_jamb_m"),
+    ("doors", "band_m"),
+    ("doors", "min_side_area_m2"),
 }
 
 
@@ -197,6 +219,8 @@ def _check(where: str, section: str, key: str, value: Any) -> None:
         raise ConfigError(f"{name} must be in [0, 1], found {value!r}")
     if (section, key) == ("boosting", "validation_fraction") and not 0.0 < value < 1.0:
         raise ConfigError(f"{name} must be in (0, 1), found {value!r}")
+    if (section, key) == ("doors", "n_directions") and value not in (2, 4):
+        raise ConfigError(f"{name} must be 2 or 4, found {value!r}")
     if (section, key) == ("boosting", "weak"):
         bad = [v for v in value if v not in ("threshold", "interval")]
         if bad or len(set(value)) != len(value):
@@ -233,6 +257,8 @@ def merge(config: Config, data: Any, *, where: str) -> Config:
     t = new.training
     if t.hmm_step_min_m > t.hmm_step_max_m:
         raise ConfigError(f"{where}: training.hmm_step_min_m must be <= training.hmm_step_max_m")
+    if new.doors.min_width_m > new.doors.max_width_m:
+        raise ConfigError(f"{where}: doors.min_width_m must be <= doors.max_width_m")
     return new
 
 

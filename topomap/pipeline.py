@@ -17,6 +17,16 @@ from topomap import __version__
 from topomap.config import Config
 from topomap.grid import Grid
 
+#: The class that geometric door detection paints (when the model has it).
+DOOR_CLASS = "doorway"
+
+
+def door_settings(config: Config) -> dict:
+    """Keyword arguments of :func:`topomap.doors.detect_doors` from ``config.doors``."""
+    d = dict(config.to_dict()["doors"])
+    d.pop("enabled")
+    return d
+
 
 @dataclass(frozen=True, eq=False)
 class BuildResult:
@@ -78,6 +88,7 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
     Raises ModelError (naming ``model_name``) when the model was trained with other scan or
     feature settings than ``config``.
     """
+    from topomap.doors import detect_doors
     from topomap.graph import build_graph
     from topomap.regions import correct_labels, find_regions
     from topomap.relaxation import compatibilities, relax
@@ -102,12 +113,26 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
     tell("relax", 1.0)
 
     t = time.perf_counter()
-    labels = correct_labels(
-        relaxed, classes=model.classes, resolution=grid.resolution,
-        min_room_area_m2=config.regions.min_room_area_m2, min_door_area_m2=config.regions.min_door_area_m2,
-        max_door_area_m2=config.regions.max_door_area_m2 or None,
-        max_enclosed_area_m2=config.regions.max_enclosed_area_m2,
-    ).astype(np.int16)
+    rc = config.regions
+
+    def correct(x):
+        return correct_labels(
+            x, classes=model.classes, resolution=grid.resolution,
+            min_room_area_m2=rc.min_room_area_m2, min_door_area_m2=rc.min_door_area_m2,
+            max_door_area_m2=rc.max_door_area_m2 or None, max_enclosed_area_m2=rc.max_enclosed_area_m2,
+        ).astype(np.int16)
+
+    labels = correct(relaxed)
+    if config.doors.enabled and DOOR_CLASS in model.classes:
+        # Openings in walls between two spaces that the classifier joined become doorways,
+        # then the correction runs again (small pieces a door cut off rejoin their space).
+        door_class = model.classes.index(DOOR_CLASS)
+        td = time.perf_counter()
+        door = detect_doors(grid.blocking(unknown_blocks=config.map.unknown_blocks_beams), labels,
+                            resolution=grid.resolution, door_label=door_class, **door_settings(config)) & free
+        seconds["doors"] = time.perf_counter() - td
+        if door.any():
+            labels = correct(np.where(door, door_class, labels).astype(np.int16))
     regions = find_regions(labels)
     pk = p[..., :k]
     conf = np.where(free, np.take_along_axis(pk, np.clip(labels, 0, None)[..., None].astype(np.intp), axis=2)[..., 0], 0.0)

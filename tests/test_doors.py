@@ -1,0 +1,197 @@
+"""Geometric door detection (topomap.doors) against the naive reference and hand-made plans."""
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from topomap.doors import detect_doors, door_lines
+from topomap.errors import ConfigError, MapError
+from tests.naive_doors import naive_door_lines, naive_keep_bands
+
+RES = 0.05
+EIGHT = np.ones((3, 3), dtype=bool)
+
+
+def boxed(h, w):
+    b = np.zeros((h, w), dtype=bool)
+    b[0, :] = b[-1, :] = b[:, 0] = b[:, -1] = True
+    return b
+
+
+def cells(m):
+    return int(round(m / RES))
+
+
+def two_rooms(gap_m, *, wall_m=0.1, right_m=5.0):
+    """A 5 m room left of a vertical wall, a room ``right_m`` wide right of it, a gap of
+    ``gap_m`` in the wall centred at row 100 (10 m tall plan)."""
+    c0 = cells(5.0)
+    b = boxed(cells(10.0), c0 + cells(wall_m) + cells(right_m))
+    t, g = cells(wall_m), cells(gap_m)
+    b[:, c0:c0 + t] = True
+    b[100 - g // 2:100 - g // 2 + g, c0:c0 + t] = False
+    return b, c0, t, g
+
+
+def spaces(b, door):
+    return ndimage.label(~b & ~door, structure=EIGHT)[1]
+
+
+def random_plan(rng, h, w):
+    """Walls across a box with random gaps, and a few small blobs (chairs)."""
+    b = boxed(h, w)
+    for _ in range(rng.integers(1, 4)):
+        t = int(rng.integers(1, 4))
+        if rng.random() < 0.5:
+            r = int(rng.integers(4, h - 4 - t))
+            b[r:r + t, :] = True
+            for _ in range(rng.integers(1, 3)):
+                g, c = int(rng.integers(3, 17)), int(rng.integers(1, w - 1))
+                b[r:r + t, c:c + g] = False
+        else:
+            c = int(rng.integers(4, w - 4 - t))
+            b[:, c:c + t] = True
+            for _ in range(rng.integers(1, 3)):
+                g, r = int(rng.integers(3, 17)), int(rng.integers(1, h - 1))
+                b[r:r + g, c:c + t] = False
+    for _ in range(rng.integers(0, 5)):
+        r, c, s = int(rng.integers(1, h - 2)), int(rng.integers(1, w - 2)), int(rng.integers(1, 3))
+        b[r:r + s, c:c + s] = True
+    return b
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_door_lines_match_naive(seed):
+    rng = np.random.default_rng(seed)
+    b = random_plan(rng, int(rng.integers(16, 28)), int(rng.integers(16, 28)))
+    kw = dict(resolution=0.1, n_directions=int(rng.choice([2, 4])),
+              min_jamb_m=float(rng.choice([0.0, 0.3])), band_m=float(rng.choice([0.0, 0.1, 0.2])),
+              max_depth_m=float(rng.choice([0.3, 0.5])), open_margin_m=float(rng.choice([0.3, 0.5])))
+    np.testing.assert_array_equal(door_lines(b, **kw), naive_door_lines(b, **kw))
+
+
+def test_random_plans_have_door_lines():
+    # The comparison above is only worth something if the plans do contain door lines.
+    found = 0
+    for seed in range(12):
+        rng = np.random.default_rng(seed)
+        b = random_plan(rng, int(rng.integers(16, 28)), int(rng.integers(16, 28)))
+        found += door_lines(b, resolution=0.1, min_jamb_m=0.3, max_depth_m=0.5).any()
+    assert found >= 3
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_area_filter_matches_naive(seed):
+    rng = np.random.default_rng(100 + seed)
+    b = random_plan(rng, 26, 26)
+    labels = np.where(b, -1, 0)
+    old = (rng.random(b.shape) < 0.02) & ~b
+    labels[old] = 2
+    kw = dict(resolution=0.1, min_jamb_m=0.2, band_m=0.1)
+    area = float(rng.choice([0.5, 1.0, 2.0]))
+    got = detect_doors(b, labels, door_label=2, min_side_area_m2=area, **kw)
+    want = naive_keep_bands(b, naive_door_lines(b, **kw), old, resolution=0.1, min_side_area_m2=area)
+    np.testing.assert_array_equal(got, want)
+
+
+def test_gap_of_09m_between_two_rooms_is_a_door():
+    b, c0, t, g = two_rooms(0.9)
+    before = b.copy()
+    door = detect_doors(b, resolution=RES)
+    np.testing.assert_array_equal(b, before)  # input not modified
+    assert door.dtype == bool and door.shape == b.shape
+    assert not (door & b).any()
+    rows, cols = np.nonzero(door)
+    # Inside the gap's rows, across the wall and a band of 0.15 m on each side.
+    assert rows.min() == 100 - g // 2 and rows.max() == 100 - g // 2 + g - 1
+    assert cols.min() == c0 - 3 and cols.max() == c0 + t - 1 + 3
+    assert spaces(b, door) == 2  # the door separates the two rooms
+    assert spaces(b, np.zeros_like(door)) == 1
+
+
+def test_gap_of_3m_is_not_a_door():
+    b, *_ = two_rooms(3.0)
+    assert not detect_doors(b, resolution=RES).any()
+
+
+def test_thick_wall_deeper_than_max_depth_is_not_a_door():
+    b, *_ = two_rooms(0.9, wall_m=1.2)
+    assert not detect_doors(b, resolution=RES, max_depth_m=0.5).any()
+    assert detect_doors(b, resolution=RES, max_depth_m=1.5).any()
+
+
+def test_corridor_with_side_door_is_cut_only_at_the_door():
+    # Corridor 1.2 m wide, 10 m long, along the top; a 4 m x 4 m room below it joined by a
+    # 0.9 m door in a 0.1 m wall.
+    b = boxed(cells(1.2) + cells(0.1) + cells(4.0) + 2, cells(10.0) + 2)
+    wr = 1 + cells(1.2)
+    b[wr:wr + 2, :] = True
+    b[wr + 2:, cells(4.0) + 1:] = True  # the room is 4 m wide
+    b[wr:wr + 2, 20:20 + cells(0.9)] = False
+    door = detect_doors(b, resolution=RES)
+    rows, cols = np.nonzero(door)
+    assert door.any()
+    assert cols.min() >= 20 and cols.max() < 20 + cells(0.9)  # only at the side door
+    lab, n = ndimage.label(~b & ~door, structure=EIGHT)
+    assert n == 2  # corridor in one piece, room in another
+    corr = lab[1:wr, 1:-1]
+    assert np.unique(corr[corr > 0]).size == 1  # every corridor cell left is in one space
+
+
+def test_alcove_below_min_area_is_not_cut():
+    # A 2 m x 1 m alcove (2 m²) behind a 0.9 m opening, then a 3 m x 3 m room (9 m²).
+    for (along_m, depth_m), keep in (((2.0, 1.0), False), ((3.0, 3.0), True)):
+        b, c0, t, g = two_rooms(0.9, right_m=depth_m)
+        b[:100 - cells(along_m / 2), c0 + t:] = True
+        b[100 + cells(along_m / 2):, c0 + t:] = True
+        door = detect_doors(b, resolution=RES)  # min_side_area_m2 = 4
+        assert door.any() == keep
+        assert door_lines(b, resolution=RES).any()  # the geometry alone would cut it
+
+
+def test_gap_between_two_chairs_is_not_a_door():
+    # Two 0.4 m chairs 0.9 m apart in the middle of a big room: no wall beyond the ends.
+    b = boxed(120, 120)
+    b[58:66, 40:48] = True
+    b[58:66, 48 + 18:48 + 26] = True
+    assert door_lines(b, resolution=RES, min_jamb_m=0.0).any()
+    assert not door_lines(b, resolution=RES).any()
+    assert not detect_doors(b, resolution=RES).any()
+
+
+def test_diagonal_wall_gap_is_found_with_four_directions():
+    b = boxed(160, 160)
+    for i in range(1, 159):
+        b[i, 159 - i] = b[i, 158 - i] = True  # anti-diagonal wall, 45°
+    gap = slice(75, 75 + 13)  # 13 diagonal steps ≈ 0.92 m
+    for i in range(gap.start, gap.stop):
+        b[i, 159 - i] = b[i, 158 - i] = False
+    assert not detect_doors(b, resolution=RES, n_directions=2).any()
+    door = detect_doors(b, resolution=RES, n_directions=4)
+    assert door.any() and spaces(b, door) == 2
+
+
+def test_degenerate_grids():
+    assert not detect_doors(np.ones((5, 7), bool), resolution=RES).any()
+    assert detect_doors(np.zeros((0, 0), bool), resolution=RES).shape == (0, 0)
+    assert not detect_doors(np.zeros((1, 1), bool), resolution=RES).any()
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(resolution=0.0), "resolution"),
+    (dict(resolution=RES, min_width_m=1.5, max_width_m=1.0), "max_width_m"),
+    (dict(resolution=RES, band_m=-1.0), "band_m"),
+    (dict(resolution=RES, min_side_area_m2=float("nan")), "min_side_area_m2"),
+    (dict(resolution=RES, max_depth_m=0.01), "max_depth_m"),
+    (dict(resolution=RES, n_directions=3), "n_directions"),
+])
+def test_bad_settings(kw, match):
+    with pytest.raises(ConfigError, match=match):
+        detect_doors(boxed(10, 10), **kw)
+
+
+def test_bad_shapes():
+    with pytest.raises(MapError, match="2-D"):
+        detect_doors(np.zeros((3, 3, 3), bool), resolution=RES)
+    with pytest.raises(MapError, match="same shape"):
+        detect_doors(boxed(10, 10), np.zeros((9, 10), int), resolution=RES)
