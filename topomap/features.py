@@ -696,7 +696,8 @@ def compute_features(
         Output type. Everything is computed in float64; float32 (the default) is plenty
         for boosting and halves the memory.
     n_chunks : int, optional
-        Work units for the threads (default 4 per numba thread). The result does not
+        Work units, handed to the threads one at a time (default 16 per numba thread,
+        so a thread slowed by another process takes fewer). The result does not
         depend on it; rows are computed independently, so blocks of scans can be
         streamed through this function one at a time.
 
@@ -731,22 +732,24 @@ def compute_features(
     if n == 0:
         return out
     if n_chunks is None:
-        n_chunks = 4 * numba.get_num_threads()
+        n_chunks = 16 * numba.get_num_threads()
     n_chunks = int(max(1, min(int(n_chunks), n)))
     cos_t, sin_t = _beam_trig(spec.n_beams)
     bad = np.zeros(n, dtype=np.int64)
-    _features_kernel(
-        arr,
-        cos_t,
-        sin_t,
-        spec.max_range_m,
-        np.asarray(spec.clip_thresholds_m, dtype=np.float64),
-        np.asarray(spec.gap_thresholds_m, dtype=np.float64),
-        np.asarray(spec.relative_gap_taus, dtype=np.float64),
-        out,
-        bad,
-        n_chunks,
-    )
+    # chunks handed out one at a time (load balance on a shared machine; rows independent)
+    with numba.parallel_chunksize(1):
+        _features_kernel(
+            arr,
+            cos_t,
+            sin_t,
+            spec.max_range_m,
+            np.asarray(spec.clip_thresholds_m, dtype=np.float64),
+            np.asarray(spec.gap_thresholds_m, dtype=np.float64),
+            np.asarray(spec.relative_gap_taus, dtype=np.float64),
+            out,
+            bad,
+            n_chunks,
+        )
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
         raise ValueError(f"ranges: scan {first} has {int(bad[first])} NaN or negative beam length(s)")

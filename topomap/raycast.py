@@ -67,6 +67,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -514,9 +515,13 @@ class _Prepared:
         starts = (rows + 1) * self.wp + (cols + 1)
         start_bin = self.clearances[:, starts].astype(np.int64) + self.start_extra
         np.clip(start_bin, 0, self.n_bins - 1, out=start_bin)
-        _cast_rays(self.clearances, self.beam_grid, starts, start_bin, self.step_word, self.jump_word, self.entry_t,
-                   self.j_shift, self.j_mask, self.bin_shift, self.n_bins - 1, self.resolution,
-                   self.max_range, out, dest, _CHUNK)
+        # Chunks go to threads one at a time, not in two fixed halves: on a shared machine a
+        # thread slowed by a neighbour then takes fewer of them (each writes its own rows, so
+        # the result does not depend on the schedule).
+        with numba.parallel_chunksize(1):
+            _cast_rays(self.clearances, self.beam_grid, starts, start_bin, self.step_word, self.jump_word,
+                       self.entry_t, self.j_shift, self.j_mask, self.bin_shift, self.n_bins - 1, self.resolution,
+                       self.max_range, out, dest, _CHUNK)
 
 
 def _check_n_beams(n_beams) -> int:

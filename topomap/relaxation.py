@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -361,7 +362,8 @@ def relax(z, free, R, *, n_iter=50, tol=1e-4):
     done = 0
     change = 0.0
     for _ in range(n_iter):
-        _relax_step(src, dst, free_pad, R, rowmax, lo, hi)
+        with numba.parallel_chunksize(8):  # rows in small batches: load balance, same result
+            _relax_step(src, dst, free_pad, R, rowmax, lo, hi)
         src, dst = dst, src
         done += 1
         change = float(rowmax.max())
