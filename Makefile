@@ -44,6 +44,7 @@ bench: $(TSTAMP)
 	$(BIN)/python benchmarks/real_rates.py topomap/data/default_model.json
 	$(BIN)/python benchmarks/loo.py --save-models build/loo
 	$(BIN)/python benchmarks/hmm.py --models build/loo
+	$(BIN)/python benchmarks/hmm.py --model default
 	$(BIN)/python benchmarks/properties.py
 
 # The shipped default model: synthetic buildings only, reproducible from the seed.

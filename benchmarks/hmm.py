@@ -2,7 +2,8 @@
 
 For each map of ``../shared/data/ipa/labeled/``: a model that has not seen the map (its
 leave-one-map-out model from ``--models DIR/<map>.json``, as written by
-``benchmarks/loo.py --save-models DIR``, or trained here on the other six), random walks of
+``benchmarks/loo.py --save-models DIR``, or trained here on the other six; or ``--model``, one
+model for all, e.g. ``default``, trained on synthetic buildings only), random walks of
 ``--length-m`` metres (20-50 cm steps) through the map's free space, scans simulated at the
 poses, the raw per-pose rate and the rate after the HMM filter (DESIGN §9). Issue target:
 the filter raises the per-pose rate by ≥ 5 points on average (the paper: +5.0).
@@ -16,7 +17,7 @@ forward filter with "oracle" statistics taken from the test map's own truth (tra
 counted along the walks, P(z | l) = the test confusion of argmax z) — no trained model can
 know them.
 
-    python benchmarks/hmm.py [--models DIR] [--length-m 200] [--walks 10]
+    python benchmarks/hmm.py [--models DIR | --model default|M] [--length-m 200] [--walks 10]
 """
 
 from __future__ import annotations
@@ -91,6 +92,8 @@ def main() -> None:
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--models", default=None, help="folder of leave-one-out models <map>.json")
+    ap.add_argument("--model", default=None,
+                    help="one model for every map, e.g. default (the shipped one, which has seen no real map)")
     ap.add_argument("--length-m", type=float, default=200.0)
     ap.add_argument("--walks", type=int, default=10, help="random walks per map")
     ap.add_argument("--set", action="append", default=[])
@@ -104,7 +107,9 @@ def main() -> None:
     gains, raws, filts, fix5s, orhs = [], [], [], [], []
     for i, m in enumerate(maps):
         path = Path(args.models) / f"{m.name}.json" if args.models else None
-        if path is not None and path.exists():
+        if args.model is not None:
+            model = load_model(None if args.model == "default" else args.model)
+        elif path is not None and path.exists():
             model = load_model(path)
         else:
             model, _ = train_model([x for j, x in enumerate(maps) if j != i], legend, config)
