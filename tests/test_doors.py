@@ -182,7 +182,6 @@ def test_degenerate_grids():
     (dict(resolution=RES, min_width_m=1.5, max_width_m=1.0), "max_width_m"),
     (dict(resolution=RES, band_m=-1.0), "band_m"),
     (dict(resolution=RES, min_side_area_m2=float("nan")), "min_side_area_m2"),
-    (dict(resolution=RES, max_depth_m=0.01), "max_depth_m"),
     (dict(resolution=RES, n_directions=3), "n_directions"),
 ])
 def test_bad_settings(kw, match):
@@ -195,3 +194,15 @@ def test_bad_shapes():
         detect_doors(np.zeros((3, 3, 3), bool), resolution=RES)
     with pytest.raises(MapError, match="same shape"):
         detect_doors(boxed(10, 10), np.zeros((9, 10), int), resolution=RES)
+
+
+def test_coarse_maps_still_work():
+    # at 0.6 m a cell is wider than max_depth_m: the depth becomes one cell, no error; a
+    # 1.2 m (2-cell) gap between two 6 m rooms is still found
+    b = np.ones((14, 25), dtype=bool)
+    b[1:13, 1:24] = False
+    b[1:13, 12] = True
+    b[6:8, 12] = False
+    door = detect_doors(b, resolution=0.6)
+    assert door[6:8, 12].all()
+    assert not door[1:5].any() and not door[9:].any()

@@ -228,7 +228,7 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
         Clear width of a door opening (m): the free run between the two jambs.
     max_depth_m : float
         Walking across the line, each side must open within this distance (m): the wall's
-        thickness with its door frame.
+        thickness with its door frame (at least one cell on coarse maps).
     open_margin_m : float
         "Opens" means the free run along the line grows by at least this much (m).
     min_jamb_m : float
@@ -334,7 +334,5 @@ def _check_settings(resolution, min_width_m, max_width_m, max_depth_m, open_marg
             raise ConfigError(f"doors.{key} must be a number >= 0, found {val}")
     if max_width_m < min_width_m:
         raise ConfigError(f"doors.max_width_m ({max_width_m}) must be >= doors.min_width_m ({min_width_m})")
-    if max_depth_m < resolution:
-        raise ConfigError(f"doors.max_depth_m ({max_depth_m}) must be at least one cell ({resolution} m)")
     if n_directions not in _DIRECTIONS:
         raise ConfigError(f"doors.n_directions must be one of {sorted(_DIRECTIONS)}, found {n_directions}")
