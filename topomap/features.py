@@ -297,13 +297,32 @@ def spec_from_config(cfg: Any) -> FeatureSpec:
 def _max_of(a, n):
     """max(a[:n], 0) of values known to be finite and >= 0.
 
-    A separate function so that it alone gets every fast-math flag: a max reduction
-    vectorises only when NaN need not be propagated.
+    Eight independent running maxima, so that the reduction is not one chain of dependent
+    comparisons (~15 % of the whole kernel's time when it was); the result is the same.
     """
-    v = 0.0
-    for i in range(n):
-        v = max(v, a[i])
-    return v
+    v0 = 0.0
+    v1 = 0.0
+    v2 = 0.0
+    v3 = 0.0
+    v4 = 0.0
+    v5 = 0.0
+    v6 = 0.0
+    v7 = 0.0
+    i = 0
+    while i + 8 <= n:
+        v0 = v0 if v0 >= a[i] else a[i]
+        v1 = v1 if v1 >= a[i + 1] else a[i + 1]
+        v2 = v2 if v2 >= a[i + 2] else a[i + 2]
+        v3 = v3 if v3 >= a[i + 3] else a[i + 3]
+        v4 = v4 if v4 >= a[i + 4] else a[i + 4]
+        v5 = v5 if v5 >= a[i + 5] else a[i + 5]
+        v6 = v6 if v6 >= a[i + 6] else a[i + 6]
+        v7 = v7 if v7 >= a[i + 7] else a[i + 7]
+        i += 8
+    while i < n:
+        v0 = v0 if v0 >= a[i] else a[i]
+        i += 1
+    return max(max(max(v0, v1), max(v2, v3)), max(max(v4, v5), max(v6, v7)))
 
 
 @njit(**_KERNEL_OPTS)
