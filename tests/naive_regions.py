@@ -99,3 +99,53 @@ def naive_raster_ids(labels):
     lut[np.unique(flat[nz])[order]] = np.arange(1, order.size + 1)
     ids.ravel()[:] = lut[flat]
     return ids
+
+
+def naive_correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
+                         min_door_area_m2=0.1, max_door_area_m2=None, max_enclosed_area_m2=0.0,
+                         door_class="doorway", max_passes=100):
+    """Region correction recomputing the regions from the repainted raster every pass, with
+    the candidate rules, visiting order and neighbour choice of correct_labels spelt out."""
+    from topomap.regions import find_regions
+
+    lab = np.array(labels, dtype=np.int64)
+    door = classes.index(door_class) if door_class in classes else -1
+    cell = resolution ** 2
+    for _ in range(max_passes):
+        reg = find_regions(lab)
+        nbs = {i: [] for i in range(1, reg.n + 1)}  # (neighbour, border, contacts)
+        for (a, b), bo, co in zip(reg.pairs.tolist(), reg.border.tolist(), reg.contacts.tolist()):
+            nbs[a].append((b, bo, co))
+            nbs[b].append((a, bo, co))
+
+        def best(i):
+            if not nbs[i]:
+                return 0
+            return min(nbs[i], key=lambda t: (-t[1], -t[2], -int(reg.n_cells[t[0] - 1]), t[0]))[0]
+
+        cand = []
+        for i in range(1, reg.n + 1):
+            area = reg.n_cells[i - 1] * cell
+            is_door = reg.label[i - 1] == door
+            n_nb = len(nbs[i])
+            bad = area < (min_door_area_m2 if is_door else min_room_area_m2)
+            bad |= is_door and max_door_area_m2 is not None and area > max_door_area_m2
+            if max_enclosed_area_m2 > 0 and not is_door and n_nb == 1:
+                bad |= reg.label[best(i) - 1] != door and area <= max_enclosed_area_m2
+            bad |= is_door and n_nb < 2
+            if bad and n_nb > 0:
+                cand.append(i)
+        if not cand:
+            return lab
+        cand.sort(key=lambda i: (reg.n_cells[i - 1], i))
+        new = reg.label.copy()
+        flipped, target = set(), set()
+        for i in cand:
+            nb = best(i)
+            if i in target or nb in flipped:
+                continue
+            flipped.add(i)
+            target.add(nb)
+            new[i - 1] = reg.label[nb - 1]
+        lab = np.where(reg.ids > 0, new[np.maximum(reg.ids, 1) - 1], -1)
+    return lab

@@ -427,3 +427,18 @@ def test_prior_settings_errors():
     with pytest.raises(ValueError, match="class_priors"):
         fit_decision_list(x, labels, ("a", "b", "c"), n_rounds=2, order_rate="cells",
                           class_priors=[1.0, 0.0, 1.0])
+
+
+@pytest.mark.parametrize("n", [0, 1, 127, 128, 129, 1000])
+def test_score_blocks_and_sparse_columns_match_naive_exactly(n):
+    # The kernel copies each block's used columns out transposed: blocks that do not fill up,
+    # unused and repeated columns, and the per-sample stump order t = 1..T (same sum).
+    rng = np.random.default_rng(n)
+    t = 40
+    kind = rng.integers(0, 2, t)
+    theta1 = rng.normal(size=t)
+    theta2 = np.where(kind == 1, theta1 + rng.uniform(0.1, 2.0, t), np.inf)
+    boost = BinaryBoost(rng.choice([1, 6, 6, 3], t), kind, rng.choice([-1, 1], t), theta1,
+                        theta2, rng.normal(size=t))
+    x = rng.normal(size=(n, 8)).astype(np.float32)
+    np.testing.assert_array_equal(boost.score(x), naive_score(x, boost))

@@ -4,7 +4,7 @@ import pytest
 from topomap.errors import ConfigError, LabelError
 from topomap.regions import correct_labels, find_regions
 from tests.naive_regions import (naive_connections, naive_contact_candidates,
-                                 naive_region_partition)
+                                 naive_correct_labels, naive_region_partition)
 
 CLASSES = ["room", "corridor", "doorway"]
 ROOM, CORR, DOOR = 0, 1, 2
@@ -273,3 +273,24 @@ def test_label_components_snake_and_checkerboard():
         np.testing.assert_array_equal(find_regions(lab).ids, naive_raster_ids(lab))
     assert find_regions(snake).n == 1
     assert find_regions(board).n == 2
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_correction_matches_recomputing_regions_every_pass(seed):
+    # correct_labels finds the regions once and merges them on the region graph; the
+    # reference repaints the raster and recomputes the regions after every pass.
+    rng = np.random.default_rng(300 + seed)
+    for case in range(12):
+        H, W = (int(v) for v in rng.integers(2, 28, size=2))
+        lab = random_labels(rng, (H, W), p_free=float(rng.uniform(0.4, 1.0)))
+        if case % 2:  # blocky rasters: larger regions, several passes
+            lab = np.repeat(np.repeat(lab, 2, axis=0), 2, axis=1)[:H, :W]
+        kw = dict(min_room_area_m2=float(rng.uniform(0, 0.3)),
+                  min_door_area_m2=float(rng.uniform(0, 0.05)),
+                  max_door_area_m2=(None, 0.08)[case % 3 == 0],
+                  max_enclosed_area_m2=(0.0, 0.2)[case % 4 == 1],
+                  max_passes=(100, 1, 2)[case % 3])
+        expect = naive_correct_labels(lab, classes=CLASSES, resolution=RES, **kw)
+        out = correct(lab, **kw)
+        assert out.dtype == np.int64
+        np.testing.assert_array_equal(out, expect)

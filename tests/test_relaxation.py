@@ -233,3 +233,38 @@ def test_rows_without_free_cells_and_ragged_spans_match_naive(seed):
         expect = naive_relax_step(expect, free, R)
     res = relax(z, free, R, n_iter=3, tol=0.0)
     np.testing.assert_allclose(res.p, expect, rtol=1e-12, atol=1e-12)
+
+
+def test_free_runs_split_and_merge():
+    from topomap.relaxation import _free_runs
+
+    free = np.zeros((3, 20), bool)
+    free[0, [1, 2, 4, 5, 15, 19]] = True  # gaps of 1, 9 and 3 wall cells
+    free[2, :] = True
+    ptr, lo, hi = _free_runs(free, 4)
+    assert ptr.tolist() == [0, 2, 2, 3]
+    assert list(zip(lo.tolist(), hi.tolist())) == [(1, 6), (15, 20), (0, 20)]
+    ptr, lo, hi = _free_runs(free, 1)  # no merging: every run of free cells on its own
+    assert list(zip(lo.tolist(), hi.tolist())) == [(1, 3), (4, 6), (15, 16), (19, 20), (0, 20)]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_rows_with_many_runs_and_wall_gaps_match_naive(seed):
+    # Rows broken into runs by wall gaps of every length, shorter and longer than the gap
+    # below which the kernel sweeps two runs as one (it must still keep the gap's walls).
+    rng = np.random.default_rng(70 + seed)
+    H, W, K = 12, 60, 3
+    z, free, R = _random_case(rng, H, W, K, p_free=1.0)
+    for r in range(H):
+        c = int(rng.integers(0, 3))
+        while c < W:
+            gap = int(rng.integers(1, 14))
+            free[r, c:c + gap] = False
+            c += gap + int(rng.integers(1, 6))
+    free[0, 0] = free[H - 1, W - 1] = True
+    expect = naive_initial(z, free)
+    for _ in range(3):
+        expect = naive_relax_step(expect, free, R)
+    res = relax(z, free, R, n_iter=3, tol=0.0)
+    np.testing.assert_allclose(res.p, expect, rtol=1e-12, atol=1e-12)
+    assert np.all(res.p[~free][:, K] == 1.0)

@@ -266,7 +266,7 @@ def _best_r(extremes, total, use_thr, use_int):
     return r
 
 
-_SCORE_BLOCK = 64  # samples per block: the block's rows stay in L1 while all stumps run
+_SCORE_BLOCK = 128  # samples per block: the block's used columns stay in L1 while all stumps run
 
 
 @njit(parallel=True, cache=True)
@@ -276,25 +276,42 @@ def _score(x, feature, lo, hi, vote, out):
     Every stump comes in interval form, h_t(x) = ±1 as lo_t < f < hi_t (see
     :meth:`BinaryBoost._interval_form`), vote_t = α_t·(its polarity). Samples are processed in
     blocks with the stumps in the outer loop, so the additions of different samples overlap;
-    each sample still sums its votes in stump order t = 1…T.
+    each sample still sums its votes in stump order t = 1…T. Each block's used feature
+    columns are first copied out transposed, (n_used, block), so that every stump reads one
+    contiguous row and its loop vectorises.
     """
-    n = x.shape[0]
+    n, n_feat = x.shape
     n_weak = feature.shape[0]
+    # slot[f]: row of feature f in the transposed block (-1: unused); cols: the inverse.
+    slot = np.full(n_feat, -1, np.int64)
+    n_used = 0
+    for t in range(n_weak):
+        if slot[feature[t]] < 0:
+            slot[feature[t]] = n_used
+            n_used += 1
+    cols = np.empty(n_used, np.int64)
+    for f in range(n_feat):
+        if slot[f] >= 0:
+            cols[slot[f]] = f
     n_blocks = (n + _SCORE_BLOCK - 1) // _SCORE_BLOCK
     for b in prange(n_blocks):
         i0 = b * _SCORE_BLOCK
-        i1 = min(i0 + _SCORE_BLOCK, n)
+        nb = min(i0 + _SCORE_BLOCK, n) - i0
+        xt = np.empty((n_used, _SCORE_BLOCK), np.float32)
+        for j in range(nb):
+            for u in range(n_used):
+                xt[u, j] = x[i0 + j, cols[u]]
         acc = np.zeros(_SCORE_BLOCK)
         for t in range(n_weak):
-            ft = feature[t]
             a = lo[t]
             c = hi[t]
             vt = vote[t]
-            for i in range(i0, i1):
-                f = np.float64(x[i, ft])
-                acc[i - i0] += vt if (a < f and f < c) else -vt
-        for i in range(i0, i1):
-            out[i] = acc[i - i0]
+            row = xt[slot[feature[t]]]
+            for j in range(nb):
+                f = np.float64(row[j])
+                acc[j] += vt if (a < f) & (f < c) else -vt
+        for j in range(nb):
+            out[i0 + j] = acc[j]
 
 
 @njit(cache=True)

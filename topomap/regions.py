@@ -207,12 +207,19 @@ def _touching_pairs(ids, n):
     return code, mr, mc, edge
 
 
-def _connections(ids: np.ndarray, n: int):
-    """Connected pairs, border lengths, contact counts and contact points."""
+def _connections(ids: np.ndarray, n: int, *, contact_points: bool = True):
+    """Connected pairs, border lengths, contact counts and contact points (None if not
+    ``contact_points``)."""
     code, mr, mc, is_edge = _touching_pairs(np.ascontiguousarray(ids, dtype=np.int32), n)
     if code.size == 0:
         return (np.zeros((0, 2), np.int32), np.zeros(0, np.int64), np.zeros(0, np.int64),
-                np.zeros((0, 2), np.float64))
+                np.zeros((0, 2), np.float64) if contact_points else None)
+    if not contact_points:
+        # Border and contact counts do not depend on the order of the touching pairs.
+        uniq, inv, counts = np.unique(code, return_inverse=True, return_counts=True)
+        border = np.bincount(inv, weights=is_edge, minlength=uniq.size).astype(np.int64)
+        pairs = np.stack([uniq // (n + 1), uniq % (n + 1)], axis=1).astype(np.int32)
+        return pairs, border, counts.astype(np.int64), None
     # Raster order of the touching pairs (by midpoint) makes the snap tie-break stable.
     order = np.lexsort((mc, mr))
     code, mr, mc, is_edge = code[order], mr[order], mc[order], is_edge[order]
@@ -269,7 +276,69 @@ def find_regions(labels) -> Regions:
                    contacts=contacts, contact_rc=contact)
 
 
-def _best_neighbour(reg: Regions) -> np.ndarray:
+@dataclass(frozen=True)
+class _RegionGraph:
+    """What the correction needs of :class:`Regions` (no id raster, no contact points)."""
+
+    label: np.ndarray
+    n_cells: np.ndarray
+    pairs: np.ndarray
+    border: np.ndarray
+    contacts: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return int(self.label.shape[0])
+
+
+@njit(cache=True)
+def _merge_roots(n, a, b, join):
+    """Root (smallest id) of every region id 0..n after joining pairs ``(a, b)`` with ``join``."""
+    parent = np.arange(n + 1, dtype=np.int64)
+    for t in range(a.shape[0]):
+        if join[t]:
+            _union(parent, a[t], b[t])
+    for i in range(n + 1):
+        parent[i] = _find(parent, i)
+    return parent
+
+
+def _relabelled_graph(g: _RegionGraph, new_label: np.ndarray):
+    """Regions and connections after giving region ``i + 1`` the label ``new_label[i]``.
+
+    The regions of the relabelled raster are unions of the old regions (old regions are
+    maximal, so cells of two of them can only join through one of their connections), so
+    they follow from the region graph alone: connected old regions with equal new labels
+    merge. A merged region takes the smallest old id's place in the raster order (old ids
+    are in raster order of first cells); sizes, borders and contacts add up.
+
+    Returns the new graph and ``old_to_new`` (n + 1,) int64 (0 -> 0).
+    """
+    n = g.n
+    a = g.pairs[:, 0].astype(np.int64)
+    b = g.pairs[:, 1].astype(np.int64)
+    root = _merge_roots(n, a, b, new_label[a - 1] == new_label[b - 1])
+    is_root = root == np.arange(n + 1)
+    new_id = np.cumsum(is_root) - 1  # id 0 is its own root and stays 0
+    old_to_new = new_id[root]
+    n2 = int(new_id[-1])
+    roots = np.flatnonzero(is_root[1:]) + 1
+    label = new_label[roots - 1].astype(np.int64)
+    n_cells = np.bincount(old_to_new[1:], weights=g.n_cells, minlength=n2 + 1)[1:]
+    a2, b2 = old_to_new[a], old_to_new[b]
+    keep = a2 != b2
+    lo = np.minimum(a2, b2)[keep]
+    hi = np.maximum(a2, b2)[keep]
+    uniq, inv = np.unique(lo * (n2 + 1) + hi, return_inverse=True)
+    border = np.bincount(inv, weights=g.border[keep], minlength=uniq.size)
+    contacts = np.bincount(inv, weights=g.contacts[keep], minlength=uniq.size)
+    pairs = np.stack([uniq // (n2 + 1), uniq % (n2 + 1)], axis=1).astype(np.int32)
+    graph = _RegionGraph(label=label, n_cells=n_cells.astype(np.int64), pairs=pairs,
+                         border=border.astype(np.int64), contacts=contacts.astype(np.int64))
+    return graph, old_to_new
+
+
+def _best_neighbour(reg) -> np.ndarray:
     """For every region the id of the neighbour it shares most border with (0: none).
 
     Tie-breaking, in order: larger border, more 8-adjacent contacts, larger neighbour
@@ -370,10 +439,25 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
     door = classes.index(door_class) if door_class in classes else -1
     cell_area = float(resolution) ** 2
 
+    # Regions are found once; later passes update the region graph (_relabelled_graph),
+    # which gives the same regions as recomputing them from the repainted raster.
+    if lab.size == 0:
+        return lab
+    ids, n, first = _label_components(lab)
+    n_cells = np.bincount(ids.ravel(), minlength=n + 1)[1:].astype(np.int64)
+    pairs, border, contacts, _ = _connections(ids, n, contact_points=False)
+    reg = _RegionGraph(label=lab.ravel()[first].astype(np.int64), n_cells=n_cells,
+                       pairs=pairs, border=border, contacts=contacts)
+    # Current region (in reg) of every first-pass region.
+    current = np.arange(n + 1, dtype=np.int64)
+
+    def paint():
+        lut = np.concatenate([[-1], reg.label])
+        return lut[current[ids]]
+
     for _ in range(int(max_passes)):
-        reg = find_regions(lab)
         if reg.n == 0:
-            return lab
+            return paint()
         area = reg.n_cells * cell_area
         n_nb = np.bincount(reg.pairs.ravel(), minlength=reg.n + 1)[1:]
         is_door = reg.label == door
@@ -389,7 +473,7 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
         bad = (small | (is_door & (n_nb < 2))) & (n_nb > 0)
         cand = np.flatnonzero(bad) + 1
         if cand.size == 0:
-            return lab
+            return paint()
         best = _best_neighbour(reg)
         cand = cand[np.lexsort((cand, reg.n_cells[cand - 1]))]
         new_label = reg.label.copy()
@@ -402,9 +486,8 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
             flipped[rid] = True
             target[nb] = True
             new_label[rid - 1] = reg.label[nb - 1]
-        # Paint the new labels through the id raster (id 0 keeps -1).
-        lut = np.concatenate([[-1], new_label])
-        lab = lut[reg.ids]
+        reg, old_to_new = _relabelled_graph(reg, new_label)
+        current = old_to_new[current]
     logger.warning("region correction stopped after max_passes=%d passes without converging",
                    max_passes)
-    return lab
+    return paint()

@@ -8,8 +8,8 @@ label statistics p(l) and p(l | l′) of the training maps.
 
 Because c_ij and r do not depend on the cell, the support q_i(l) of eq. (1.8) is the
 8-neighbour mean of p times Rᵀ; one sweep of a small numba kernel per iteration computes it
-for every free cell inside the bounding box of the free cells, row by row between each row's
-first and last free cell (everything outside is wall and never changes).
+for every free cell inside the bounding box of the free cells, row by row over the runs of
+free cells of each row (everything else is wall and never changes).
 """
 
 from __future__ import annotations
@@ -30,6 +30,11 @@ __all__ = [
     "compatibilities",
     "relax",
 ]
+
+# Rows per parallel work item of _relax_step (small batches balance the load).
+_ROWS_PER_CHUNK = 8
+# Runs of free cells closer than this many wall cells are swept as one.
+_MERGE_GAP = 8
 
 # The eight neighbours of eq. (1.10) as (row, column) offsets.
 _OFFSETS = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
@@ -207,63 +212,99 @@ class RelaxationResult:
 
 
 @njit(cache=True, parallel=True)
-def _relax_step(src, dst, free, R, rowmax, lo, hi):  # pragma: no cover - compiled
+def _relax_step(src, dst, free, R, rowmax, run_ptr, run_lo, run_hi, rows_per_chunk,
+                max_run):  # pragma: no cover - compiled
     # src, dst: (L, h+2, w+2) label planes padded with the wall one-hot; free: (h+2, w+2).
     # Planar layout so that every inner loop runs along a row and vectorises (measured
     # ~3x faster than a cell-by-cell loop over interleaved (h, w, L) data).
-    # Only columns lo[i] <= j < hi[i] of row i hold free cells (j: unpadded column); the
-    # rest are walls, whose value is the same in src and dst, so they are skipped.
+    # Row i is swept only over its runs r = run_ptr[i] .. run_ptr[i+1] - 1, padded columns
+    # run_lo[r] <= j < run_hi[r] (runs of free cells, merged across short wall gaps); all
+    # other cells are walls, whose value is the same in src and dst, so they are skipped.
+    # Rows come in chunks of rows_per_chunk (load balance); scratch is allocated per chunk.
     n_labels, h2, w2 = src.shape
-    w = w2 - 2
-    for i in prange(1, h2 - 1):
-        j0 = lo[i]
-        n = hi[i] - j0
-        if n <= 0:
-            rowmax[i] = 0.0
-            continue
-        s = np.empty((n_labels, n))
-        new = np.empty((n_labels, n))
-        tot = np.zeros(n)
-        acc = np.empty(n)
-        # s[k, j]: sum of label k over the 8 neighbours of cell (i, j0 + j + 1).
-        for k in range(n_labels):
-            a = src[k, i - 1, j0:]
-            b = src[k, i, j0:]
-            c = src[k, i + 1, j0:]
-            for j in range(n):
-                s[k, j] = (a[j] + a[j + 1] + a[j + 2] + b[j] + b[j + 2]
-                           + c[j] + c[j + 1] + c[j + 2])
-        # new[k] = p(k) (1 + q(k)), q(k) = (1/8) sum_k2 R[k, k2] s[k2]   (eqs. 1.7, 1.8)
-        for k in range(n_labels):
-            for j in range(n):
-                acc[j] = 1.0
-            for k2 in range(n_labels):
-                r = 0.125 * R[k, k2]
+    n_chunks = (h2 - 2 + rows_per_chunk - 1) // rows_per_chunk
+    for ch in prange(n_chunks):
+        s = np.empty((n_labels, max_run))
+        new = np.empty((n_labels, max_run))
+        tot = np.empty(max_run)
+        acc = np.empty(max_run)
+        i_end = min(1 + (ch + 1) * rows_per_chunk, h2 - 1)
+        for i in range(1 + ch * rows_per_chunk, i_end):
+            m = 0.0
+            for r in range(run_ptr[i], run_ptr[i + 1]):
+                j0 = run_lo[r] - 1
+                n = run_hi[r] - run_lo[r]
+                # s[k, j]: sum of label k over the 8 neighbours of cell (i, j0 + j + 1).
+                for k in range(n_labels):
+                    a = src[k, i - 1, j0:]
+                    b = src[k, i, j0:]
+                    c = src[k, i + 1, j0:]
+                    for j in range(n):
+                        s[k, j] = (a[j] + a[j + 1] + a[j + 2] + b[j] + b[j + 2]
+                                   + c[j] + c[j + 1] + c[j + 2])
                 for j in range(n):
-                    acc[j] += r * s[k2, j]
-            b = src[k, i, j0:]
-            for j in range(n):
-                v = b[j + 1] * acc[j]
-                new[k, j] = v
-                tot[j] += v
-        # Walls keep their one-hot; a free cell whose every label is contradicted by all
-        # neighbours (only possible with r = -1 exactly) keeps its old distribution.
-        f = free[i, j0:]
-        for j in range(n):
-            if not f[j + 1] or tot[j] <= 0.0:
-                tot[j] = -1.0
-        m = 0.0
-        for k in range(n_labels):
-            b = src[k, i, j0:]
-            d = dst[k, i, j0:]
-            for j in range(n):
-                old = b[j + 1]
-                t = tot[j]
-                v = new[k, j] / t
-                v = v if t > 0.0 else old
-                d[j + 1] = v
-                m = max(m, abs(v - old))
-        rowmax[i] = m
+                    tot[j] = 0.0
+                # new[k] = p(k) (1 + q(k)), q(k) = (1/8) sum_k2 R[k, k2] s[k2]   (eqs. 1.7, 1.8)
+                for k in range(n_labels):
+                    for j in range(n):
+                        acc[j] = 1.0
+                    for k2 in range(n_labels):
+                        rk = 0.125 * R[k, k2]
+                        for j in range(n):
+                            acc[j] += rk * s[k2, j]
+                    b = src[k, i, j0:]
+                    for j in range(n):
+                        v = b[j + 1] * acc[j]
+                        new[k, j] = v
+                        tot[j] += v
+                # Walls keep their one-hot; a free cell whose every label is contradicted by
+                # all neighbours (only possible with r = -1 exactly) keeps its old distribution.
+                f = free[i, j0:]
+                for j in range(n):
+                    if not f[j + 1] or tot[j] <= 0.0:
+                        tot[j] = -1.0
+                for k in range(n_labels):
+                    b = src[k, i, j0:]
+                    d = dst[k, i, j0:]
+                    for j in range(n):
+                        old = b[j + 1]
+                        t = tot[j]
+                        v = new[k, j] / t
+                        v = v if t > 0.0 else old
+                        d[j + 1] = v
+                        m = max(m, abs(v - old))
+            rowmax[i] = m
+
+
+def _free_runs(free_pad, merge_gap):
+    """Runs of free cells per row of a padded free mask, as CSR arrays.
+
+    Runs separated by fewer than ``merge_gap`` wall cells are merged (the kernel treats the
+    walls inside a run as walls; merging only saves per-run overhead). Returns run_ptr
+    (h2 + 1,) int64 and run_lo, run_hi (n_runs,) int64: padded columns [lo, hi) of each
+    run, rows in order.
+    """
+    h2, w2 = free_pad.shape
+    f = free_pad.view(np.int8)
+    edges = np.diff(f, axis=1, prepend=0, append=0)
+    r_start, c_start = np.nonzero(edges == 1)
+    r_stop, c_stop = np.nonzero(edges == -1)  # same rows, same order: runs alternate
+    if r_start.size:
+        # Drop the boundary between two runs of one row when the wall gap is short.
+        keep = np.ones(r_start.size, dtype=bool)
+        same_row = r_start[1:] == r_start[:-1]
+        short = (c_start[1:] - c_stop[:-1]) < merge_gap
+        join = same_row & short
+        keep[1:] = ~join
+        lo = c_start[keep]
+        last = np.r_[~join, True]  # a run ends a merged group unless joined to the next
+        hi = c_stop[last]
+        rows = r_start[keep]
+    else:
+        lo = hi = rows = np.zeros(0, dtype=np.int64)
+    run_ptr = np.zeros(h2 + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows, minlength=h2), out=run_ptr[1:])
+    return run_ptr, lo.astype(np.int64), hi.astype(np.int64)
 
 
 def relax(z, free, R, *, n_iter=50, tol=1e-4):
@@ -334,8 +375,8 @@ def relax(z, free, R, *, n_iter=50, tol=1e-4):
     c0, c1 = cols[0], cols[-1] + 1
 
     fbox = free[r0:r1, c0:c1]
-    zbox = np.asarray(z[r0:r1, c0:c1], dtype=np.float64)
-    zf = zbox[fbox]
+    # Gather the free cells first, then widen (exact): no float64 copy of the whole box.
+    zf = np.asarray(z[r0:r1, c0:c1][fbox], dtype=np.float64)
     if not np.all(np.isfinite(zf)) or (zf < 0).any():
         raise ValueError("z of free cells must be finite and non-negative")
     sums = zf.sum(axis=1)
@@ -354,16 +395,15 @@ def relax(z, free, R, *, n_iter=50, tol=1e-4):
     free_pad[1:-1, 1:-1] = fbox
     dst = src.copy()
     rowmax = np.zeros(h + 2, dtype=np.float64)
-    # Per padded row, the span of columns (unpadded) that holds its free cells.
-    any_free = free_pad.any(axis=1)
-    lo = np.where(any_free, np.argmax(free_pad, axis=1) - 1, 0).astype(np.int64)
-    hi = np.where(any_free, w + 2 - np.argmax(free_pad[:, ::-1], axis=1) - 1, 0).astype(np.int64)
+    run_ptr, run_lo, run_hi = _free_runs(free_pad, _MERGE_GAP)
+    max_run = int((run_hi - run_lo).max())
 
     done = 0
     change = 0.0
     for _ in range(n_iter):
-        with numba.parallel_chunksize(8):  # rows in small batches: load balance, same result
-            _relax_step(src, dst, free_pad, R, rowmax, lo, hi)
+        with numba.parallel_chunksize(1):  # chunks of rows handed out one by one: load balance
+            _relax_step(src, dst, free_pad, R, rowmax, run_ptr, run_lo, run_hi, _ROWS_PER_CHUNK,
+                        max_run)
         src, dst = dst, src
         done += 1
         change = float(rowmax.max())
