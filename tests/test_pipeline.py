@@ -275,3 +275,20 @@ def test_build_paints_geometric_doors(tiny_model_path, monkeypatch):
     off = pipeline.build(grid, model, load_config(None, ["doors.enabled=false"]))
     assert off.regions.n == 1 and (off.labels[grid.free] == room).all()
     assert "doors" not in off.seconds
+
+
+def test_class_argmax_and_label_probability_equal_numpy():
+    from topomap.pipeline import class_argmax, label_probability
+
+    rng = np.random.default_rng(4)
+    p = rng.integers(0, 3, size=(7, 9, 4)).astype(np.float64)  # many exact ties
+    free = rng.random((7, 9)) < 0.7
+    for k in (1, 3, 4):
+        want = np.where(free, np.argmax(p[..., :k], axis=2), -1).astype(np.int16)
+        got = class_argmax(p, free, k)
+        assert got.dtype == np.int16 and np.array_equal(got, want)
+    lab = class_argmax(p, free, 3)
+    want = np.where(free, np.take_along_axis(p, np.clip(lab, 0, None)[..., None].astype(np.intp), axis=2)[..., 0], 0.0)
+    assert np.array_equal(label_probability(p, lab), want)
+    z = p[..., :3].astype(np.float32)
+    assert np.array_equal(class_argmax(z, free, 3), np.where(free, np.argmax(z, axis=2), -1))

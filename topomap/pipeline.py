@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+from numba import njit, prange
 
 from topomap import __version__
 from topomap.config import Config
@@ -19,6 +20,47 @@ from topomap.grid import Grid
 
 #: The class that geometric door detection paints (when the model has it).
 DOOR_CLASS = "doorway"
+
+
+@njit(cache=True, parallel=True)
+def _class_argmax(p, free, k, out):  # pragma: no cover - compiled
+    H, W = free.shape
+    for r in prange(H):
+        for c in range(W):
+            if not free[r, c]:
+                out[r, c] = -1
+                continue
+            best = 0
+            v = p[r, c, 0]
+            for j in range(1, k):
+                if p[r, c, j] > v:  # the first maximum wins, as in np.argmax
+                    v = p[r, c, j]
+                    best = j
+            out[r, c] = best
+
+
+def class_argmax(p: np.ndarray, free: np.ndarray, k: int) -> np.ndarray:
+    """``(H, W) int16``: on free cells the index of the largest of ``p[r, c, :k]`` (the first
+    one on ties, like ``np.argmax``), −1 elsewhere. ``p (H, W, L)`` finite, ``L >= k``."""
+    out = np.empty(free.shape, dtype=np.int16)
+    _class_argmax(np.ascontiguousarray(p), np.ascontiguousarray(free, dtype=np.bool_), int(k), out)
+    return out
+
+
+@njit(cache=True, parallel=True)
+def _label_probability(p, labels, out):  # pragma: no cover - compiled
+    H, W = labels.shape
+    for r in prange(H):
+        for c in range(W):
+            j = labels[r, c]
+            out[r, c] = p[r, c, j] if j >= 0 else 0.0
+
+
+def label_probability(p: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """``(H, W) float64``: ``p[r, c, labels[r, c]]``, 0 where the label is −1."""
+    out = np.empty(labels.shape, dtype=np.float64)
+    _label_probability(np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(labels), out)
+    return out
 
 
 def door_settings(config: Config) -> dict:
@@ -100,7 +142,7 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
     t = time.perf_counter()
     z = classify_cells(grid, model, config, progress=lambda f: tell("classify", f))
     seconds["classify"] = time.perf_counter() - t
-    raw = np.where(free, np.argmax(z, axis=2), -1).astype(np.int16)
+    raw = class_argmax(z, free, z.shape[2])
 
     t = time.perf_counter()
     R = compatibilities(model.p_label, model.p_cond)
@@ -108,7 +150,7 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
     p, iterations = res.p, res.n_iter
     k = len(model.classes)
     # The wall label never wins on a free cell: argmax over the classes only.
-    relaxed = np.where(free, np.argmax(p[..., :k], axis=2), -1).astype(np.int16)
+    relaxed = class_argmax(p, free, k)
     seconds["relax"] = time.perf_counter() - t
     tell("relax", 1.0)
 
@@ -134,8 +176,7 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
         if door.any():
             labels = correct(np.where(door, door_class, labels).astype(np.int16))
     regions = find_regions(labels)
-    pk = p[..., :k]
-    conf = np.where(free, np.take_along_axis(pk, np.clip(labels, 0, None)[..., None].astype(np.intp), axis=2)[..., 0], 0.0)
+    conf = label_probability(p, labels)
     seconds["regions"] = time.perf_counter() - t
 
     t = time.perf_counter()

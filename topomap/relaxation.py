@@ -307,6 +307,24 @@ def _free_runs(free_pad, merge_gap):
     return run_ptr, lo.astype(np.int64), hi.astype(np.int64)
 
 
+@njit(cache=True, parallel=True)
+def _unpad_planes(src, out, r0, r1, c0, c1):  # pragma: no cover - compiled
+    # out (H, W, L): inside rows r0..r1, columns c0..c1 the padded label planes src
+    # (L, r1 - r0 + 2, c1 - c0 + 2) cell by cell, outside the wall one-hot. One pass that
+    # writes every value once (a transposing numpy copy after a zero fill took 3x longer).
+    H, W, L = out.shape
+    for r in prange(H):
+        inside = r0 <= r < r1
+        for c in range(W):
+            if inside and c0 <= c < c1:
+                for k in range(L):
+                    out[r, c, k] = src[k, r - r0 + 1, c - c0 + 1]
+            else:
+                for k in range(L - 1):
+                    out[r, c, k] = 0.0
+                out[r, c, L - 1] = 1.0
+
+
 def relax(z, free, R, *, n_iter=50, tol=1e-4):
     """Probabilistic relaxation labelling of a class-probability field (eqs. 1.7, 1.8, 1.10).
 
@@ -365,10 +383,10 @@ def relax(z, free, R, *, n_iter=50, tol=1e-4):
     if not (tol >= 0):
         raise ValueError(f"tol must be >= 0, got {tol}")
 
-    out = np.zeros((H, W, L), dtype=np.float64)
-    out[..., K] = 1.0
+    out = np.empty((H, W, L), dtype=np.float64)
     rows = np.flatnonzero(free.any(axis=1))
     if rows.size == 0:
+        _unpad_planes(np.zeros((L, 2, 2)), out, 0, 0, 0, 0)  # all wall
         return RelaxationResult(out, 0, 0.0)
     cols = np.flatnonzero(free.any(axis=0))
     r0, r1 = rows[0], rows[-1] + 1
@@ -409,5 +427,5 @@ def relax(z, free, R, *, n_iter=50, tol=1e-4):
         change = float(rowmax.max())
         if change < tol:
             break
-    out[r0:r1, c0:c1] = np.moveaxis(src[:, 1:-1, 1:-1], 0, -1)
+    _unpad_planes(src, out, r0, r1, c0, c1)
     return RelaxationResult(out, done, change)
