@@ -277,8 +277,8 @@ def test_build_paints_geometric_doors(tiny_model_path, monkeypatch):
     assert "doors" not in off.seconds
 
 
-def test_class_argmax_and_label_probability_equal_numpy():
-    from topomap.pipeline import class_argmax, label_probability
+def test_class_argmax_equals_numpy():
+    from topomap.pipeline import class_argmax
 
     rng = np.random.default_rng(4)
     p = rng.integers(0, 3, size=(7, 9, 4)).astype(np.float64)  # many exact ties
@@ -287,8 +287,33 @@ def test_class_argmax_and_label_probability_equal_numpy():
         want = np.where(free, np.argmax(p[..., :k], axis=2), -1).astype(np.int16)
         got = class_argmax(p, free, k)
         assert got.dtype == np.int16 and np.array_equal(got, want)
-    lab = class_argmax(p, free, 3)
-    want = np.where(free, np.take_along_axis(p, np.clip(lab, 0, None)[..., None].astype(np.intp), axis=2)[..., 0], 0.0)
-    assert np.array_equal(label_probability(p, lab), want)
     z = p[..., :3].astype(np.float32)
     assert np.array_equal(class_argmax(z, free, 3), np.where(free, np.argmax(z, axis=2), -1))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_relaxed_field_reads_equal_numpy_on_the_full_array(seed):
+    # The pipeline reads labels and their probabilities straight from the relaxation's
+    # padded planes; they must equal argmax / take_along_axis on the (H, W, L) array.
+    from topomap.relaxation import relax_field
+
+    rng = np.random.default_rng(seed)
+    H, W = 9, 13
+    free = rng.random((H, W)) < 0.6
+    free[0, :] = False      # the box of the free cells is smaller than the map
+    free[:, -2:] = False
+    z = rng.integers(1, 4, size=(H, W, 3)).astype(np.float32)  # ties between classes
+    R = rng.uniform(-0.5, 0.5, (4, 4))
+    field = relax_field(z, free, R, n_iter=int(seed), tol=0.0)
+    p = field.array()
+    for k in (1, 3):
+        want = np.where(free, np.argmax(p[..., :k], axis=2), -1).astype(np.int16)
+        got = field.argmax(k)
+        assert got.dtype == np.int16 and np.array_equal(got, want)
+    lab = np.where(free, rng.integers(0, 4, (H, W)), -1)
+    lab[0, 0] = 3  # a wall label on a wall cell outside the box: p(wall) = 1
+    want = np.take_along_axis(p, np.clip(lab, 0, None)[..., None], axis=2)[..., 0]
+    want = np.where(lab >= 0, want, 0.0)
+    assert np.array_equal(field.probability(lab), want)
+    with pytest.raises(ValueError, match="labels must lie"):
+        field.probability(np.full((H, W), 4))

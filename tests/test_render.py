@@ -172,3 +172,40 @@ def test_overlay_does_not_mutate_and_checks_shapes():
     assert np.array_equal(reg.ids, before[2])
     with pytest.raises(LabelError, match="same shape"):
         render_overlay(state[:-1], lab, reg, G, colours=COLOURS, to_cell=tc)
+
+
+def _naive_overlay_base(state, lab, ids, tints, alpha, s):
+    # Cell by cell, pixel by pixel: grey by state, blended tint on free cells, then a dark
+    # pixel wherever the upscaled id changes between two regions (row above / column left).
+    H, W = lab.shape
+    grey = {0: 245.0, 1: 40.0}
+    img = np.zeros((H * s, W * s, 3), np.uint8)
+    for r in range(H):
+        for c in range(W):
+            g = grey.get(int(state[r, c]), 170.0)
+            rgb = np.full(3, g)
+            if lab[r, c] >= 0:
+                rgb = (1 - alpha) * rgb + alpha * tints[lab[r, c]].astype(np.float64)
+            img[r * s:(r + 1) * s, c * s:(c + 1) * s] = np.rint(rgb).astype(np.uint8)
+    up = np.repeat(np.repeat(ids, s, axis=0), s, axis=1)
+    for i in range(H * s):
+        for j in range(W * s):
+            a = up[i, j]
+            if a > 0 and ((i > 0 and 0 < up[i - 1, j] != a) or (j > 0 and 0 < up[i, j - 1] != a)):
+                img[i, j] = (60, 60, 60)
+    return img
+
+
+@pytest.mark.parametrize("s", [1, 2, 3])
+def test_overlay_base_equals_the_pixel_by_pixel_reference(s):
+    from topomap.render import _overlay_base
+
+    rng = np.random.default_rng(s)
+    H, W = 11, 14
+    state = rng.integers(0, 3, (H, W)).astype(np.uint8)
+    lab = np.where(state == 0, rng.integers(0, 3, (H, W)), -1)
+    ids = np.where(lab >= 0, rng.integers(1, 5, (H, W)), 0)
+    tints = rng.integers(0, 256, (3, 3)).astype(np.uint8)
+    got = _overlay_base(state, lab, ids, tints, 0.45, s)
+    assert got.dtype == np.uint8 and got.shape == (H * s, W * s, 3)
+    assert np.array_equal(got, _naive_overlay_base(state, lab, ids, tints, 0.45, s))

@@ -47,22 +47,6 @@ def class_argmax(p: np.ndarray, free: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
-@njit(cache=True, parallel=True)
-def _label_probability(p, labels, out):  # pragma: no cover - compiled
-    H, W = labels.shape
-    for r in prange(H):
-        for c in range(W):
-            j = labels[r, c]
-            out[r, c] = p[r, c, j] if j >= 0 else 0.0
-
-
-def label_probability(p: np.ndarray, labels: np.ndarray) -> np.ndarray:
-    """``(H, W) float64``: ``p[r, c, labels[r, c]]``, 0 where the label is −1."""
-    out = np.empty(labels.shape, dtype=np.float64)
-    _label_probability(np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(labels), out)
-    return out
-
-
 def door_settings(config: Config) -> dict:
     """Keyword arguments of :func:`topomap.doors.detect_doors` from ``config.doors``."""
     d = dict(config.to_dict()["doors"])
@@ -133,7 +117,7 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
     from topomap.doors import detect_doors
     from topomap.graph import build_graph
     from topomap.regions import correct_labels, find_regions
-    from topomap.relaxation import compatibilities, relax
+    from topomap.relaxation import compatibilities, relax_field
 
     model.check_settings(config, where=model_name)
     tell = progress or (lambda _stage, _frac: None)
@@ -146,11 +130,10 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
 
     t = time.perf_counter()
     R = compatibilities(model.p_label, model.p_cond)
-    res = relax(z, free, R, n_iter=config.relaxation.iterations, tol=config.relaxation.tolerance)
-    p, iterations = res.p, res.n_iter
-    k = len(model.classes)
+    relaxation = relax_field(z, free, R, n_iter=config.relaxation.iterations, tol=config.relaxation.tolerance)
+    iterations = relaxation.n_iter
     # The wall label never wins on a free cell: argmax over the classes only.
-    relaxed = class_argmax(p, free, k)
+    relaxed = relaxation.argmax(len(model.classes))
     seconds["relax"] = time.perf_counter() - t
     tell("relax", 1.0)
 
@@ -176,7 +159,7 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
         if door.any():
             labels = correct(np.where(door, door_class, labels).astype(np.int16))
     regions = find_regions(labels)
-    conf = label_probability(p, labels)
+    conf = relaxation.probability(labels)
     seconds["regions"] = time.perf_counter() - t
 
     t = time.perf_counter()

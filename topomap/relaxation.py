@@ -9,7 +9,9 @@ label statistics p(l) and p(l | l′) of the training maps.
 Because c_ij and r do not depend on the cell, the support q_i(l) of eq. (1.8) is the
 8-neighbour mean of p times Rᵀ; one sweep of a small numba kernel per iteration computes it
 for every free cell inside the bounding box of the free cells, row by row over the runs of
-free cells of each row (everything else is wall and never changes).
+free cells of each row (everything else is wall and never changes). :func:`relax_field`
+keeps the result in that layout (label planes over the box of the free cells), from which
+the pipeline reads the labels and their probabilities without an (H, W, L) copy.
 """
 
 from __future__ import annotations
@@ -24,11 +26,13 @@ from topomap.errors import LabelError
 
 __all__ = [
     "RelaxationResult",
+    "RelaxedField",
     "label_pair_counts",
     "statistics_from_counts",
     "label_statistics",
     "compatibilities",
     "relax",
+    "relax_field",
 ]
 
 # Rows per parallel work item of _relax_step (small batches balance the load).
@@ -211,7 +215,124 @@ class RelaxationResult:
     max_change: float
 
 
+@dataclass(frozen=True)
+class RelaxedField:
+    """Output of :func:`relax_field`: the probabilities in the kernel's layout.
+
+    Attributes
+    ----------
+    planes : (L, h + 2, w + 2) ndarray of float64
+        ``planes[l, 1 + r - r0, 1 + c - c0]`` = p(l) of map cell (r, c) inside the bounding
+        box of the free cells (r0 ≤ r < r0 + h, c0 ≤ c < c0 + w), with a one-cell ring of wall
+        around it. Every cell outside the box is wall with certainty.
+    free : (h + 2, w + 2) ndarray of bool
+        The free cells in the same padded layout.
+    r0, c0 : int
+        Map cell of the box's first row and column.
+    shape : (int, int)
+        The map's (H, W).
+    n_iter : int
+        Iterations done.
+    max_change : float
+        Largest absolute change of any probability in the last iteration done (0 if none).
+    """
+
+    planes: np.ndarray
+    free: np.ndarray
+    r0: int
+    c0: int
+    shape: tuple[int, int]
+    n_iter: int
+    max_change: float
+
+    def argmax(self, k: int) -> np.ndarray:
+        """``(H, W) int16``: on free cells the index of the largest of the first ``k`` labels
+        (the first one on ties, like ``np.argmax``), −1 elsewhere."""
+        out = np.empty(self.shape, dtype=np.int16)
+        _field_argmax(self.planes, self.free, self.r0, self.c0, int(k), out)
+        return out
+
+    def probability(self, labels: np.ndarray) -> np.ndarray:
+        """``(H, W) float64``: p(labels[r, c]) of each cell, 0 where the label is −1."""
+        labels = np.ascontiguousarray(labels)
+        if labels.shape != self.shape:
+            raise ValueError(f"labels must be {self.shape}, got {labels.shape}")
+        if labels.size and (labels.min() < -1 or labels.max() >= self.planes.shape[0]):
+            raise ValueError(f"labels must lie in -1..{self.planes.shape[0] - 1}")
+        out = np.empty(self.shape, dtype=np.float64)
+        _field_probability(self.planes, self.r0, self.c0, labels, out)
+        return out
+
+    def to_result(self) -> RelaxationResult:
+        """The same numbers as :func:`relax` returns them."""
+        return RelaxationResult(self.array(), self.n_iter, self.max_change)
+
+    def array(self) -> np.ndarray:
+        """``(H, W, L) float64``: p of every cell (walls and cells off the box: the wall one-hot)."""
+        h2, w2 = self.free.shape
+        out = np.empty((*self.shape, self.planes.shape[0]), dtype=np.float64)
+        _unpad_planes(self.planes, out, self.r0, self.r0 + h2 - 2, self.c0, self.c0 + w2 - 2)
+        return out
+
+
 @njit(cache=True, parallel=True)
+def _field_argmax(planes, free, r0, c0, k, out):  # pragma: no cover - compiled
+    H, W = out.shape
+    h2, w2 = free.shape
+    for r in prange(H):
+        i = r - r0 + 1
+        for c in range(W):
+            j = c - c0 + 1
+            if not (1 <= i < h2 - 1 and 1 <= j < w2 - 1 and free[i, j]):
+                out[r, c] = -1
+                continue
+            best = 0
+            v = planes[0, i, j]
+            for lab in range(1, k):
+                if planes[lab, i, j] > v:  # the first maximum wins, as in np.argmax
+                    v = planes[lab, i, j]
+                    best = lab
+            out[r, c] = best
+
+
+@njit(cache=True, parallel=True)
+def _field_probability(planes, r0, c0, labels, out):  # pragma: no cover - compiled
+    H, W = out.shape
+    n_labels, h2, w2 = planes.shape
+    for r in prange(H):
+        i = r - r0 + 1
+        for c in range(W):
+            j = c - c0 + 1
+            lab = labels[r, c]
+            if lab < 0:
+                out[r, c] = 0.0
+            elif 1 <= i < h2 - 1 and 1 <= j < w2 - 1:
+                out[r, c] = planes[lab, i, j]
+            else:
+                out[r, c] = 1.0 if lab == n_labels - 1 else 0.0
+
+
+@njit(cache=True, fastmath=True)
+def _max_abs_diff(a, b, n):  # pragma: no cover - compiled
+    # max |a[i] - b[i]| over i < n; four independent maxima (max is exact in any order).
+    v0 = 0.0
+    v1 = 0.0
+    v2 = 0.0
+    v3 = 0.0
+    i = 0
+    while i + 4 <= n:
+        v0 = max(v0, abs(a[i] - b[i]))
+        v1 = max(v1, abs(a[i + 1] - b[i + 1]))
+        v2 = max(v2, abs(a[i + 2] - b[i + 2]))
+        v3 = max(v3, abs(a[i + 3] - b[i + 3]))
+        i += 4
+    while i < n:
+        v0 = max(v0, abs(a[i] - b[i]))
+        i += 1
+    return max(max(v0, v1), max(v2, v3))
+
+
+@njit(cache=True, parallel=True, fastmath=True)
 def _relax_step(src, dst, free, R, rowmax, run_ptr, run_lo, run_hi, rows_per_chunk,
                 max_run):  # pragma: no cover - compiled
     # src, dst: (L, h+2, w+2) label planes padded with the wall one-hot; free: (h+2, w+2).
@@ -221,6 +342,8 @@ def _relax_step(src, dst, free, R, rowmax, run_ptr, run_lo, run_hi, rows_per_chu
     # run_lo[r] <= j < run_hi[r] (runs of free cells, merged across short wall gaps); all
     # other cells are walls, whose value is the same in src and dst, so they are skipped.
     # Rows come in chunks of rows_per_chunk (load balance); scratch is allocated per chunk.
+    # fastmath: all values are finite probabilities; it lets the sums and the division
+    # vectorise (~20 % faster; results move by ~1e-14).
     n_labels, h2, w2 = src.shape
     n_chunks = (h2 - 2 + rows_per_chunk - 1) // rows_per_chunk
     for ch in prange(n_chunks):
@@ -267,12 +390,10 @@ def _relax_step(src, dst, free, R, rowmax, run_ptr, run_lo, run_hi, rows_per_chu
                     b = src[k, i, j0:]
                     d = dst[k, i, j0:]
                     for j in range(n):
-                        old = b[j + 1]
                         t = tot[j]
                         v = new[k, j] / t
-                        v = v if t > 0.0 else old
-                        d[j + 1] = v
-                        m = max(m, abs(v - old))
+                        d[j + 1] = v if t > 0.0 else b[j + 1]
+                    m = max(m, _max_abs_diff(d[1:], b[1:], n))
             rowmax[i] = m
 
 
@@ -348,6 +469,7 @@ def relax(z, free, R, *, n_iter=50, tol=1e-4):
     -------
     RelaxationResult
         ``p`` (H, W, K + 1) float64, ``n_iter`` done, ``max_change`` of the last one.
+        :func:`relax_field` gives the same numbers without the (H, W, K + 1) copy.
 
     Notes
     -----
@@ -355,12 +477,20 @@ def relax(z, free, R, *, n_iter=50, tol=1e-4):
     q_i(l) = (1/8) Σ_j Σ_l′ r(l, l′) p_j(l′) over the 8 neighbours j (eq. 1.8, c_ij = 1/8).
     All cells are updated from the previous iteration's values (synchronous, Jacobi style).
     A label with p = 0 stays 0 (the update is multiplicative). Computation is in float64
-    (float32 was not faster), only on the bounding box of the free cells; about 45 ms per
-    iteration for 2000 x 2300 cells, L = 4, on 2 cores.
+    (float32 was not faster), only on the bounding box of the free cells; about 25 ms per
+    iteration for 2050 x 2314 cells (1.9 M free), L = 4, on 2 cores.
 
     References
     ----------
     Martínez Mozos et al., eqs. (1.7)–(1.10).
+    """
+    return relax_field(z, free, R, n_iter=n_iter, tol=tol).to_result()
+
+
+def relax_field(z, free, R, *, n_iter=50, tol=1e-4) -> RelaxedField:
+    """:func:`relax`, with the result left in the kernel's layout (see :class:`RelaxedField`).
+
+    Parameters and errors are those of :func:`relax`.
     """
     z = np.asarray(z)
     free = np.asarray(free)
@@ -383,35 +513,28 @@ def relax(z, free, R, *, n_iter=50, tol=1e-4):
     if not (tol >= 0):
         raise ValueError(f"tol must be >= 0, got {tol}")
 
-    out = np.empty((H, W, L), dtype=np.float64)
     rows = np.flatnonzero(free.any(axis=1))
-    if rows.size == 0:
-        _unpad_planes(np.zeros((L, 2, 2)), out, 0, 0, 0, 0)  # all wall
-        return RelaxationResult(out, 0, 0.0)
+    if rows.size == 0:  # all wall
+        planes = np.zeros((L, 2, 2))
+        planes[K] = 1.0
+        return RelaxedField(planes, np.zeros((2, 2), np.bool_), 0, 0, (H, W), 0, 0.0)
     cols = np.flatnonzero(free.any(axis=0))
-    r0, r1 = rows[0], rows[-1] + 1
-    c0, c1 = cols[0], cols[-1] + 1
-
-    fbox = free[r0:r1, c0:c1]
-    # Gather the free cells first, then widen (exact): no float64 copy of the whole box.
-    zf = np.asarray(z[r0:r1, c0:c1][fbox], dtype=np.float64)
-    if not np.all(np.isfinite(zf)) or (zf < 0).any():
+    r0, r1 = int(rows[0]), int(rows[-1]) + 1
+    c0, c1 = int(cols[0]), int(cols[-1]) + 1
+    h, w = r1 - r0, c1 - c0
+    if not (z.dtype == np.float32 or z.dtype == np.float64):
+        z = z.astype(np.float64)
+    free = np.ascontiguousarray(free)
+    # src and dst both start as p(0) (walls never change, so the kernel writes free cells only)
+    src = np.empty((L, h + 2, w + 2), dtype=np.float64)
+    dst = np.empty_like(src)
+    free_pad = np.empty((h + 2, w + 2), dtype=np.bool_)
+    status = np.zeros(h + 2, dtype=np.int64)
+    _initial_planes(z, free, r0, c0, src, dst, free_pad, status)
+    if (status == 1).any():
         raise ValueError("z of free cells must be finite and non-negative")
-    sums = zf.sum(axis=1)
-    if (sums <= 0).any():
+    if (status == 2).any():
         raise ValueError("z of a free cell sums to 0")
-
-    h, w = fbox.shape
-    src = np.zeros((L, h + 2, w + 2), dtype=np.float64)
-    src[K] = 1.0
-    zn = zf / sums[:, None]
-    for k in range(K):
-        plane = src[k, 1:-1, 1:-1]
-        plane[fbox] = zn[:, k]
-    src[K, 1:-1, 1:-1][fbox] = 0.0
-    free_pad = np.zeros((h + 2, w + 2), dtype=np.bool_)
-    free_pad[1:-1, 1:-1] = fbox
-    dst = src.copy()
     rowmax = np.zeros(h + 2, dtype=np.float64)
     run_ptr, run_lo, run_hi = _free_runs(free_pad, _MERGE_GAP)
     max_run = int((run_hi - run_lo).max())
@@ -427,5 +550,46 @@ def relax(z, free, R, *, n_iter=50, tol=1e-4):
         change = float(rowmax.max())
         if change < tol:
             break
-    _unpad_planes(src, out, r0, r1, c0, c1)
-    return RelaxationResult(out, done, change)
+    return RelaxedField(src, free_pad, r0, c0, (H, W), done, change)
+
+
+@njit(cache=True, parallel=True)
+def _initial_planes(z, free, r0, c0, src, dst, free_pad, status):  # pragma: no cover - compiled
+    # p(0) into both padded plane stacks: z renormalised with p(wall) = 0 on free cells, the
+    # wall one-hot elsewhere; status[i] = 1 if a free cell of padded row i has a negative or
+    # non-finite z, 2 if its z sums to 0. One parallel pass (numpy's gather, zero fill and
+    # copy took ~1 s on a 2050 x 2314 map).
+    n_labels, h2, w2 = src.shape
+    K = n_labels - 1
+    for i in prange(h2):
+        for k in range(n_labels):
+            v = 1.0 if k == K else 0.0
+            for j in range(w2):
+                src[k, i, j] = v
+                dst[k, i, j] = v
+        for j in range(w2):
+            free_pad[i, j] = False
+        if i == 0 or i == h2 - 1:
+            continue
+        r = r0 + i - 1
+        for j in range(1, w2 - 1):
+            c = c0 + j - 1
+            if not free[r, c]:
+                continue
+            free_pad[i, j] = True
+            tot = 0.0
+            for k in range(K):
+                v = np.float64(z[r, c, k])
+                if not (v >= 0.0 and v < np.inf):
+                    status[i] = 1
+                tot += v
+            if not (tot > 0.0):
+                if status[i] == 0:
+                    status[i] = 2
+                continue
+            for k in range(K):
+                v = np.float64(z[r, c, k]) / tot
+                src[k, i, j] = v
+                dst[k, i, j] = v
+            src[K, i, j] = 0.0
+            dst[K, i, j] = 0.0

@@ -119,6 +119,41 @@ def overlay_scale(shape, *, target_px=1000, max_scale=8) -> int:
     return int(max(1, min(max_scale, math.ceil(target_px / max(longest, 1)))))
 
 
+def _overlay_base(state, lab, ids, tints, alpha, s) -> np.ndarray:
+    """(H s, W s, 3) uint8: the map in grey, free cells tinted by class, region borders dark.
+
+    Every cell's colour depends only on its state and label, so it is one look-up in a small
+    table (on the 2050 x 2314 benchmark map 0.35 s of float arithmetic per cell became ~0.05 s).
+    A border is one dark pixel line on the cell edge where the region id changes between two
+    regions: the first pixel row (column) of the lower (right) cell of the pair.
+    """
+    H, W = lab.shape
+    n = tints.shape[0]
+    grey = np.full(3, _STATE_GREY[UNKNOWN], np.float64)
+    grey[FREE] = _STATE_GREY[FREE]
+    grey[OCCUPIED] = _STATE_GREY[OCCUPIED]
+    # table[state, 1 + label]: column 0 is "not free" (the grey), then one tint per class
+    table = np.repeat(grey[:, None, None], n + 1, axis=1).repeat(3, axis=2)
+    table[:, 1:] = (1 - alpha) * table[:, 1:] + alpha * tints[None, :, :].astype(np.float64)
+    table = np.rint(table).astype(np.uint8)
+    code = np.clip(state, 0, 2).astype(np.intp) * (n + 1) + (lab.astype(np.intp) + 1)
+    img = table.reshape(-1, 3)[code]
+    dv = (ids[1:, :] != ids[:-1, :]) & (ids[1:, :] > 0) & (ids[:-1, :] > 0)
+    dh = (ids[:, 1:] != ids[:, :-1]) & (ids[:, 1:] > 0) & (ids[:, :-1] > 0)
+    if s > 1:
+        img = np.repeat(np.repeat(img, s, axis=0), s, axis=1)
+        edge = np.zeros((H, s, W, s), bool)
+        edge[1:, 0, :, :] = dv[:, :, None]
+        edge[:, :, 1:, 0] |= dh[:, None, :]
+        edge = edge.reshape(H * s, W * s)
+    else:
+        edge = np.zeros((H, W), bool)
+        edge[1:, :] = dv
+        edge[:, 1:] |= dh
+    img[edge] = (60, 60, 60)
+    return img
+
+
 def render_overlay(state, labels, regions, G, *, colours: Sequence, to_cell: Callable,
                    classes: Sequence[str] | None = None, door_class="doorway",
                    legend=True, alpha=0.45, target_px=1000,
@@ -173,24 +208,7 @@ def render_overlay(state, labels, regions, G, *, colours: Sequence, to_cell: Cal
     H, W = lab.shape
     s = overlay_scale(lab.shape, target_px=target_px, max_scale=max_scale)
 
-    grey = np.full(st.shape, _STATE_GREY[UNKNOWN], np.float64)
-    grey[st == FREE] = _STATE_GREY[FREE]
-    grey[st == OCCUPIED] = _STATE_GREY[OCCUPIED]
-    rgb = np.repeat(grey[..., None], 3, axis=2)
-    free = lab >= 0
-    a = float(alpha)
-    rgb[free] = (1 - a) * rgb[free] + a * tints[lab[free]].astype(np.float64)
-    img = np.rint(rgb).astype(np.uint8)
-    img = np.repeat(np.repeat(img, s, axis=0), s, axis=1)
-
-    # Region borders: one dark pixel line on the cell edge where the id changes.
-    up = np.repeat(np.repeat(ids, s, axis=0), s, axis=1)
-    edge = np.zeros(up.shape, bool)
-    dv = (up[1:, :] != up[:-1, :]) & (up[1:, :] > 0) & (up[:-1, :] > 0)
-    dh = (up[:, 1:] != up[:, :-1]) & (up[:, 1:] > 0) & (up[:, :-1] > 0)
-    edge[1:, :] |= dv
-    edge[:, 1:] |= dh
-    img[edge] = (60, 60, 60)
+    img = _overlay_base(st, lab, ids, tints, float(alpha), s)
 
     out = Image.fromarray(img, mode="RGB")
     draw = ImageDraw.Draw(out)
