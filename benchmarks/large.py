@@ -64,16 +64,21 @@ def main() -> None:
         yaml_path = make_map(folder)
         info = subprocess.run([str(exe), "info", str(yaml_path), "--json"], capture_output=True, text=True, check=True)
         print("# " + " ".join(line.strip() for line in info.stdout.splitlines() if "n_free" in line))
-        times = []
+        times, cpus = [], []
         for i in range(args.runs):
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            busy = load()  # before the run: what the neighbours were doing
             t = time.perf_counter()
             subprocess.run([str(exe), "build", str(yaml_path), "-o", str(folder / "g.graphml"), "--overwrite",
                             "--overlay", str(folder / "o.png"), "-q"], check=True, cwd=ROOT)
             times.append(time.perf_counter() - t)
-            print(f"run {i + 1}: {times[-1]:.2f} s", flush=True)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+            print(f"run {i + 1}: {times[-1]:.2f} s wall, {cpus[-1]:.1f} s CPU (before it: {busy})", flush=True)
     peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     print(f"build of the {W} × {H} map: median {statistics.median(times):.2f} s over {args.runs} runs "
-          f"(whole process, incl. start-up and writing graph + overlay); peak RSS {peak_mb:.0f} MB")
+          f"(whole process, incl. start-up and writing graph + overlay), median CPU "
+          f"{statistics.median(cpus):.1f} s (user + system, both threads); peak RSS {peak_mb:.0f} MB")
     print(f"# {load()}")
 
 

@@ -324,8 +324,10 @@ def _cast_rays(clearances, beam_grid, starts, start_bin, step_word, jump_word, e
 
 
 @njit(cache=True, parallel=True)
-def _quadrant_clearance(padded, sx, sy, bins_per_cell, eps, out):
+def _quadrant_clearance_kernel(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val):
     """Square clearance towards one quadrant, in whole bins (uint8, 255 = blocking).
+
+    ``nxt``, ``cen``, ``val``: (Hp, Wp) int32 scratch (overwritten).
 
     For the free cell (r, c): the distance between its closed square and the nearest
     blocking square (r', c') with ``sx (c' − c) >= 0`` and ``sy (r' − r) >= 0``, i.e. the
@@ -344,7 +346,6 @@ def _quadrant_clearance(padded, sx, sy, bins_per_cell, eps, out):
     """
     hp, wp = padded.shape
     far = wp + 1
-    nxt = np.empty((hp, wp), np.int32)
     for r in prange(hp):
         d = far
         for i in range(wp):
@@ -360,8 +361,6 @@ def _quadrant_clearance(padded, sx, sy, bins_per_cell, eps, out):
     # Columns in blocks, rows outer: every access runs along a row. Each column has its
     # deque in the slots [bot[c] .. top[c]] of cen[:, c] / val[:, c].
     n_blocks = (wp + _QC_BLOCK - 1) // _QC_BLOCK
-    cen = np.empty((hp, wp), np.int32)
-    val = np.empty((hp, wp), np.int32)
     for bi in prange(n_blocks):
         c0 = bi * _QC_BLOCK
         c1 = min(wp, c0 + _QC_BLOCK)
@@ -418,6 +417,14 @@ def _quadrant_clearance(padded, sx, sy, bins_per_cell, eps, out):
                 top[q] = t0
 
 
+def _quadrant_clearance(padded, sx, sy, bins_per_cell, eps, out, work=None):
+    """:func:`_quadrant_clearance_kernel` into ``out``; ``work`` = three (Hp, Wp) int32 scratch
+    arrays, reused across calls (allocating 3 x 19 MB per grid cost ~20 ms on a 2050 x 2314 map)."""
+    if work is None:
+        work = tuple(np.empty(padded.shape, np.int32) for _ in range(3))
+    _quadrant_clearance_kernel(padded, sx, sy, bins_per_cell, eps, out, *work)
+
+
 class _Prepared:
     """Everything computed once per call: padded clearance grid, templates, word tables."""
 
@@ -450,8 +457,10 @@ class _Prepared:
         # pass exact grid corners, where the tie rule makes them touch side cells behind.
         quads = ((1, 1), (1, -1), (-1, 1), (-1, -1))
         grids = np.empty((len(quads) + 1, hp, wp), dtype=np.uint8)
+        work = tuple(np.empty((hp, wp), np.int32) for _ in range(3))
         for g, (qx, qy) in enumerate(quads):
-            _quadrant_clearance(padded, qx, qy, S, _CLEARANCE_EPS, grids[g])
+            _quadrant_clearance(padded, qx, qy, S, _CLEARANCE_EPS, grids[g], work)
+        del work
         np.minimum.reduce(grids[:len(quads)], out=grids[len(quads)])
         self.clearances = grids.reshape(len(quads) + 1, hp * wp)
         self.beam_grid = np.where(_diagonal_beams(n_beams), len(quads),
