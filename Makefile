@@ -6,6 +6,7 @@ STAMP   := $(VENV)/.installed
 TSTAMP  := $(VENV)/.installed-test
 DEMO    := demo
 MAP     := maps/synth_000.yaml
+TRAIN   := build/train/.done
 
 .PHONY: demo test test-nojit bench model maps clean
 
@@ -35,7 +36,7 @@ test-nojit: $(TSTAMP)
 
 # Long: speed (ray casting, features, training, the largest map), accuracy on the shared
 # benchmark maps (leave-one-map-out, segmentation, HMM) and 10,000 property examples per loader.
-bench: $(TSTAMP)
+bench: $(TSTAMP) $(TRAIN)
 	$(BIN)/python benchmarks/raycast.py
 	$(BIN)/python benchmarks/features.py
 	$(BIN)/python benchmarks/training.py
@@ -43,14 +44,22 @@ bench: $(TSTAMP)
 	$(BIN)/python benchmarks/segmentation.py
 	$(BIN)/python benchmarks/real_rates.py topomap/data/default_model.json
 	$(BIN)/python benchmarks/loo.py --save-models build/loo
+	$(BIN)/python benchmarks/loo.py --extra '$(dir $(TRAIN))*_labels.png'
 	$(BIN)/python benchmarks/hmm.py --models build/loo
 	$(BIN)/python benchmarks/hmm.py --model default
 	$(BIN)/python benchmarks/properties.py
+
+# The 96 synthetic buildings of the default model (also extra training maps in make bench).
+$(TRAIN): $(STAMP) topomap/synth.py
+	rm -rf $(dir $@)
+	$(BIN)/topomap synth -o $(dir $@) --count 96 --seed 2026
+	touch $@
 
 # The shipped default model: synthetic buildings only, reproducible from the seed.
 model: $(STAMP)
 	rm -rf build/train
 	$(BIN)/topomap synth -o build/train --count 96 --seed 2026
+	touch $(TRAIN)
 	$(BIN)/topomap train build/train/*_labels.png -o topomap/data/default_model.json --overwrite \
 		--set training.n_samples=150000 --set training.noise_std_m=0.03 \
 		--set training.sampling=equal --set boosting.order_rate=samples

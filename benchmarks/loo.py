@@ -6,6 +6,11 @@ mean, and the summed confusion matrix. Issue target: mean >= 90 % (the paper: 86
 moving to an unseen building).
 
     python benchmarks/loo.py [--samples N] [--rounds T] [--maps a,b]
+    python benchmarks/loo.py --extra 'build/train/*_labels.png'   # + the 96 synthetic buildings
+
+With ``--extra`` every fold also trains on the given labelled maps (``make bench`` passes the
+96 synthetic buildings of the default model, ``make build/train/.done``); the held-out map
+stays unseen either way.
 """
 
 from __future__ import annotations
