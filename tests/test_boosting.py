@@ -442,3 +442,17 @@ def test_score_blocks_and_sparse_columns_match_naive_exactly(n):
                         theta2, rng.normal(size=t))
     x = rng.normal(size=(n, 8)).astype(np.float32)
     np.testing.assert_array_equal(boost.score(x), naive_score(x, boost))
+
+
+def test_expit_is_bit_for_bit_scipys():
+    from scipy.special import expit as scipy_expit
+
+    from topomap.boosting import expit
+
+    rng = np.random.default_rng(0)
+    x = np.concatenate([rng.normal(0, 5, 200_000), rng.uniform(-800, 800, 50_000), rng.normal(0, 1e-3, 50_000),
+                        [0.0, -0.0, 1e-300, -1e-300, 709.0, -709.0, 745.0, -745.0, 1e4, -1e4, np.inf, -np.inf]])
+    got = expit(x)
+    assert got.dtype == np.float64
+    assert np.array_equal(got, scipy_expit(x))
+    assert np.array_equal(expit(x[::3]), scipy_expit(x[::3]))  # strided input (a column of scores)

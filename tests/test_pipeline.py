@@ -107,6 +107,26 @@ def test_relaxation_and_correction_agree_with_truth_more(built, building_dir):
     assert final > 0.7
 
 
+def test_a_default_build_imports_neither_scipy_special_nor_ndimage(tiny_model_path, building_dir, tmp_path):
+    # scipy.special + scipy.ndimage cost ~0.35 s at every start of a build process; only
+    # --doors-as-edges (nearest node of a doorway cell) may need ndimage. (numba itself
+    # imports scipy.linalg's BLAS.)
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from topomap.cli import main\n"
+        f"rc = main(['build', {str(building_dir / 'synth_000.yaml')!r}, '--model', {str(tiny_model_path)!r},"
+        f" '-o', {str(tmp_path / 'g.json')!r}, '--overlay', {str(tmp_path / 'o.png')!r}, '-q'])\n"
+        "assert rc == 0, rc\n"
+        "print(sorted(m for m in sys.modules if m.startswith(('scipy.special', 'scipy.ndimage'))))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
 def test_build_is_deterministic_across_threads(tiny_model_path, building_dir, tmp_path, capsys):
     import numba
 

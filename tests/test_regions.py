@@ -294,3 +294,17 @@ def test_correction_matches_recomputing_regions_every_pass(seed):
         out = correct(lab, **kw)
         assert out.dtype == np.int64
         np.testing.assert_array_equal(out, expect)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_label_mask_equals_scipy_label_with_eight_connectivity(seed):
+    from scipy import ndimage
+
+    from topomap.regions import label_mask
+
+    rng = np.random.default_rng(seed)
+    mask = rng.random(tuple(rng.integers(1, 30, size=2))) < rng.uniform(0.2, 0.8)
+    ids, n = label_mask(mask)
+    want, n_want = ndimage.label(mask, structure=np.ones((3, 3), bool))
+    assert ids.dtype == np.int32 and n == n_want
+    assert np.array_equal(ids, want)  # same numbering: raster order of first cells

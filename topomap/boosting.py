@@ -46,7 +46,6 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 from numba import njit, prange
-from scipy.special import expit
 
 from topomap.errors import ConfigError, LabelError, ModelError
 
@@ -757,6 +756,22 @@ def fit_adaboost(X, y, *, n_rounds=200, weak=WEAK_KINDS, order=None, sample_mask
 # --------------------------------------------------------------------------------------------
 # decision list
 # --------------------------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def _expit(x, out):  # pragma: no cover - compiled
+    for i in range(x.shape[0]):
+        out[i] = 1.0 / (1.0 + math.exp(-x[i]))
+
+
+def expit(x) -> np.ndarray:
+    """1 / (1 + e^−x), float64, any shape: scipy.special.expit's formula with the same libm exp,
+    bit for bit equal to it (tested), without importing scipy.special at every start (~0.12 s)."""
+    x = np.asarray(x, dtype=np.float64)
+    flat = np.ascontiguousarray(x).reshape(-1)
+    out = np.empty_like(flat)
+    _expit(flat, out)
+    return out.reshape(x.shape)
 
 
 def confidences(scores) -> np.ndarray:

@@ -255,7 +255,7 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
     ConfigError
         A setting is out of range.
     """
-    from scipy import ndimage
+    from topomap.regions import label_mask
 
     blk = _check_blocking(blocking)
     _check_settings(resolution, min_width_m, max_width_m, max_depth_m, open_margin_m, min_jamb_m,
@@ -272,15 +272,14 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
     old_door = np.zeros_like(door)
     if labels is not None and door_label is not None:
         old_door = lab == int(door_label)
-    eight = np.ones((3, 3), dtype=bool)
     min_cells = float(min_side_area_m2) / float(resolution) ** 2
     # Dropping a band merges the spaces it separated, which can change the verdict on
     # others: repeat until no band is dropped.
     for _ in range(100):
-        space, _n = ndimage.label(~blk & ~door & ~old_door, structure=eight)
+        space, _n = label_mask(~blk & ~door & ~old_door)
         big = np.bincount(space.ravel()) >= min_cells
         big[0] = False
-        bands, nb = ndimage.label(door, structure=eight)
+        bands, nb = label_mask(door)
         keep = _bands_to_keep(bands, nb, space, big)
         if keep[1:].all():
             break

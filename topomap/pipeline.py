@@ -177,8 +177,6 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
 def node_segments(ids: np.ndarray, graph) -> np.ndarray:
     """Region ids → node ids per cell: cells of regions that are no node (doorways turned
     into edges) take the id of the nearest cell of a region that is one."""
-    from scipy import ndimage
-
     n = int(ids.max())
     is_node = np.zeros(n + 1, dtype=bool)
     is_node[[int(v) for v in graph.nodes if 0 < int(v) <= n]] = True
@@ -198,6 +196,8 @@ def node_segments(ids: np.ndarray, graph) -> np.ndarray:
     sub_keep = keep[R0:R1, C0:C1]
     if not sub_keep.any():
         sub_keep, (R0, R1, C0, C1) = keep, (0, ids.shape[0], 0, ids.shape[1])
+    from scipy import ndimage  # here: a build without doors as edges never imports scipy
+
     _, (ri, ci) = ndimage.distance_transform_edt(~sub_keep, return_indices=True)
     out = ids.copy()
     sub = out[R0:R1, C0:C1]

@@ -32,7 +32,7 @@ from numba import njit
 
 from topomap.errors import ConfigError, LabelError
 
-__all__ = ["Regions", "find_regions", "correct_labels"]
+__all__ = ["Regions", "find_regions", "correct_labels", "label_mask"]
 
 logger = logging.getLogger(__name__)
 
@@ -148,6 +148,15 @@ def _label_components(labels):
                 comp[root] = n
             ids[r, c] = comp[root]
     return ids, n, first[:n].copy()
+
+
+def label_mask(mask) -> tuple[np.ndarray, int]:
+    """8-connected components of a bool mask: ``(ids (H, W) int32, n)``, ids 1..n in raster order
+    of their first cells, 0 off the mask (the numbering of ``scipy.ndimage.label`` with a 3 x 3
+    structure)."""
+    mask = np.asarray(mask, dtype=np.bool_)
+    ids, n, _first = _label_components(np.where(mask, np.int8(0), np.int8(-1)))
+    return ids, int(n)
 
 
 def _check_labels(labels, name="labels") -> np.ndarray:
