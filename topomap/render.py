@@ -142,15 +142,10 @@ def _overlay_base(state, lab, ids, tints, alpha, s) -> np.ndarray:
     dh = (ids[:, 1:] != ids[:, :-1]) & (ids[:, 1:] > 0) & (ids[:, :-1] > 0)
     if s > 1:
         img = np.repeat(np.repeat(img, s, axis=0), s, axis=1)
-        edge = np.zeros((H, s, W, s), bool)
-        edge[1:, 0, :, :] = dv[:, :, None]
-        edge[:, :, 1:, 0] |= dh[:, None, :]
-        edge = edge.reshape(H * s, W * s)
-    else:
-        edge = np.zeros((H, W), bool)
-        edge[1:, :] = dv
-        edge[:, 1:] |= dh
-    img[edge] = (60, 60, 60)
+    edge = np.zeros((H, s, W, s), bool)  # [cell row, pixel row in it, cell column, pixel column]
+    edge[1:, 0, :, :] = dv[:, :, None]
+    edge[:, :, 1:, 0] |= dh[:, None, :]
+    img[edge.reshape(H * s, W * s)] = (60, 60, 60)
     return img
 
 
