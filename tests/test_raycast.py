@@ -110,7 +110,9 @@ def test_quadrant_clearance_equals_brute_force(seed, size, density):
     blocked = np.argwhere(padded)
     for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
         got = np.empty(padded.shape, dtype=np.uint8)
-        _quadrant_clearance(padded, sx, sy, 4.0, 1e-4, got)
+        # scratch full of junk (it is reused across quadrants): the kernel must overwrite it
+        work = [rng.integers(-1000, 1000, padded.shape).astype(np.int32) for _ in range(3)]
+        _quadrant_clearance(padded, sx, sy, 4.0, 1e-4, got, *work)
         for r, c in np.ndindex(*padded.shape):
             if padded[r, c]:
                 assert got[r, c] == 255

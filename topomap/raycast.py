@@ -324,10 +324,11 @@ def _cast_rays(clearances, beam_grid, starts, start_bin, step_word, jump_word, e
 
 
 @njit(cache=True, parallel=True)
-def _quadrant_clearance_kernel(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val):
+def _quadrant_clearance(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val):
     """Square clearance towards one quadrant, in whole bins (uint8, 255 = blocking).
 
-    ``nxt``, ``cen``, ``val``: (Hp, Wp) int32 scratch (overwritten).
+    ``nxt``, ``cen``, ``val``: (Hp, Wp) int32 scratch, overwritten (the caller reuses them
+    across the four quadrants: allocating 3 x 19 MB per grid cost ~20 ms on a 2050 x 2314 map).
 
     For the free cell (r, c): the distance between its closed square and the nearest
     blocking square (r', c') with ``sx (c' − c) >= 0`` and ``sy (r' − r) >= 0``, i.e. the
@@ -417,14 +418,6 @@ def _quadrant_clearance_kernel(padded, sx, sy, bins_per_cell, eps, out, nxt, cen
                 top[q] = t0
 
 
-def _quadrant_clearance(padded, sx, sy, bins_per_cell, eps, out, work=None):
-    """:func:`_quadrant_clearance_kernel` into ``out``; ``work`` = three (Hp, Wp) int32 scratch
-    arrays, reused across calls (allocating 3 x 19 MB per grid cost ~20 ms on a 2050 x 2314 map)."""
-    if work is None:
-        work = tuple(np.empty(padded.shape, np.int32) for _ in range(3))
-    _quadrant_clearance_kernel(padded, sx, sy, bins_per_cell, eps, out, *work)
-
-
 class _Prepared:
     """Everything computed once per call: padded clearance grid, templates, word tables."""
 
@@ -459,7 +452,7 @@ class _Prepared:
         grids = np.empty((len(quads) + 1, hp, wp), dtype=np.uint8)
         work = tuple(np.empty((hp, wp), np.int32) for _ in range(3))
         for g, (qx, qy) in enumerate(quads):
-            _quadrant_clearance(padded, qx, qy, S, _CLEARANCE_EPS, grids[g], work)
+            _quadrant_clearance(padded, qx, qy, S, _CLEARANCE_EPS, grids[g], *work)
         del work
         np.minimum.reduce(grids[:len(quads)], out=grids[len(quads)])
         self.clearances = grids.reshape(len(quads) + 1, hp * wp)
