@@ -233,6 +233,22 @@ def test_iter_scan_blocks_equals_cast_scans():
     np.testing.assert_array_equal(noisy_blocks, noisy)
 
 
+def test_iter_scan_blocks_reuse_one_buffer():
+    rng = np.random.default_rng(4)
+    blocking = rng.random((30, 25)) < 0.25
+    rows, cols = _free_cells(blocking)
+    kw = dict(resolution=0.05, n_beams=37, max_range=5.0)
+    full = cast_scans(blocking, rows, cols, noise_std=0.01, rng=5, **kw)
+    copies, buffers = [], set()
+    for start, b in iter_scan_blocks(blocking, rows, cols, block_size=7, noise_std=0.01, rng=5, reuse=True, **kw):
+        np.testing.assert_array_equal(b, full[start:start + len(b)])  # valid when handed out
+        buffers.add(b.__array_interface__["data"][0])
+        copies.append(b.copy())
+    assert len(buffers) == 1  # one buffer for every block, the last (short) one included
+    assert rows.size % 7 != 0
+    np.testing.assert_array_equal(np.concatenate(copies), full)
+
+
 def test_inputs_not_mutated_and_empty():
     blocking = np.zeros((4, 4), bool)
     blocking[0, 0] = True

@@ -87,6 +87,7 @@ def iter_feature_blocks(blocking: np.ndarray, rows: np.ndarray, cols: np.ndarray
     for start, ranges in iter_scan_blocks(
         blocking, rows, cols, resolution=resolution, n_beams=config.scan.n_beams,
         max_range=config.scan.max_range_m, block_size=config.scan.block_size, noise_std=noise_std, rng=rng,
+        reuse=True,  # each block's ranges become features before the next block is cast
     ):
         yield start, compute_features(ranges, spec=spec)
 

@@ -607,7 +607,7 @@ def _add_noise(ranges, noise_std, max_range, gen):
 
 
 def iter_scan_blocks(blocking, rows, cols, *, resolution, n_beams=360, max_range=30.0,
-                     block_size=16384, noise_std=0.0, rng=None
+                     block_size=16384, noise_std=0.0, rng=None, reuse=False
                      ) -> Iterator[tuple[int, np.ndarray]]:
     """Simulated scans from many cells, one block of cells at a time.
 
@@ -634,13 +634,19 @@ def iter_scan_blocks(blocking, rows, cols, *, resolution, n_beams=360, max_range
     rng : numpy.random.Generator or int or None, optional
         Source of the noise (a seed gives reproducible noise). Drawn block after block,
         so the concatenated blocks equal :func:`cast_scans` with the same seed.
+    reuse : bool, optional
+        Write every block into the same buffer (a block is then valid only until the next
+        one is asked for). Saves the operating system mapping and zeroing a fresh
+        ``block_size × n_beams`` array per block (~47 MB at the defaults; ~1 s of system
+        time over a 2050 × 2314 map).
 
     Yields
     ------
     start : int
         Index into ``rows``/``cols`` of the block's first cell.
     ranges : (n, n_beams) ndarray of float64
-        Ranges in metres of cells ``start … start + n − 1`` (a new array per block).
+        Ranges in metres of cells ``start … start + n − 1`` (a new array per block, unless
+        ``reuse``).
 
     Raises
     ------
@@ -658,19 +664,23 @@ def iter_scan_blocks(blocking, rows, cols, *, resolution, n_beams=360, max_range
         raise ConfigError(f"raycast: block_size must be an integer >= 1, got {block_size!r}")
     gen = _make_rng(rng) if noise_std > 0.0 else None
     return _iter_blocks(blocking, rows, cols, resolution, n_beams, max_range, int(block_size),
-                        noise_std, gen)
+                        noise_std, gen, bool(reuse))
 
 
 def _iter_blocks(blocking, rows, cols, resolution, n_beams, max_range, block_size, noise_std,
-                 gen):
+                 gen, reuse):
     # A generator body: validation above runs eagerly, the work here lazily.
     n = rows.shape[0]
     if n == 0:
         return
     prep = _Prepared(blocking, resolution, n_beams, max_range)
+    buffer = np.empty((min(block_size, n), n_beams), dtype=np.float64) if reuse else None
     for start in range(0, n, block_size):
         stop = min(start + block_size, n)
-        out = np.empty((stop - start, n_beams), dtype=np.float64)
+        if buffer is None:
+            out = np.empty((stop - start, n_beams), dtype=np.float64)
+        else:
+            out = buffer[:stop - start]
         prep.cast(rows[start:stop], cols[start:stop], out)
         if gen is not None:
             _add_noise(out, noise_std, max_range, gen)
