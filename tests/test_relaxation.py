@@ -248,6 +248,44 @@ def test_free_runs_split_and_merge():
     assert list(zip(lo.tolist(), hi.tolist())) == [(1, 3), (4, 6), (15, 16), (19, 20), (0, 20)]
 
 
+def _free_runs_reference(free, merge_gap):
+    """Row by row in Python: runs [lo, hi), a run joins the one before it in its row when the
+    wall gap between them is shorter than merge_gap."""
+    ptr, lo, hi = [0], [], []
+    for row in free:
+        runs = []
+        j = 0
+        while j < row.size:
+            if row[j]:
+                a = j
+                while j < row.size and row[j]:
+                    j += 1
+                if runs and a - runs[-1][1] < merge_gap:
+                    runs[-1][1] = j
+                else:
+                    runs.append([a, j])
+            else:
+                j += 1
+        lo += [a for a, _ in runs]
+        hi += [b for _, b in runs]
+        ptr.append(len(lo))
+    return ptr, lo, hi
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_free_runs_match_reference(seed):
+    from topomap.relaxation import _free_runs
+
+    rng = np.random.default_rng(90 + seed)
+    free = rng.random((15, 40)) < [0.2, 0.5, 0.8, 0.95][seed]
+    free[3] = False  # an empty row
+    free[4] = True   # a full row
+    for gap in (1, 2, 4, 8, 50):
+        ptr, lo, hi = _free_runs(free, gap)
+        assert (ptr.tolist(), lo.tolist(), hi.tolist()) == _free_runs_reference(free, gap)
+        assert ptr.dtype == lo.dtype == hi.dtype == np.int64
+
+
 @pytest.mark.parametrize("seed", range(3))
 def test_rows_with_many_runs_and_wall_gaps_match_naive(seed):
     # Rows broken into runs by wall gaps of every length, shorter and longer than the gap

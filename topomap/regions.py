@@ -371,6 +371,20 @@ def _best_neighbour(reg) -> np.ndarray:
     return best
 
 
+@njit(cache=True)
+def _paint(ids, current, label):  # pragma: no cover - compiled
+    # out[c] = label[current[ids[c]] - 1], -1 where current[ids[c]] == 0 (ids 0: no region):
+    # the corrected label of every cell in one pass (two numpy gathers through an int64
+    # temporary took ~3x longer).
+    out = np.empty(ids.shape, dtype=np.int64)
+    flat = ids.ravel()
+    o = out.ravel()
+    for c in range(flat.size):
+        v = current[flat[c]]
+        o[c] = label[v - 1] if v > 0 else -1
+    return out
+
+
 def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
                    min_door_area_m2=0.1, max_door_area_m2=None, max_enclosed_area_m2=0.0,
                    door_class="doorway", max_passes=100) -> np.ndarray:
@@ -461,8 +475,7 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
     current = np.arange(n + 1, dtype=np.int64)
 
     def paint():
-        lut = np.concatenate([[-1], reg.label])
-        return lut[current[ids]]
+        return _paint(ids, current, reg.label)
 
     for _ in range(int(max_passes)):
         if reg.n == 0:

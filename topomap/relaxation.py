@@ -406,26 +406,44 @@ def _free_runs(free_pad, merge_gap):
     run, rows in order.
     """
     h2, w2 = free_pad.shape
-    f = free_pad.view(np.int8)
-    edges = np.diff(f, axis=1, prepend=0, append=0)
-    r_start, c_start = np.nonzero(edges == 1)
-    r_stop, c_stop = np.nonzero(edges == -1)  # same rows, same order: runs alternate
-    if r_start.size:
-        # Drop the boundary between two runs of one row when the wall gap is short.
-        keep = np.ones(r_start.size, dtype=bool)
-        same_row = r_start[1:] == r_start[:-1]
-        short = (c_start[1:] - c_stop[:-1]) < merge_gap
-        join = same_row & short
-        keep[1:] = ~join
-        lo = c_start[keep]
-        last = np.r_[~join, True]  # a run ends a merged group unless joined to the next
-        hi = c_stop[last]
-        rows = r_start[keep]
-    else:
-        lo = hi = rows = np.zeros(0, dtype=np.int64)
+    counts = np.zeros(h2, dtype=np.int64)
+    _row_runs(free_pad, int(merge_gap), counts, counts, counts, False)
     run_ptr = np.zeros(h2 + 1, dtype=np.int64)
-    np.cumsum(np.bincount(rows, minlength=h2), out=run_ptr[1:])
-    return run_ptr, lo.astype(np.int64), hi.astype(np.int64)
+    np.cumsum(counts, out=run_ptr[1:])
+    lo = np.empty(int(run_ptr[-1]), dtype=np.int64)
+    hi = np.empty_like(lo)
+    _row_runs(free_pad, int(merge_gap), run_ptr, lo, hi, True)
+    return run_ptr, lo, hi
+
+
+@njit(cache=True, parallel=True)
+def _row_runs(free, merge_gap, ptr, lo, hi, fill):  # pragma: no cover - compiled
+    # fill False: ptr[i] = number of merged runs of row i. fill True: ptr is the CSR row
+    # pointer (h2 + 1) and the runs of row i go to lo/hi[ptr[i] ...].
+    h2, w2 = free.shape
+    for i in prange(h2):
+        n = 0
+        at = ptr[i] if fill else 0
+        j = 0
+        last_hi = -merge_gap - 1
+        while j < w2:
+            if not free[i, j]:
+                j += 1
+                continue
+            a = j
+            while j < w2 and free[i, j]:
+                j += 1
+            if n > 0 and a - last_hi < merge_gap:
+                if fill:
+                    hi[at + n - 1] = j  # joins the run before it across a short wall gap
+            else:
+                if fill:
+                    lo[at + n] = a
+                    hi[at + n] = j
+                n += 1
+            last_hi = j
+        if not fill:
+            ptr[i] = n
 
 
 @njit(cache=True, parallel=True)
