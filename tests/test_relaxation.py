@@ -306,3 +306,20 @@ def test_rows_with_many_runs_and_wall_gaps_match_naive(seed):
     res = relax(z, free, R, n_iter=3, tol=0.0)
     np.testing.assert_allclose(res.p, expect, rtol=1e-12, atol=1e-12)
     assert np.all(res.p[~free][:, K] == 1.0)
+
+
+def test_wall_neighbours_count_the_eight_neighbours():
+    from scipy import ndimage
+
+    from topomap.relaxation import _wall_neighbours
+
+    rng = np.random.default_rng(11)
+    free = rng.random((9, 13)) < 0.6
+    free[0, :] = free[-1, :] = free[:, 0] = free[:, -1] = False  # the padding ring
+    out = np.full(free.shape, 99, np.uint8)
+    _wall_neighbours(free, out)
+    kernel = np.ones((3, 3), int)
+    kernel[1, 1] = 0
+    expect = ndimage.convolve((~free).astype(int), kernel, mode="constant")
+    np.testing.assert_array_equal(out[1:-1, 1:-1], expect[1:-1, 1:-1])
+    assert (out[0] == 99).all() and (out[:, 0] == 99).all()  # the ring is not written

@@ -333,7 +333,7 @@ def _max_abs_diff(a, b, n):  # pragma: no cover - compiled
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def _relax_step(src, dst, free, R, rowmax, run_ptr, run_lo, run_hi, rows_per_chunk,
+def _relax_step(src, dst, free, n_wall, R, rowmax, run_ptr, run_lo, run_hi, rows_per_chunk,
                 max_run):  # pragma: no cover - compiled
     # src, dst: (L, h+2, w+2) label planes padded with the wall one-hot; free: (h+2, w+2).
     # Planar layout so that every inner loop runs along a row and vectorises (measured
@@ -341,14 +341,19 @@ def _relax_step(src, dst, free, R, rowmax, run_ptr, run_lo, run_hi, rows_per_chu
     # Row i is swept only over its runs r = run_ptr[i] .. run_ptr[i+1] - 1, padded columns
     # run_lo[r] <= j < run_hi[r] (runs of free cells, merged across short wall gaps); all
     # other cells are walls, whose value is the same in src and dst, so they are skipped.
+    # The wall plane (the last) never changes: 1 on walls, and 0 on free cells, where
+    # p(wall) (1 + q(wall)) stays 0. So it is neither swept nor written, and its neighbour
+    # sum is the cell's count of wall neighbours, n_wall (the same value the sum of eight
+    # 0.0s and 1.0s gives, added in the same place). Both plane stacks hold it from the start.
     # Rows come in chunks of rows_per_chunk (load balance); scratch is allocated per chunk.
     # fastmath: all values are finite probabilities; it lets the sums and the division
     # vectorise (~20 % faster; results move by ~1e-14).
     n_labels, h2, w2 = src.shape
+    K = n_labels - 1  # the wall label
     n_chunks = (h2 - 2 + rows_per_chunk - 1) // rows_per_chunk
     for ch in prange(n_chunks):
         s = np.empty((n_labels, max_run))
-        new = np.empty((n_labels, max_run))
+        new = np.empty((K, max_run))
         tot = np.empty(max_run)
         acc = np.empty(max_run)
         i_end = min(1 + (ch + 1) * rows_per_chunk, h2 - 1)
@@ -358,17 +363,19 @@ def _relax_step(src, dst, free, R, rowmax, run_ptr, run_lo, run_hi, rows_per_chu
                 j0 = run_lo[r] - 1
                 n = run_hi[r] - run_lo[r]
                 # s[k, j]: sum of label k over the 8 neighbours of cell (i, j0 + j + 1).
-                for k in range(n_labels):
+                for k in range(K):
                     a = src[k, i - 1, j0:]
                     b = src[k, i, j0:]
                     c = src[k, i + 1, j0:]
                     for j in range(n):
                         s[k, j] = (a[j] + a[j + 1] + a[j + 2] + b[j] + b[j + 2]
                                    + c[j] + c[j + 1] + c[j + 2])
+                nw = n_wall[i, j0 + 1:]
                 for j in range(n):
+                    s[K, j] = np.float64(nw[j])
                     tot[j] = 0.0
                 # new[k] = p(k) (1 + q(k)), q(k) = (1/8) sum_k2 R[k, k2] s[k2]   (eqs. 1.7, 1.8)
-                for k in range(n_labels):
+                for k in range(K):
                     for j in range(n):
                         acc[j] = 1.0
                     for k2 in range(n_labels):
@@ -386,7 +393,7 @@ def _relax_step(src, dst, free, R, rowmax, run_ptr, run_lo, run_hi, rows_per_chu
                 for j in range(n):
                     if not f[j + 1] or tot[j] <= 0.0:
                         tot[j] = -1.0
-                for k in range(n_labels):
+                for k in range(K):
                     b = src[k, i, j0:]
                     d = dst[k, i, j0:]
                     for j in range(n):
@@ -395,6 +402,21 @@ def _relax_step(src, dst, free, R, rowmax, run_ptr, run_lo, run_hi, rows_per_chu
                         d[j + 1] = v if t > 0.0 else b[j + 1]
                     m = max(m, _max_abs_diff(d[1:], b[1:], n))
             rowmax[i] = m
+
+
+@njit(cache=True, parallel=True)
+def _wall_neighbours(free, out):  # pragma: no cover - compiled
+    # out[i, j]: how many of the 8 neighbours of padded cell (i, j) are not free (interior
+    # cells only; the padding ring is wall and never swept).
+    h2, w2 = free.shape
+    for i in prange(1, h2 - 1):
+        for j in range(1, w2 - 1):
+            c = 0
+            for di in range(-1, 2):
+                for dj in range(-1, 2):
+                    if (di != 0 or dj != 0) and not free[i + di, j + dj]:
+                        c += 1
+            out[i, j] = c
 
 
 def _free_runs(free_pad, merge_gap):
@@ -556,12 +578,14 @@ def relax_field(z, free, R, *, n_iter=50, tol=1e-4) -> RelaxedField:
     rowmax = np.zeros(h + 2, dtype=np.float64)
     run_ptr, run_lo, run_hi = _free_runs(free_pad, _MERGE_GAP)
     max_run = int((run_hi - run_lo).max())
+    n_wall = np.zeros((h + 2, w + 2), dtype=np.uint8)
+    _wall_neighbours(free_pad, n_wall)
 
     done = 0
     change = 0.0
     for _ in range(n_iter):
         with numba.parallel_chunksize(1):  # chunks of rows handed out one by one: load balance
-            _relax_step(src, dst, free_pad, R, rowmax, run_ptr, run_lo, run_hi, _ROWS_PER_CHUNK,
+            _relax_step(src, dst, free_pad, n_wall, R, rowmax, run_ptr, run_lo, run_hi, _ROWS_PER_CHUNK,
                         max_run)
         src, dst = dst, src
         done += 1
