@@ -89,7 +89,7 @@ def test_features_json_names_values(room_map, capsys):
         (["scan", "{map}", "--at", "1;2"], 2, r"--at '1;2': expected X,Y"),
         (["scan", "{map}"], 2, r"Missing option '--at'"),
         (["info", "{dir}/missing.pgm"], 1, r"missing.pgm"),
-        (["info", "{map}", "--set", "scan.n_beams=0"], 1, r"scan.n_beams must be > 0"),
+        (["info", "{map}", "--set", "scan.n_beams=0"], 2, r"scan.n_beams must be > 0"),
         (["info", "{map}", "--bogus"], 2, r"No such option: --bogus"),
         (["frobnicate"], 2, r"No such command 'frobnicate'"),
     ],

@@ -4,7 +4,7 @@ import pytest
 import yaml
 
 from topomap.config import Config, load_config, parse_override
-from topomap.errors import ConfigError
+from topomap.errors import ConfigError, SettingError
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -52,8 +52,10 @@ def test_list_setting():
     ],
 )
 def test_bad_overrides(override, message):
-    with pytest.raises(ConfigError, match=message):
+    with pytest.raises(SettingError, match=message) as info:
         load_config(None, [override])
+    assert isinstance(info.value, ConfigError)
+    assert info.value.exit_code == 2  # a wrong command line is a usage error (DESIGN §13)
 
 
 def test_bad_files(tmp_path):
@@ -66,6 +68,10 @@ def test_bad_files(tmp_path):
         load_config(bad)
     with pytest.raises(ConfigError, match=r"missing.yaml: cannot read config"):
         load_config(tmp_path / "missing.yaml")
+    bad.write_text("scan:\n  n_beams: 0\n")
+    with pytest.raises(ConfigError, match=r"bad.yaml.*scan.n_beams must be > 0") as info:
+        load_config(bad, ["scan.max_range_m=10"])
+    assert not isinstance(info.value, SettingError) and info.value.exit_code == 1  # a bad file is bad data
 
 
 def test_parse_override_value_is_yaml():

@@ -811,12 +811,12 @@ def _(d, tiny):
     return _train(d, d / "ok_labels.png", "--config", d / "nocfg.yaml"), d / "nocfg.yaml"
 
 
-@case("set_unknown_key", r"--set map.max_cels=5: unknown setting map.max_cels", out="new")
+@case("set_unknown_key", r"--set map.max_cels=5: unknown setting map.max_cels", code=2, out="new")
 def _(d, tiny):
     return build_argv(room_map(d), tiny, "--set", "map.max_cels=5"), None
 
 
-@case("set_max_cells_zero", r"map.max_cells must be > 0")
+@case("set_max_cells_zero", r"map.max_cells must be > 0", code=2)
 def _(d, tiny):
     return ["info", room_map(d), "--set", "map.max_cells=0"], None
 

@@ -15,7 +15,7 @@ from typing import Any
 
 import yaml
 
-from topomap.errors import ConfigError
+from topomap.errors import ConfigError, SettingError
 
 
 @dataclass(frozen=True)
@@ -297,5 +297,8 @@ def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str
             raise ConfigError(f"{path}: not valid YAML{at}") from None
         config = merge(config, data, where=str(path))
     for text in overrides:
-        config = merge(config, parse_override(text), where=f"--set {text}")
+        try:
+            config = merge(config, parse_override(text), where=f"--set {text}")
+        except ConfigError as exc:  # the command line is wrong, not a file: exit 2
+            raise SettingError(str(exc)) from None
     return config

@@ -24,6 +24,12 @@ class ConfigError(TopomapError):
     """A configuration file or a --set override is invalid."""
 
 
+class SettingError(ConfigError):
+    """A --set override on the command line is invalid: a usage error (DESIGN §13)."""
+
+    exit_code = 2
+
+
 class ModelError(TopomapError):
     """A model file is malformed, of another version, or does not fit the settings."""
 
