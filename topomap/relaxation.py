@@ -447,7 +447,7 @@ def _row_runs(free, merge_gap, ptr, lo, hi, fill):  # pragma: no cover - compile
         n = 0
         at = ptr[i] if fill else 0
         j = 0
-        last_hi = -merge_gap - 1
+        last_hi = 0  # end of the row's previous run (read only once there is one)
         while j < w2:
             if not free[i, j]:
                 j += 1
@@ -585,8 +585,8 @@ def relax_field(z, free, R, *, n_iter=50, tol=1e-4) -> RelaxedField:
     change = 0.0
     for _ in range(n_iter):
         with numba.parallel_chunksize(1):  # chunks of rows handed out one by one: load balance
-            _relax_step(src, dst, free_pad, n_wall, R, rowmax, run_ptr, run_lo, run_hi, _ROWS_PER_CHUNK,
-                        max_run)
+            _relax_step(src, dst, free_pad, n_wall, R, rowmax, run_ptr, run_lo, run_hi,
+                        _ROWS_PER_CHUNK, max_run)
         src, dst = dst, src
         done += 1
         change = float(rowmax.max())
