@@ -456,3 +456,12 @@ def test_expit_is_bit_for_bit_scipys():
     assert got.dtype == np.float64
     assert np.array_equal(got, scipy_expit(x))
     assert np.array_equal(expit(x[::3]), scipy_expit(x[::3]))  # strided input (a column of scores)
+    # Around the overflow of e^-x, where the kernel writes 0 itself (also with numba off).
+    from topomap.boosting import _EXP_MAX
+
+    math.exp(_EXP_MAX)  # finite
+    with pytest.raises(OverflowError):
+        math.exp(math.nextafter(_EXP_MAX, math.inf))
+    edge = -np.array([math.nextafter(_EXP_MAX, -math.inf), _EXP_MAX, math.nextafter(_EXP_MAX, math.inf), 750.0])
+    assert np.array_equal(expit(edge), scipy_expit(edge))
+    assert expit(edge)[1] > 0.0 and expit(edge)[2] == 0.0

@@ -41,6 +41,7 @@ from __future__ import annotations
 import itertools
 import logging
 import math
+import sys
 from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
@@ -758,10 +759,17 @@ def fit_adaboost(X, y, *, n_rounds=200, weak=WEAK_KINDS, order=None, sample_mask
 # --------------------------------------------------------------------------------------------
 
 
+# The largest v with a finite e^v (e^v of the next double up overflows). Compiled, e^v beyond it
+# is inf and 1 / (1 + inf) is 0; Python's math.exp raises instead (numba switched off), so the
+# kernel writes that 0 itself: the same value either way.
+_EXP_MAX = math.log(sys.float_info.max)
+
+
 @njit(cache=True)
 def _expit(x, out):  # pragma: no cover - compiled
     for i in range(x.shape[0]):
-        out[i] = 1.0 / (1.0 + math.exp(-x[i]))
+        v = -x[i]
+        out[i] = 0.0 if v > _EXP_MAX else 1.0 / (1.0 + math.exp(v))
 
 
 def expit(x) -> np.ndarray:
