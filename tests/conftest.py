@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -19,7 +20,13 @@ def building_dir(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def tiny_model_path(building_dir, tmp_path_factory) -> Path:
-    """A model trained quickly (3000 samples, T = 15) on the two buildings."""
+    """A model trained quickly (3000 samples, T = 15) on the two buildings.
+
+    Its tests build whole maps; with numba off (``make test-nojit``, for coverage of the kernel
+    bodies) one such build takes minutes, so they are skipped there.
+    """
+    if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
+        pytest.skip("whole-map builds take minutes each with numba off")
     from topomap.config import load_config
     from topomap.legend import load_legend
     from topomap.training import read_labelled_map, train_model
