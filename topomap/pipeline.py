@@ -17,6 +17,7 @@ from numba import njit, prange
 from topomap import __version__
 from topomap.config import Config
 from topomap.grid import Grid
+from topomap.relaxation import first_argmax
 
 #: The class that geometric door detection paints (when the model has it).
 DOOR_CLASS = "doorway"
@@ -27,16 +28,7 @@ def _class_argmax(p, free, k, out):  # pragma: no cover - compiled
     H, W = free.shape
     for r in prange(H):
         for c in range(W):
-            if not free[r, c]:
-                out[r, c] = -1
-                continue
-            best = 0
-            v = p[r, c, 0]
-            for j in range(1, k):
-                if p[r, c, j] > v:  # the first maximum wins, as in np.argmax
-                    v = p[r, c, j]
-                    best = j
-            out[r, c] = best
+            out[r, c] = first_argmax(p[r, c], k) if free[r, c] else -1
 
 
 def class_argmax(p: np.ndarray, free: np.ndarray, k: int) -> np.ndarray:

@@ -275,6 +275,18 @@ class RelaxedField:
         return out
 
 
+@njit(cache=True)
+def first_argmax(v, k):  # pragma: no cover - compiled
+    """Index of the largest of ``v[:k]``, the first one on ties (as ``np.argmax``)."""
+    best = 0
+    m = v[0]
+    for j in range(1, k):
+        if v[j] > m:
+            m = v[j]
+            best = j
+    return best
+
+
 @njit(cache=True, parallel=True)
 def _field_argmax(planes, free, r0, c0, k, out):  # pragma: no cover - compiled
     H, W = out.shape
@@ -285,14 +297,8 @@ def _field_argmax(planes, free, r0, c0, k, out):  # pragma: no cover - compiled
             j = c - c0 + 1
             if not (1 <= i < h2 - 1 and 1 <= j < w2 - 1 and free[i, j]):
                 out[r, c] = -1
-                continue
-            best = 0
-            v = planes[0, i, j]
-            for lab in range(1, k):
-                if planes[lab, i, j] > v:  # the first maximum wins, as in np.argmax
-                    v = planes[lab, i, j]
-                    best = lab
-            out[r, c] = best
+            else:
+                out[r, c] = first_argmax(planes[:, i, j], k)
 
 
 @njit(cache=True, parallel=True)
