@@ -11,6 +11,11 @@ scan:
   max_range_m: 30.0          # beam length cap (m)
   block_size: 16384          # scans simulated at once; bounds memory
 
+sensor:                      # the laser a model serves (DESIGN §9); its step is 360° / scan.n_beams
+  fov_deg: 360.0             # field of view (°); below 360: a front laser centred on the heading,
+                             # with a beam at each end (180° at 1° = 181 beams)
+  beam_order: ccw            # ccw | cw: order of the beams in a recorded scan
+
 features:
   clip_thresholds_m: [1.0, 2.0, 4.0, 8.0]  # beams clipped at θ before mean/std of Δ (m)
   gap_thresholds_m: [0.25, 0.5, 1.0, 2.0]  # a gap is Δ_i > θ (m)
@@ -31,6 +36,9 @@ training:
   min_class_share: 0.05      # proportional: each class gets at least this share of the samples
   seed: 0
   noise_std_m: 0.0           # Gaussian range noise on training scans (m)
+  dropout_prob: 0.0          # share of training beams with no return (read as max range)
+  short_return_prob: 0.0     # share of training beams stopped early by people or clutter
+  short_return_mean_m: 1.0   # mean distance of those (m; exponential, cut at the true range)
   hmm_observations: 50       # h: observations per class averaged into z̄(l)
   hmm_runs: 1000             # simulated moves per map for the Move transition matrix
   hmm_step_min_m: 0.2        # length of a simulated move (m)

@@ -32,6 +32,39 @@ def _ratio(a: float, b: float) -> float:
     return a / b if b != 0 else 0.0
 
 
+def naive_minima_arc(d: np.ndarray, step: float) -> tuple[float, float]:
+    """(distance m, angle °) between the two deepest local minima of an arc scan (no wrap):
+    runs touching an end are not minima, angles are geometric (at most 180°)."""
+    m = len(d)
+    minima = []  # (length, direction rad along the arc)
+    i = 0
+    while i < m:
+        run = 1
+        while i + run < m and d[i + run] == d[i]:
+            run += 1
+        if i > 0 and i + run < m and d[i - 1] > d[i] and d[i + run] > d[i]:
+            minima.append((float(d[i]), (i + (run - 1) / 2) * step))
+        i += run
+    if len(minima) < 2:
+        return 0.0, 0.0
+
+    def sep(a, b):
+        g = abs(a - b)
+        return min(g, 2 * math.pi - g)
+
+    levels = np.sort(np.unique([v for v, _ in minima]))
+    deepest = [a for v, a in minima if v == levels[0]]
+    if len(deepest) >= 2:
+        va = vb = levels[0]
+        ang = min(sep(a, b) for k, a in enumerate(deepest) for b in deepest[k + 1 :])
+    else:
+        va, vb = levels[0], levels[1]
+        ang = min(sep(deepest[0], a) for v, a in minima if v == vb)
+    pa = va * np.array([1.0, 0.0])
+    pb = vb * np.array([math.cos(ang), math.sin(ang)])
+    return float(np.linalg.norm(pa - pb)), math.degrees(ang)
+
+
 def naive_minima(d: np.ndarray) -> tuple[float, float]:
     """(distance m, angle °) between the two deepest cyclic local minima, by brute force."""
     m = len(d)
@@ -68,10 +101,14 @@ def naive_minima(d: np.ndarray) -> tuple[float, float]:
     return float(np.linalg.norm(pa - pb)), math.degrees(ang)
 
 
-def _fan_moments(px: np.ndarray, py: np.ndarray, cx: float, cy: float, orders):
-    """∫∫_P (x−cx)^p (y−cy)^q over the fan of triangles (0, p_i, p_{i+1})."""
-    qx = np.roll(px, -1)
-    qy = np.roll(py, -1)
+def _fan_moments(px: np.ndarray, py: np.ndarray, cx: float, cy: float, orders, *, cyclic: bool = True):
+    """∫∫_P (x−cx)^p (y−cy)^q over the fan of triangles (0, p_i, p_{i+1}) (cyclic: also
+    (0, p_M, p_1); an arc's polygon closed through the origin is the fan without it)."""
+    if cyclic:
+        qx = np.roll(px, -1)
+        qy = np.roll(py, -1)
+    else:
+        px, py, qx, qy = px[:-1], py[:-1], px[1:], py[1:]
     tri_area = 0.5 * (px * qy - qx * py)  # signed, ≥ 0 for a star-shaped CCW scan
     out = {}
     for p, q in orders:
@@ -85,21 +122,30 @@ def _fan_moments(px: np.ndarray, py: np.ndarray, cx: float, cy: float, orders):
 
 
 def naive_features(ranges: np.ndarray, *, max_range: float = 30.0, clip=(1.0, 2.0, 4.0, 8.0),
-                   gaps=(0.25, 0.5, 1.0, 2.0), taus=(0.5, 0.75)) -> dict[str, float]:
-    """Every feature of one scan ``ranges: (M,)`` metres, by name."""
+                   gaps=(0.25, 0.5, 1.0, 2.0), taus=(0.5, 0.75), fov_deg: float = 360.0) -> dict[str, float]:
+    """Every feature of one scan ``ranges: (M,)`` metres, by name.
+
+    ``fov_deg < 360``: an arc scan of M beams ``fov/(M − 1)`` apart (topomap.features module
+    docstring): pairs without wrap-around, the polygon closed through the origin."""
     d = np.minimum(np.asarray(ranges, dtype=np.float64), max_range)
     m = len(d)
-    dn = np.roll(d, -1)
+    cyclic = fov_deg >= 360
+    if cyclic:
+        da, dn = d, np.roll(d, -1)
+        step = 2 * np.pi / m
+    else:
+        da, dn = d[:-1], d[1:]
+        step = math.radians(fov_deg) / (m - 1)
     f: dict[str, float] = {}
-    delta = np.abs(d - dn)
+    delta = np.abs(da - dn)
     f["delta_mean"], f["delta_std"] = delta.mean(), delta.std()
     for t in clip:
-        dc = np.abs(np.minimum(d, t) - np.minimum(dn, t))
+        dc = np.abs(np.minimum(da, t) - np.minimum(dn, t))
         f[f"delta_clip_{_fmt(t)}m_mean"], f[f"delta_clip_{_fmt(t)}m_std"] = dc.mean(), dc.std()
     f["d_mean"], f["d_std"] = d.mean(), d.std()
     for t in gaps:
         f[f"gaps_{_fmt(t)}m"] = float(np.count_nonzero(delta > t))
-    lo, hi = np.minimum(d, dn), np.maximum(d, dn)
+    lo, hi = np.minimum(da, dn), np.maximum(da, dn)
     rho = np.array([_ratio_like(a, b) for a, b in zip(lo, hi)])
     f["rho_mean"], f["rho_std"] = rho.mean(), rho.std()
     dmax = d.max()
@@ -109,12 +155,14 @@ def naive_features(ranges: np.ndarray, *, max_range: float = 30.0, clip=(1.0, 2.
         f[f"rel_gaps_{_fmt(t)}"] = float(np.count_nonzero(rho < t))
     mu, sd = d.mean(), d.std()
     f["kurtosis"] = float(np.sum((d - mu) ** 4) / (m * sd**4) - 3) if sd > 1e-9 * mu else 0.0
-    f["minima_distance"], f["minima_angle_deg"] = naive_minima(d)
+    f["minima_distance"], f["minima_angle_deg"] = naive_minima(d) if cyclic else naive_minima_arc(d, step)
 
-    theta = 2 * np.pi * np.arange(m) / m
+    theta = step * np.arange(m)
     px, py = d * np.cos(theta), d * np.sin(theta)
-    area = 0.5 * np.sum(px * np.roll(py, -1) - np.roll(px, -1) * py)  # shoelace
-    perim = np.sum(np.hypot(np.roll(px, -1) - px, np.roll(py, -1) - py))
+    # the polygon's vertices: the end points, and for an arc the origin
+    vx, vy = (px, py) if cyclic else (np.append(px, 0.0), np.append(py, 0.0))
+    area = 0.5 * np.sum(vx * np.roll(vy, -1) - np.roll(vx, -1) * vy)  # shoelace
+    perim = np.sum(np.hypot(np.roll(vx, -1) - vx, np.roll(vy, -1) - vy))
     f["area"], f["perimeter"] = area, perim
     f["area_per_perimeter"] = _ratio(area, perim)
     f["circularity"] = perim**2 / area if area > 0 else 0.0
@@ -124,7 +172,7 @@ def naive_features(ranges: np.ndarray, *, max_range: float = 30.0, clip=(1.0, 2.
     if degenerate:
         cx = cy = 0.0
     else:
-        first = _fan_moments(px, py, 0.0, 0.0, [(0, 0), (1, 0), (0, 1)])
+        first = _fan_moments(px, py, 0.0, 0.0, [(0, 0), (1, 0), (0, 1)], cyclic=cyclic)
         cx, cy = first[(1, 0)] / first[(0, 0)], first[(0, 1)] / first[(0, 0)]
     r = np.hypot(px - cx, py - cy)
     f["centroid_dist_mean"], f["centroid_dist_std"] = r.mean(), r.std()
@@ -137,7 +185,8 @@ def naive_features(ranges: np.ndarray, *, max_range: float = 30.0, clip=(1.0, 2.
         f.update({n: 0.0 for n in names})
         f["axis_ratio"] = 1.0
         return f
-    mom = _fan_moments(px, py, cx, cy, [(0, 0), (2, 0), (0, 2), (1, 1), (3, 0), (0, 3), (2, 1), (1, 2)])
+    mom = _fan_moments(px, py, cx, cy, [(0, 0), (2, 0), (0, 2), (1, 1), (3, 0), (0, 3), (2, 1), (1, 2)],
+                       cyclic=cyclic)
     u00 = mom[(0, 0)]
     cov = np.array([[mom[(2, 0)], mom[(1, 1)]], [mom[(1, 1)], mom[(0, 2)]]])
     lam2, lam1 = np.clip(np.linalg.eigvalsh(cov), 0, None)

@@ -36,6 +36,14 @@ class ScanSettings:
 
 
 @dataclass(frozen=True)
+class SensorSettings:
+    """The laser a model serves (DESIGN §9, topomap/sensor.py); the step is 360°/scan.n_beams."""
+
+    fov_deg: float = 360.0  # field of view (degrees); below 360 a front laser centred on the heading
+    beam_order: str = "ccw"  # ccw | cw: order of the beams in a recorded scan
+
+
+@dataclass(frozen=True)
 class FeatureSettings:
     """Parameters of the parameterised feature families (DESIGN §3)."""
 
@@ -65,6 +73,9 @@ class TrainingSettings:
     min_class_share: float = 0.05  # proportional: every class gets at least this share of samples
     seed: int = 0
     noise_std_m: float = 0.0  # Gaussian range noise on training scans (metres)
+    dropout_prob: float = 0.0  # share of training beams with no return (read as max range)
+    short_return_prob: float = 0.0  # share of training beams stopped early by people or clutter
+    short_return_mean_m: float = 1.0  # mean of their exponential distance (metres), cut at the true range
     hmm_observations: int = 50  # h: observations per class averaged into z̄(l)
     hmm_runs: int = 1000  # simulated moves per map for the Move transition matrix
     hmm_step_min_m: float = 0.2
@@ -117,6 +128,7 @@ class Config:
 
     map: MapSettings = field(default_factory=MapSettings)
     scan: ScanSettings = field(default_factory=ScanSettings)
+    sensor: SensorSettings = field(default_factory=SensorSettings)
     features: FeatureSettings = field(default_factory=FeatureSettings)
     boosting: BoostingSettings = field(default_factory=BoostingSettings)
     training: TrainingSettings = field(default_factory=TrainingSettings)
@@ -141,6 +153,7 @@ _CHOICES = {
     ("boosting", "order"): ("exhaustive", "heuristic"),
     ("boosting", "order_rate"): ("samples", "cells"),
     ("training", "sampling"): ("equal", "proportional"),
+    ("sensor", "beam_order"): ("ccw", "cw"),
 }
 _POSITIVE = {
     ("map", "max_cells"),
@@ -153,9 +166,13 @@ _POSITIVE = {
     ("training", "hmm_runs"),
     ("training", "hmm_step_min_m"),
     ("training", "hmm_step_max_m"),
+    ("training", "short_return_mean_m"),
+    ("sensor", "fov_deg"),
 }
 _NON_NEGATIVE = {
     ("training", "noise_std_m"),
+    ("training", "dropout_prob"),
+    ("training", "short_return_prob"),
     ("training", "seed"),
     ("relaxation", "iterations"),
     ("relaxation", "tolerance"),
@@ -215,7 +232,8 @@ def _check(where: str, section: str, key: str, value: Any) -> None:
     if (section, key) in _CHOICES and value not in _CHOICES[(section, key)]:
         allowed = " | ".join(_CHOICES[(section, key)])
         raise ConfigError(f"{name} must be one of {allowed}, found {value!r}")
-    if (section, key) == ("training", "min_class_share") and not 0.0 <= value <= 1.0:
+    if (section, key) in (("training", "min_class_share"), ("training", "dropout_prob"),
+                          ("training", "short_return_prob")) and not 0.0 <= value <= 1.0:
         raise ConfigError(f"{name} must be in [0, 1], found {value!r}")
     if (section, key) == ("boosting", "validation_fraction") and not 0.0 < value < 1.0:
         raise ConfigError(f"{name} must be in (0, 1), found {value!r}")
@@ -257,6 +275,15 @@ def merge(config: Config, data: Any, *, where: str) -> Config:
     t = new.training
     if t.hmm_step_min_m > t.hmm_step_max_m:
         raise ConfigError(f"{where}: training.hmm_step_min_m must be <= training.hmm_step_max_m")
+    if new.sensor.fov_deg > 360.0:
+        raise ConfigError(f"{where}: sensor.fov_deg must be at most 360, found {new.sensor.fov_deg!r}")
+    if new.sensor.fov_deg < 360.0:
+        steps = new.sensor.fov_deg * new.scan.n_beams / 360.0
+        if abs(steps - round(steps)) > 1e-6 or steps < 7:
+            raise ConfigError(
+                f"{where}: sensor.fov_deg {new.sensor.fov_deg:g} must be a whole number (>= 7) of beam steps "
+                f"of 360/scan.n_beams = {360.0 / new.scan.n_beams:g}°"
+            )
     if new.doors.min_width_m > new.doors.max_width_m:
         raise ConfigError(f"{where}: doors.min_width_m must be <= doors.max_width_m")
     return new

@@ -34,6 +34,25 @@ standard deviations are population ones, ``ddof = 0``):
   not flip its sign; ``compactness = μ00 / (μ20 + μ02)`` (1/m², as DESIGN §3 writes it) and
   ``eccentricity = sqrt((μ20 − μ02)² + 4μ11²) / (μ20 + μ02)``.
 
+Partial scans (a field of view under 360°, ``FeatureSpec.fov_deg``). The beams then span an
+arc, ``d_1 … d_M`` from one end to the other, ``fov / (M − 1)`` apart, and every feature is
+defined on the beams that exist; no direction outside the arc is ever filled in (and never
+with the maximum range):
+
+* nothing wraps: ``Δ_i`` and ``ρ_i`` exist for the ``M − 1`` neighbouring pairs
+  ``i = 1 … M − 1`` only, and their means, deviations and counts are over those pairs; the
+  beam statistics (``d``, ``d / max d``, kurtosis) are over the ``M`` beams as before;
+* a local minimum needs a strictly longer beam on both sides, so a run of equal beams that
+  touches an end of the arc is not one; the angle between two minima is the geometric one,
+  ``min(s, 360° − s)`` for their separation ``s`` along the arc;
+* ``P`` is the polygon of the beam end points closed through the scan origin (the robot):
+  ``0, p_1, …, p_M, 0``. It is the region the scan saw, a fan of ``M − 1`` triangles, so its
+  area and moments are those of the seen sector; the perimeter includes the two edges
+  ``|p_1| = d_1`` and ``|p_M| = d_M`` back to the origin. The centroid distances are over
+  the ``M`` beam end points (the origin is not a measurement).
+
+A 360° scan is the cyclic case above, computed exactly as before partial scans existed.
+
 Degenerate scans never give NaN or inf. The rules:
 
 * a ratio of two like quantities that can only be equal when its denominator is 0 is 1:
@@ -117,6 +136,11 @@ class FeatureSpec:
         ``θ`` (m) of the ``gaps_{θ}m`` features.
     relative_gap_taus : tuple of float
         ``τ`` in (0, 1] of the ``rel_gaps_{τ}`` features.
+    fov_deg : float
+        Field of view of the scans in degrees. 360 (default): the ``n_beams`` beams go all
+        round at ``360°/n_beams``. Less: they span an arc of ``fov_deg`` with a beam at each
+        end, ``fov_deg / (n_beams − 1)`` apart, and the features are those of an arc scan
+        (module docstring).
 
     Raises
     ------
@@ -129,6 +153,7 @@ class FeatureSpec:
     clip_thresholds_m: tuple[float, ...] = (1.0, 2.0, 4.0, 8.0)
     gap_thresholds_m: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0)
     relative_gap_taus: tuple[float, ...] = (0.5, 0.75)
+    fov_deg: float = 360.0
 
     def __post_init__(self) -> None:
         n = self.n_beams
@@ -136,6 +161,10 @@ class FeatureSpec:
             raise ConfigError(f"features: n_beams must be an integer >= 8, found {n!r}")
         object.__setattr__(self, "n_beams", int(n))
         object.__setattr__(self, "max_range_m", _positive("max_range_m", self.max_range_m))
+        fov = _positive("fov_deg", self.fov_deg)
+        if fov > 360.0:
+            raise ConfigError(f"features: fov_deg must be in (0, 360], found {self.fov_deg!r}")
+        object.__setattr__(self, "fov_deg", fov)
         for key in _LIST_FIELDS:
             values = _value_tuple(key, getattr(self, key))
             if key == "relative_gap_taus" and any(v > 1.0 for v in values):
@@ -152,9 +181,18 @@ class FeatureSpec:
         """Number of columns."""
         return len(self.names)
 
+    @property
+    def cyclic(self) -> bool:
+        """True when the beams go all round (``fov_deg == 360``)."""
+        return self.fov_deg >= 360.0
+
     def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON description (the feature-set id, settings and the column names)."""
-        return {
+        """Plain-JSON description (the feature-set id, settings and the column names).
+
+        ``fov_deg`` is written only for an arc (< 360°), so 360° specs read and write
+        exactly as before it existed.
+        """
+        d = {
             "feature_set": FEATURE_SET,
             "n_beams": self.n_beams,
             "max_range_m": self.max_range_m,
@@ -163,6 +201,9 @@ class FeatureSpec:
             "relative_gap_taus": list(self.relative_gap_taus),
             "names": list(self.names),
         }
+        if not self.cyclic:
+            d["fov_deg"] = self.fov_deg
+        return d
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], *, where: str | None = None) -> "FeatureSpec":
@@ -193,11 +234,13 @@ class FeatureSpec:
         unknown = sorted(set(d) - set(fields) - {"feature_set", "names"})
         if unknown:
             raise ModelError(f"{pre}features: unknown setting(s) {', '.join(unknown)}")
-        missing = [k for k in fields if k not in d]
+        missing = [k for k in fields if k not in d and k not in _OPTIONAL_FIELDS]
         if missing:
             raise ModelError(f"{pre}features: setting(s) missing: {', '.join(missing)}")
         kwargs: dict[str, Any] = {}
         for key in fields:
+            if key not in d:
+                continue
             value = d[key]
             if key in _LIST_FIELDS:
                 if not isinstance(value, (list, tuple)):
@@ -223,7 +266,7 @@ class FeatureSpec:
         """
         for f in dataclasses.fields(self):
             a, b = getattr(self, f.name), getattr(other, f.name)
-            same = math.isclose(a, b, rel_tol=1e-9) if f.name == "max_range_m" else a == b
+            same = math.isclose(a, b, rel_tol=1e-9) if f.name in ("max_range_m", "fov_deg") else a == b
             if not same:
                 raise ModelError(
                     f"feature setting {f.name} is {_show(a)} in the {mine} but {_show(b)} in the {theirs}; "
@@ -232,6 +275,8 @@ class FeatureSpec:
 
 
 _LIST_FIELDS = ("clip_thresholds_m", "gap_thresholds_m", "relative_gap_taus")
+# May be absent from a stored spec (written before it existed, or left out at its default).
+_OPTIONAL_FIELDS = ("fov_deg",)
 
 
 def _show(value: Any) -> str:
@@ -278,11 +323,17 @@ def _names(clip: tuple, gaps: tuple, taus: tuple) -> tuple[str, ...]:
 def spec_from_config(cfg: Any) -> FeatureSpec:
     """Build the spec from the loaded configuration.
 
-    Reads ``cfg.scan.n_beams``, ``cfg.scan.max_range_m`` and, when present,
+    Reads ``cfg.scan.n_beams``, ``cfg.scan.max_range_m``, the sensor (``cfg.sensor``: a field
+    of view under 360° gives arc features on the sensor's beams) and, when present,
     ``cfg.features.clip_thresholds_m``, ``cfg.features.gap_thresholds_m`` and
     ``cfg.features.relative_gap_taus``; missing feature keys keep their defaults.
     """
+    from topomap.sensor import sensor_from_config
+
+    sensor = sensor_from_config(cfg) if hasattr(cfg, "sensor") else None
     kwargs: dict[str, Any] = {"n_beams": cfg.scan.n_beams, "max_range_m": cfg.scan.max_range_m}
+    if sensor is not None and not sensor.full:  # an arc scan of the sensor's beams
+        kwargs.update(n_beams=sensor.n_beams, fov_deg=sensor.fov_deg)
     feats = getattr(cfg, "features", None)
     for key in _LIST_FIELDS:
         if feats is not None and getattr(feats, key, None) is not None:
@@ -326,15 +377,21 @@ def _max_of(a, n):
 
 
 @njit(**_KERNEL_OPTS)
-def _scan_features(row, cos_t, sin_t, max_range, clip_th, gap_th, taus, out, d, x, y, dl, rho, r, mpos, mval):
+def _scan_features(row, cos_t, sin_t, max_range, alpha, cyclic, clip_th, gap_th, taus, out, d, x, y, dl, rho, r,
+                   mpos, mval):
     """Features of one scan into ``out``; returns the number of NaN/negative beams.
 
-    ``d, x, y`` have length M + 1 (the first element repeated, so every edge i → i+1 is a
-    straight loop), ``dl, rho, r`` length M, ``mpos, mval`` length M: scratch space.
+    ``alpha`` is the angle between neighbouring beams (radians). ``cyclic``: the beams go all
+    round (``alpha = 2π/M``, beam M−1 neighbours beam 0); otherwise they span an arc of
+    ``(M − 1) alpha``, there are M − 1 neighbour pairs and the polygon is closed through the
+    scan origin (see the module docstring). ``d, x, y`` have length M + 2 (the closing
+    vertices after the beams, so every edge i → i+1 is a straight loop), ``dl, rho, r``
+    length M, ``mpos, mval`` length M: scratch space.
     """
     m = row.shape[0]
     fm = float(m)
-    alpha = 2.0 * np.pi / fm
+    npair = m if cyclic else m - 1  # neighbour pairs (i, i+1)
+    fp = float(npair)
     sin_a = np.sin(alpha)
     chord2 = 4.0 * np.sin(0.5 * alpha) ** 2  # |p_i − p_j|² = Δ² + chord2 · d_i d_j
 
@@ -348,8 +405,14 @@ def _scan_features(row, cos_t, sin_t, max_range, clip_th, gap_th, taus, out, d, 
         x[i] = v * cos_t[i]
         y[i] = v * sin_t[i]
     d[m] = d[0]
-    x[m] = x[0]
-    y[m] = y[0]
+    if cyclic:
+        x[m] = x[0]
+        y[m] = y[0]
+    else:  # the arc's polygon: the beam end points, then the scan origin, then back to p_0
+        x[m] = 0.0
+        y[m] = 0.0
+        x[m + 1] = x[0]
+        y[m + 1] = y[0]
 
     # Pass 1: everything that needs only the beam pairs (i, i+1).
     if nbad > 0:
@@ -364,7 +427,7 @@ def _scan_features(row, cos_t, sin_t, max_range, clip_th, gap_th, taus, out, d, 
     s_len = 0.0
     s_mx = 0.0
     s_my = 0.0
-    for i in range(m):
+    for i in range(npair):
         a = d[i]
         b = d[i + 1]
         s_d += a
@@ -383,23 +446,25 @@ def _scan_features(row, cos_t, sin_t, max_range, clip_th, gap_th, taus, out, d, 
         s_len += np.sqrt(e * e + chord2 * p)
         s_mx += p * (x[i] + x[i + 1])
         s_my += p * (y[i] + y[i + 1])
+    if not cyclic:
+        s_d += d[m - 1]  # the last beam has no right-hand neighbour on an arc
 
     k = 0
-    dl_mean = s_dl / fm
+    dl_mean = s_dl / fp
     out[k] = dl_mean
-    out[k + 1] = np.sqrt(max(s_dl2 / fm - dl_mean * dl_mean, 0.0))
+    out[k + 1] = np.sqrt(max(s_dl2 / fp - dl_mean * dl_mean, 0.0))
     k += 2
     for t in range(clip_th.shape[0]):
         th = clip_th[t]
         s1 = 0.0
         s2 = 0.0
-        for i in range(m):
+        for i in range(npair):
             e = abs(min(d[i], th) - min(d[i + 1], th))
             s1 += e
             s2 += e * e
-        mu = s1 / fm
+        mu = s1 / fp
         out[k] = mu
-        out[k + 1] = np.sqrt(max(s2 / fm - mu * mu, 0.0))
+        out[k + 1] = np.sqrt(max(s2 / fp - mu * mu, 0.0))
         k += 2
 
     d_mean = s_d / fm
@@ -419,14 +484,14 @@ def _scan_features(row, cos_t, sin_t, max_range, clip_th, gap_th, taus, out, d, 
     for t in range(gap_th.shape[0]):
         th = gap_th[t]
         c = 0.0
-        for i in range(m):
+        for i in range(npair):
             c += 1.0 if dl[i] > th else 0.0
         out[k] = c
         k += 1
 
-    u_mean = s_u / fm
+    u_mean = s_u / fp
     out[k] = 1.0 - u_mean
-    out[k + 1] = np.sqrt(max(s_u2 / fm - u_mean * u_mean, 0.0))
+    out[k + 1] = np.sqrt(max(s_u2 / fp - u_mean * u_mean, 0.0))
     if d_max > 0.0:
         out[k + 2] = d_mean / d_max
         out[k + 3] = d_std / d_max
@@ -438,7 +503,7 @@ def _scan_features(row, cos_t, sin_t, max_range, clip_th, gap_th, taus, out, d, 
     for t in range(taus.shape[0]):
         tau = taus[t]
         c = 0.0
-        for i in range(m):
+        for i in range(npair):
             c += 1.0 if rho[i] < tau else 0.0
         out[k] = c
         k += 1
@@ -450,14 +515,17 @@ def _scan_features(row, cos_t, sin_t, max_range, clip_th, gap_th, taus, out, d, 
     k += 1
 
     # Two deepest local minima (linear pass, no sort).
-    dist, ang = _two_deepest_minima(d, m, mpos, mval)
+    if cyclic:
+        dist, ang = _two_deepest_minima(d, m, mpos, mval)
+    else:
+        dist, ang = _two_deepest_minima_arc(d, m, alpha, mpos, mval)
     out[k] = dist
     out[k + 1] = ang
     k += 2
 
     # Polygon: area and perimeter straight from the beam lengths (exactly rotation invariant).
     area = 0.5 * sin_a * s_p
-    perim = s_len
+    perim = s_len if cyclic else s_len + d[0] + d[m - 1]  # an arc's polygon returns via the origin
     out[k] = area
     out[k + 1] = perim
     out[k + 2] = area / perim if perim > 0.0 else 0.0
@@ -476,7 +544,8 @@ def _scan_features(row, cos_t, sin_t, max_range, clip_th, gap_th, taus, out, d, 
     inv = 1.0 / d_max if d_max > 0.0 else 0.0
 
     # Pass 2: vertices relative to the centroid, scaled by 1 / max d.
-    for i in range(m + 1):
+    nedge = m if cyclic else m + 1  # polygon edges (an arc's polygon also has the origin)
+    for i in range(nedge + 1):
         x[i] = (x[i] - cx) * inv
         y[i] = (y[i] - cy) * inv
     s_r = 0.0
@@ -518,7 +587,7 @@ def _scan_features(row, cos_t, sin_t, max_range, clip_th, gap_th, taus, out, d, 
     a03 = 0.0
     a21 = 0.0
     a12 = 0.0
-    for i in range(m):
+    for i in range(nedge):
         xi = x[i]
         yi = y[i]
         xj = x[i + 1]
@@ -660,8 +729,77 @@ def _two_deepest_minima(d, m, mpos, mval):
     return dist, best * 180.0 / m
 
 
+@njit(**_KERNEL_OPTS)
+def _two_deepest_minima_arc(d, m, alpha, mpos, mval):
+    """(distance m, angle °) between the two deepest local minima of an arc scan ``d[:m]``.
+
+    As :func:`_two_deepest_minima`, but nothing wraps: a minimum needs a strictly longer beam
+    on both sides, so a run that touches either end of the arc is not one. Angles between
+    directions are geometric (``min(s, 360° − s)`` for a separation ``s`` along the arc); ties
+    follow the same rules, with "closest" meaning the smallest geometric angle.
+    """
+    half = 0.5 * alpha  # radians per half-beam unit
+    n_min = 0
+    i = 1
+    while i < m - 1:
+        v = d[i]
+        if d[i - 1] > v:
+            run = 1
+            nxt = i + 1
+            while nxt < m and d[nxt] == v:
+                run += 1
+                nxt += 1
+            if nxt < m and d[nxt] > v:
+                mpos[n_min] = 2 * i + run - 1
+                mval[n_min] = v
+                n_min += 1
+            i = nxt
+        else:
+            i += 1
+    if n_min < 2:
+        return 0.0, 0.0
+    two_pi = 2.0 * np.pi
+    v1 = mval[0]
+    for t in range(1, n_min):
+        v1 = min(v1, mval[t])
+    # Ties at the deepest length: on a circle the closest pair is a pair of neighbours in
+    # walk order, or the first and the last one.
+    n1 = 0
+    first = 0
+    last = 0
+    best = np.inf
+    for t in range(n_min):
+        if mval[t] == v1:
+            if n1 == 0:
+                first = mpos[t]
+            else:
+                s = (mpos[t] - last) * half
+                best = min(best, min(s, two_pi - s))
+            last = mpos[t]
+            n1 += 1
+    if n1 >= 2:
+        s = (last - first) * half
+        best = min(best, min(s, two_pi - s))
+        va = v1
+        vb = v1
+    else:
+        vb = np.inf
+        for t in range(n_min):
+            if mval[t] > v1:
+                vb = min(vb, mval[t])
+        best = np.inf
+        for t in range(n_min):
+            if mval[t] == vb:
+                s = abs(mpos[t] - first) * half
+                best = min(best, min(s, two_pi - s))
+        va = v1
+    s = np.sin(0.5 * best)
+    dist = np.sqrt((va - vb) ** 2 + 4.0 * va * vb * s * s)
+    return dist, best * 180.0 / np.pi
+
+
 @njit(parallel=True, **_KERNEL_OPTS)
-def _features_kernel(ranges, cos_t, sin_t, max_range, clip_th, gap_th, taus, out, bad, n_chunks):
+def _features_kernel(ranges, cos_t, sin_t, max_range, alpha, cyclic, clip_th, gap_th, taus, out, bad, n_chunks):
     """Rows of ``out`` from rows of ``ranges``; ``bad[n]`` counts NaN/negative beams."""
     n, m = ranges.shape
     size = (n + n_chunks - 1) // n_chunks
@@ -671,9 +809,9 @@ def _features_kernel(ranges, cos_t, sin_t, max_range, clip_th, gap_th, taus, out
         if lo >= hi:
             continue
         # Scratch space once per chunk, reused for every scan in it.
-        d = np.empty(m + 1)
-        x = np.empty(m + 1)
-        y = np.empty(m + 1)
+        d = np.empty(m + 2)
+        x = np.empty(m + 2)
+        y = np.empty(m + 2)
         dl = np.empty(m)
         rho = np.empty(m)
         r = np.empty(m)
@@ -681,7 +819,8 @@ def _features_kernel(ranges, cos_t, sin_t, max_range, clip_th, gap_th, taus, out
         mval = np.empty(m)
         for s in range(lo, hi):
             bad[s] = _scan_features(
-                ranges[s], cos_t, sin_t, max_range, clip_th, gap_th, taus, out[s], d, x, y, dl, rho, r, mpos, mval
+                ranges[s], cos_t, sin_t, max_range, alpha, cyclic, clip_th, gap_th, taus, out[s], d, x, y, dl, rho,
+                r, mpos, mval
             )
 
 
@@ -689,9 +828,17 @@ def _features_kernel(ranges, cos_t, sin_t, max_range, clip_th, gap_th, taus, out
 
 
 @functools.lru_cache(maxsize=8)
-def _beam_trig(n_beams: int) -> tuple[np.ndarray, np.ndarray]:
-    theta = 2.0 * np.pi * np.arange(n_beams) / n_beams
+def _beam_trig(n_beams: int, fov_deg: float = 360.0) -> tuple[np.ndarray, np.ndarray]:
+    if fov_deg >= 360.0:
+        theta = 2.0 * np.pi * np.arange(n_beams) / n_beams
+    else:  # only relative directions matter (every feature is rotation invariant)
+        theta = np.arange(n_beams) * _arc_step(n_beams, fov_deg)
     return np.cos(theta), np.sin(theta)
+
+
+def _arc_step(n_beams: int, fov_deg: float) -> float:
+    """Radians between neighbouring beams of an arc scan (both ends are beams)."""
+    return math.radians(fov_deg) / (n_beams - 1)
 
 
 def compute_features(
@@ -753,7 +900,9 @@ def compute_features(
     if n_chunks is None:
         n_chunks = 16 * numba.get_num_threads()
     n_chunks = int(max(1, min(int(n_chunks), n)))
-    cos_t, sin_t = _beam_trig(spec.n_beams)
+    cos_t, sin_t = _beam_trig(spec.n_beams, spec.fov_deg)
+    cyclic = spec.fov_deg >= 360.0
+    alpha = 2.0 * np.pi / float(spec.n_beams) if cyclic else _arc_step(spec.n_beams, spec.fov_deg)
     bad = np.zeros(n, dtype=np.int64)
     # chunks handed out one at a time (load balance on a shared machine; rows independent)
     with numba.parallel_chunksize(1):
@@ -762,6 +911,8 @@ def compute_features(
             cos_t,
             sin_t,
             spec.max_range_m,
+            alpha,
+            cyclic,
             np.asarray(spec.clip_thresholds_m, dtype=np.float64),
             np.asarray(spec.gap_thresholds_m, dtype=np.float64),
             np.asarray(spec.relative_gap_taus, dtype=np.float64),

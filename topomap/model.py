@@ -4,7 +4,9 @@ Layout (schema version 1)::
 
     {"format": "topomap-model", "schema_version": 1,
      "classes": ["room", "corridor", "doorway"],
-     "settings": {"scan": {...}, "features": {...}, "unknown_blocks_beams": true},
+     "settings": {"scan": {...}, "features": {...}, "unknown_blocks_beams": true,
+                  "sensor": {...}},                # sensor.Sensor.to_dict(); absent in older
+                                                   # files = the 360° sensor of settings.scan
      "decision_list": {...},                       # boosting.DecisionList.to_dict()
      "label_statistics": {"labels": [..., "wall"], "p": [L], "p_cond": [[L×L]]},
      "hmm": {"zbar": [[K×K]], "move": [[K×K]], "stay": [[K×K]]},
@@ -52,6 +54,14 @@ class Model:
     move: np.ndarray
     stay: np.ndarray
     provenance: dict[str, Any] = field(default_factory=dict)
+    sensor: Any = None  # topomap.sensor.Sensor; None = the 360° sensor of ``scan``
+
+    def __post_init__(self) -> None:
+        if self.sensor is None:
+            from topomap.sensor import Sensor
+
+            object.__setattr__(self, "sensor", Sensor(step_deg=360.0 / int(self.scan["n_beams"]),
+                                                      max_range_m=float(self.scan["max_range_m"])))
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -71,6 +81,7 @@ class Model:
                 "scan": dict(self.scan),
                 "features": self.features.to_dict(),
                 "unknown_blocks_beams": bool(self.unknown_blocks_beams),
+                "sensor": self.sensor.to_dict(),
             },
             "decision_list": self.decision_list.to_dict(),
             "label_statistics": {
@@ -86,8 +97,12 @@ class Model:
         return (json.dumps(self.to_dict(), indent=1, sort_keys=True, allow_nan=False) + "\n").encode()
 
     def check_settings(self, config, *, where: str) -> None:
-        """Refuse to run with scan or feature settings (of a Config) other than the trained ones."""
+        """Refuse to run with scan, sensor or feature settings (of a Config) other than the
+        trained ones. ``build`` simulates the settings' sensor at every cell, so it needs a
+        model of the same (by default 360°) sensor; the message names both sensors."""
         from topomap.features import spec_from_config
+        from topomap.sensor import sensor_from_config
+
 
         n_beams, max_range_m = config.scan.n_beams, config.scan.max_range_m
         unknown_blocks_beams = config.map.unknown_blocks_beams
@@ -97,6 +112,8 @@ class Model:
                 f"{where}: trained with scans of {self.scan['n_beams']} beams, max range "
                 f"{self.scan['max_range_m']} m, but the settings ask for {n_beams} beams, {max_range_m} m"
             )
+        self.sensor.check_serves(sensor_from_config(config), mine=f"{where}: the model",
+                                 theirs="the settings")
         if bool(unknown_blocks_beams) != self.unknown_blocks_beams:
             raise ModelError(
                 f"{where}: trained with map.unknown_blocks_beams={self.unknown_blocks_beams}, "
@@ -176,10 +193,22 @@ def model_from_dict(d: Any, *, where: str) -> Model:
         dl = DecisionList.from_dict(_need(d, "decision_list", dict, where, ""))
     except TopomapError as exc:
         raise ModelError(f"{where}: {exc}") from None
-    if features.n_beams != n_beams or not math.isclose(features.max_range_m, max_range, rel_tol=1e-9):
+    from topomap.sensor import Sensor
+
+    if "sensor" in settings:
+        sensor = Sensor.from_dict(settings["sensor"], where=where)
+    else:  # written before sensors were recorded: a 360° scanner
+        try:
+            sensor = Sensor(step_deg=360.0 / n_beams, max_range_m=max_range)
+        except TopomapError as exc:
+            raise ModelError(f"{where}: {exc}") from None
+    if (sensor.n_cast != n_beams or not math.isclose(sensor.max_range_m, max_range, rel_tol=1e-9)
+            or features.n_beams != sensor.n_beams or not math.isclose(features.fov_deg, sensor.fov_deg)
+            or not math.isclose(features.max_range_m, max_range, rel_tol=1e-9)):
         raise ModelError(
-            f"{where}: settings.features ({features.n_beams} beams, {features.max_range_m:g} m) disagree "
-            f"with settings.scan ({n_beams} beams, {max_range:g} m); the file was edited or is corrupt"
+            f"{where}: settings.features ({features.n_beams} beams over {features.fov_deg:g}°, "
+            f"{features.max_range_m:g} m) disagree with settings.scan ({n_beams} beams, {max_range:g} m) or "
+            f"settings.sensor ({sensor.describe()}); the file was edited or is corrupt"
         )
     if sorted(dl.classes) != sorted(classes):
         raise ModelError(f"{where}: decision_list classes {list(dl.classes)} differ from classes {classes}")
@@ -214,6 +243,7 @@ def model_from_dict(d: Any, *, where: str) -> Model:
         move=move,
         stay=stay,
         provenance=provenance,
+        sensor=sensor,
     )
 
 

@@ -159,14 +159,30 @@ def stratified_samples(maps: list[LabelledMap], n_classes: int, n_samples: int,
 
 def map_features(free: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, resolution: float, config: Config,
                  spec, rng: np.random.Generator | None = None) -> np.ndarray:
-    """Features (N, F) float32 of the scans simulated at the given free cells (with the
-    training range noise)."""
-    from topomap.pipeline import iter_feature_blocks
+    """Features (N, F) float32 of the scans the configured sensor would take at the given
+    free cells (DESIGN §9): a partial sensor at a random heading per cell, with the training
+    realism (range noise, dropouts, short returns; :class:`topomap.sensor.Sensor`).
 
+    A 360° sensor with range noise only takes the path of the original 360° training
+    (noise drawn by the ray caster), so such models are reproduced bit for bit."""
+    from topomap.features import compute_features
+    from topomap.pipeline import iter_feature_blocks
+    from topomap.raycast import iter_scan_blocks
+    from topomap.sensor import sensor_from_config
+
+    sensor = sensor_from_config(config)
     X = np.empty((len(rows), len(spec.names)), dtype=np.float32)
-    for start, block in iter_feature_blocks(~free, rows, cols, resolution=resolution, config=config, spec=spec,
-                                            noise_std=config.training.noise_std_m, rng=rng):
-        X[start:start + len(block)] = block
+    if sensor.full and sensor.dropout_prob == 0 and sensor.short_return_prob == 0:
+        for start, block in iter_feature_blocks(~free, rows, cols, resolution=resolution, config=config, spec=spec,
+                                                noise_std=config.training.noise_std_m, rng=rng):
+            X[start:start + len(block)] = block
+        return X
+    gen = rng if rng is not None else np.random.default_rng(config.training.seed)
+    for start, ranges in iter_scan_blocks(~free, rows, cols, resolution=resolution, n_beams=sensor.n_cast,
+                                          max_range=sensor.max_range_m, block_size=config.scan.block_size,
+                                          reuse=True):
+        scans = sensor.simulate(ranges, gen)
+        X[start:start + len(scans)] = compute_features(scans, spec=spec)
     return X
 
 
@@ -181,6 +197,7 @@ def train_model(maps: list[LabelledMap], legend: Legend, config: Config, *,
     from topomap.hmm import move_transition_counts, stay_transitions, transitions_from_counts
     from topomap.model import Model
     from topomap.relaxation import label_pair_counts, statistics_from_counts
+    from topomap.sensor import sensor_from_config
 
     say = progress or (lambda _m: None)
     t0 = time.perf_counter()
@@ -257,6 +274,7 @@ def train_model(maps: list[LabelledMap], legend: Legend, config: Config, *,
     model = Model(
         classes=classes,
         scan={"n_beams": config.scan.n_beams, "max_range_m": config.scan.max_range_m},
+        sensor=sensor_from_config(config),
         features=spec,
         unknown_blocks_beams=config.map.unknown_blocks_beams,
         decision_list=dl,

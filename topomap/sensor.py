@@ -1,0 +1,315 @@
+"""The laser a model serves: field of view, beam layout, range and realism (DESIGN §9).
+
+One :class:`Sensor` is shared by training (which simulates it), ``track`` (which reads
+recorded scans onto its beams) and the model file (which records it, so that a model refuses
+scans of another sensor).
+
+Geometry. Beam ``k`` of ``n_beams`` points at ``start_deg + k · step_deg`` from the robot's
+heading, counter-clockwise (``beam_order: ccw``) or clockwise (``cw``, beams listed from the
+left end). A 360° sensor has ``360 / step_deg`` beams starting along the heading (beam 0 at
+0°), like the simulated scans of ``build``; a sensor with a smaller field of view has a beam at
+each end of its arc, ``fov_deg / step_deg + 1`` beams from ``−fov_deg / 2`` (a front laser
+centred on the heading): 181 beams at 1° for a 180° front laser. The step must divide 360°
+and the field of view, so that a partial scan is an exact sector of a simulated 360° scan
+with ``360 / step_deg`` beams (:meth:`Sensor.sector`).
+
+Realism (what training adds to the exact simulated ranges, in this order, each beam
+independently; :meth:`Sensor.degrade`):
+
+* short returns: with probability ``short_return_prob`` a beam is stopped early by a person
+  or clutter, at a distance drawn from an exponential law of mean ``short_return_mean_m``
+  truncated to the true range (the "short" component of the beam model of Thrun, Burgard and
+  Fox, *Probabilistic Robotics*, §6.3);
+* range noise: Gaussian, standard deviation ``range_noise_m``, ranges clipped to
+  ``[0, max_range_m]``;
+* dropouts: with probability ``dropout_prob`` a beam has no return (glass, black or
+  grazing surfaces); it reads as ``max_range_m``, which is what real lasers and CARMEN logs
+  write for "no return".
+
+Only the geometry decides whether a model serves a scan (:meth:`Sensor.check_serves`); the
+realism is recorded with the model so that one can see what it was trained for.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any, Mapping
+
+import numpy as np
+
+from topomap.errors import ConfigError, ModelError
+
+__all__ = ["Sensor", "sensor_from_config"]
+
+#: Angles closer than this (degrees) are the same angle.
+_ANGLE_EPS = 1e-6
+_ORDERS = ("ccw", "cw")
+_GEOMETRY = ("fov_deg", "step_deg", "max_range_m", "beam_order")
+_REALISM = ("range_noise_m", "dropout_prob", "short_return_prob", "short_return_mean_m")
+
+
+def _number(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ConfigError(f"sensor: {name} must be a number, found {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ConfigError(f"sensor: {name} must be finite, found {value!r}")
+    return v
+
+
+def _whole(x: float) -> int | None:
+    """``round(x)`` when x is a whole number (to rounding), else None."""
+    n = round(x)
+    return int(n) if abs(x - n) < 1e-6 else None
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """A 2-D laser: geometry (what a model is made for) and realism (what training adds).
+
+    Parameters
+    ----------
+    fov_deg : float
+        Field of view in degrees, (0, 360]; 360 = all round.
+    step_deg : float
+        Angle between neighbouring beams (degrees); must divide 360 and ``fov_deg``.
+    max_range_m : float
+        Longest range the features use (metres); longer readings and "no return" count as
+        this long.
+    beam_order : {"ccw", "cw"}
+        Order of the beams in a recorded scan.
+    range_noise_m : float
+        Standard deviation of Gaussian range noise (metres), >= 0.
+    dropout_prob : float
+        Probability that a beam has no return, in [0, 1].
+    short_return_prob : float
+        Probability that a beam is stopped early by people or clutter, in [0, 1].
+    short_return_mean_m : float
+        Mean (metres) of the exponential distance of a short return, > 0.
+
+    Raises
+    ------
+    ConfigError
+        If a value is out of range (the message names it).
+    """
+
+    fov_deg: float = 360.0
+    step_deg: float = 1.0
+    max_range_m: float = 30.0
+    beam_order: str = "ccw"
+    range_noise_m: float = 0.0
+    dropout_prob: float = 0.0
+    short_return_prob: float = 0.0
+    short_return_mean_m: float = 1.0
+
+    def __post_init__(self) -> None:
+        fov = _number("fov_deg", self.fov_deg)
+        step = _number("step_deg", self.step_deg)
+        if not 0.0 < fov <= 360.0 + _ANGLE_EPS:
+            raise ConfigError(f"sensor: fov_deg must be in (0, 360], found {self.fov_deg!r}")
+        fov = min(fov, 360.0)
+        if not 0.0 < step <= 45.0:
+            raise ConfigError(f"sensor: step_deg must be in (0, 45], found {self.step_deg!r}")
+        if _whole(360.0 / step) is None:
+            raise ConfigError(f"sensor: step_deg must divide 360°, found {self.step_deg!r}")
+        if fov < 360.0 and (_whole(fov / step) is None or fov / step < 7):
+            raise ConfigError(
+                f"sensor: fov_deg {fov:g} must be a whole number (>= 7) of steps of {step:g}°"
+            )
+        object.__setattr__(self, "fov_deg", fov)
+        object.__setattr__(self, "step_deg", step)
+        mr = _number("max_range_m", self.max_range_m)
+        if mr <= 0:
+            raise ConfigError(f"sensor: max_range_m must be > 0, found {self.max_range_m!r}")
+        object.__setattr__(self, "max_range_m", mr)
+        if self.beam_order not in _ORDERS:
+            raise ConfigError(f"sensor: beam_order must be ccw or cw, found {self.beam_order!r}")
+        for name in _REALISM:
+            v = _number(name, getattr(self, name))
+            if v < 0 or (name.endswith("_prob") and v > 1):
+                bound = "in [0, 1]" if name.endswith("_prob") else ">= 0"
+                raise ConfigError(f"sensor: {name} must be {bound}, found {getattr(self, name)!r}")
+            if name == "short_return_mean_m" and v <= 0:
+                raise ConfigError(f"sensor: short_return_mean_m must be > 0, found {v!r}")
+            object.__setattr__(self, name, v)
+
+    # ------------------------------------------------------------------ geometry
+
+    @property
+    def full(self) -> bool:
+        """True for a 360° sensor (the beams go all round)."""
+        return self.fov_deg >= 360.0
+
+    @property
+    def n_cast(self) -> int:
+        """Beams of the simulated 360° scan this sensor's scans are cut from (360/step)."""
+        return int(_whole(360.0 / self.step_deg))
+
+    @property
+    def n_beams(self) -> int:
+        """Beams per scan of this sensor."""
+        return self.n_cast if self.full else int(_whole(self.fov_deg / self.step_deg)) + 1
+
+    @property
+    def start_deg(self) -> float:
+        """Direction of the first beam from the heading, counter-clockwise (degrees)."""
+        if self.full:
+            return 0.0
+        return -0.5 * self.fov_deg if self.beam_order == "ccw" else 0.5 * self.fov_deg
+
+    def angles_deg(self) -> np.ndarray:
+        """(n_beams,) float64: direction of each beam from the heading, counter-clockwise."""
+        sign = 1.0 if self.beam_order == "ccw" else -1.0
+        return self.start_deg + sign * self.step_deg * np.arange(self.n_beams)
+
+    def geometry(self) -> "Sensor":
+        """The same sensor without realism (what compatibility is decided on)."""
+        return Sensor(**{k: getattr(self, k) for k in _GEOMETRY})
+
+    def describe(self) -> str:
+        """One line for messages: ``180° front laser, 181 beams at 1°, max range 30 m``."""
+        kind = "360° scanner" if self.full else f"{self.fov_deg:g}° front laser"
+        order = "" if self.beam_order == "ccw" else ", clockwise"
+        return f"{kind}, {self.n_beams} beams at {self.step_deg:g}°{order}, max range {self.max_range_m:g} m"
+
+    def same_geometry(self, other: "Sensor") -> bool:
+        return (math.isclose(self.fov_deg, other.fov_deg, abs_tol=_ANGLE_EPS)
+                and math.isclose(self.step_deg, other.step_deg, abs_tol=_ANGLE_EPS)
+                and math.isclose(self.max_range_m, other.max_range_m, rel_tol=1e-9)
+                and self.beam_order == other.beam_order)
+
+    def check_serves(self, other: "Sensor", *, mine: str, theirs: str) -> None:
+        """Refuse scans of another sensor: raise ModelError naming both.
+
+        ``mine`` names the model (``"model m.json"``), ``theirs`` where ``other`` came from
+        (``"the settings"``, a log file).
+        """
+        if not self.same_geometry(other):
+            raise ModelError(
+                f"{mine} was made for a {self.describe()}, but {theirs} describe a {other.describe()}; "
+                "use a model made for that sensor (topomap train with its sensor settings)"
+            )
+
+    # ------------------------------------------------------------------ simulation
+
+    def sector(self, ranges360: np.ndarray, heading_beam: np.ndarray) -> np.ndarray:
+        """This sensor's scans cut exactly from simulated 360° scans.
+
+        Parameters
+        ----------
+        ranges360 : (N, n_cast) ndarray
+            Simulated scans, beam j at ``j · step_deg`` counter-clockwise from +x.
+        heading_beam : (N,) ndarray of int
+            Heading of each scan as a beam index of ``ranges360`` (heading ``h · step_deg``).
+
+        Returns
+        -------
+        (N, n_beams) ndarray of float64
+            Beam k of scan n is beam ``heading + start + k`` (``ccw``; ``cw`` goes the other
+            way) of ``ranges360[n]``, indices modulo ``n_cast``: the same rays, not
+            interpolated.
+        """
+        r = np.asarray(ranges360, dtype=np.float64)
+        if r.ndim != 2 or r.shape[1] != self.n_cast:
+            raise ValueError(f"sensor: ranges360 must be (N, {self.n_cast}), found {r.shape}")
+        h = np.asarray(heading_beam, dtype=np.int64).reshape(-1, 1)
+        start = int(round(self.start_deg / self.step_deg))
+        sign = 1 if self.beam_order == "ccw" else -1
+        idx = (h + start + sign * np.arange(self.n_beams)) % self.n_cast
+        return np.take_along_axis(r, idx, axis=1)
+
+    @property
+    def realistic(self) -> bool:
+        """True when any realism setting is not zero."""
+        return self.range_noise_m > 0 or self.dropout_prob > 0 or self.short_return_prob > 0
+
+    def degrade(self, ranges: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Short returns, range noise and dropouts on exact ranges (module docstring).
+
+        Parameters
+        ----------
+        ranges : (N, M) ndarray of float
+            Exact ranges in metres, at most ``max_range_m``. Not modified.
+        rng : numpy.random.Generator
+
+        Returns
+        -------
+        (N, M) ndarray of float64
+            In ``[0, max_range_m]``.
+        """
+        out = np.array(ranges, dtype=np.float64)
+        if self.short_return_prob > 0:
+            hit = rng.random(out.shape) < self.short_return_prob
+            u = rng.random(int(hit.sum()))
+            d = out[hit]
+            mu = self.short_return_mean_m
+            # inverse CDF of Exp(mean mu) truncated to [0, d]
+            out[hit] = -mu * np.log1p(-u * -np.expm1(-d / mu))
+        if self.range_noise_m > 0:
+            out += rng.normal(0.0, self.range_noise_m, size=out.shape)
+        np.clip(out, 0.0, self.max_range_m, out=out)
+        if self.dropout_prob > 0:
+            out[rng.random(out.shape) < self.dropout_prob] = self.max_range_m
+        return out
+
+    def simulate(self, ranges360: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Scans of this sensor at random headings from exact simulated 360° scans, degraded.
+
+        A 360° sensor keeps its scans as they are (the features do not depend on the
+        heading); a partial one takes the sector at a heading drawn uniformly from the
+        ``n_cast`` beam directions for each scan. Then :meth:`degrade`.
+        """
+        r = np.asarray(ranges360, dtype=np.float64)
+        if not self.full:
+            r = self.sector(r, rng.integers(0, self.n_cast, size=r.shape[0]))
+        return self.degrade(r, rng) if self.realistic else np.array(r)
+
+    # ------------------------------------------------------------------ file
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON: the settings and, for a reader, ``n_beams`` and ``description``."""
+        return {**asdict(self), "n_beams": self.n_beams, "description": self.describe()}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], *, where: str) -> "Sensor":
+        """Rebuild a sensor from :meth:`to_dict` output, validating it (ModelError)."""
+        if not isinstance(d, Mapping):
+            raise ModelError(f"{where}: sensor must be an object")
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - names - {"n_beams", "description"})
+        if unknown:
+            raise ModelError(f"{where}: sensor: unknown setting(s) {', '.join(unknown)}")
+        missing = [k for k in _GEOMETRY if k not in d]
+        if missing:
+            raise ModelError(f"{where}: sensor: setting(s) missing: {', '.join(missing)}")
+        try:
+            s = cls(**{k: d[k] for k in names if k in d})
+        except ConfigError as exc:
+            raise ModelError(f"{where}: {exc}") from None
+        if "n_beams" in d and d["n_beams"] != s.n_beams:
+            raise ModelError(f"{where}: sensor: n_beams {d['n_beams']!r} does not match its settings ({s.n_beams})")
+        return s
+
+    def with_realism(self, **kw: float) -> "Sensor":
+        return replace(self, **kw)
+
+
+def sensor_from_config(cfg: Any) -> Sensor:
+    """The sensor the settings describe.
+
+    Geometry: ``sensor.fov_deg``, ``sensor.beam_order``, the step ``360° / scan.n_beams`` and
+    ``scan.max_range_m``. Realism (how training simulates it): ``training.noise_std_m``,
+    ``training.dropout_prob``, ``training.short_return_prob``, ``training.short_return_mean_m``.
+    """
+    t = cfg.training
+    return Sensor(
+        fov_deg=cfg.sensor.fov_deg,
+        step_deg=360.0 / cfg.scan.n_beams,
+        max_range_m=cfg.scan.max_range_m,
+        beam_order=cfg.sensor.beam_order,
+        range_noise_m=t.noise_std_m,
+        dropout_prob=t.dropout_prob,
+        short_return_prob=t.short_return_prob,
+        short_return_mean_m=t.short_return_mean_m,
+    )
