@@ -502,13 +502,14 @@ _model_case("model_feature_index", r"feature index outside 0..45",
 _model_case("model_boost_lengths", r"lists must have equal lengths",
             _edit(lambda m: m["decision_list"]["boosts"][1]["alpha"].pop()), command="track")
 _model_case("model_features_disagree_with_scan",
-            r"settings.features \(90 beams, 30 m\) disagree with settings.scan \(360 beams, 30 m\)",
+            r"settings.features \(90 beams over 360°, 30 m\) disagree with settings.scan \(360 beams, 30 m\)",
             _edit(lambda m: m["settings"]["features"].update(n_beams=90)))
 
 
 def _other_beams(m):
     m["settings"]["scan"]["n_beams"] = 90
     m["settings"]["features"]["n_beams"] = 90
+    m["settings"]["sensor"].update(step_deg=4.0, n_beams=90)
 
 
 _model_case("model_other_settings_track", r"model.json: trained with scans of 90 beams", _edit(_other_beams),
