@@ -69,3 +69,9 @@ doors:                       # geometric doors between spaces the classifier joi
 
 hmm:
   stay_below_m: 0.05         # a step shorter than this is the action Stay
+
+track:                       # recorded scans: CARMEN logs and ROS bags
+  max_pose_gap_s: 0.5        # a scan takes the pose interpolated between the poses around it when both
+                             # are at most this far in time, else the nearest within it; a scan farther
+                             # from every pose is an error (s)
+  map_frame: map             # ROS: poses are wanted in this frame; /tf is chained from it to the laser

@@ -1,4 +1,4 @@
-"""Tests of topomap.hmm: filter by hand, observation model, transitions, CARMEN, pose files."""
+"""Tests of topomap.hmm: filter by hand, observation model, transitions, pose files."""
 
 import math
 
@@ -8,17 +8,14 @@ import pytest
 from tests.naive_hmm import naive_filter_by_paths, naive_log_forward, naive_observation_likelihood
 from topomap.errors import LabelError, TrajectoryError
 from topomap.hmm import (
-    LaserReading,
     _segment_clear,
     actions_from_poses,
     forward_filter,
     learn_move_transitions,
     move_transition_counts,
     observation_likelihood,
-    parse_carmen,
     random_trajectory,
     read_poses_csv,
-    resample_scan,
     stay_transitions,
     transitions_from_counts,
     write_poses_csv,
@@ -223,109 +220,6 @@ def test_segment_clear_against_dense_sampling():
     assert not _segment_clear(b, 0.0, 0.0, 1.0, 1.0)
     assert _segment_clear(np.zeros((2, 2), bool), 0.0, 0.0, 1.0, 1.0)
     assert not _segment_clear(np.zeros((2, 2), bool), 0.0, 0.0, 0.0, 1.6)  # leaves the map
-
-
-# --------------------------------------------------------------------------- CARMEN
-
-
-def _flaser(n=181, x=1.0, y=2.0, th=0.5):
-    ranges = " ".join(f"{1 + 0.01 * i:.2f}" for i in range(n))
-    return f"FLASER {n} {ranges} {x} {y} {th} 1.1 2.1 0.49 1234.5 nohost 0.1"
-
-
-def _robotlaser(n=361):
-    ranges = " ".join("2.5" for _ in range(n))
-    return (
-        f"ROBOTLASER1 0 -3.14159265 6.28318531 {2 * math.pi / n} 30.0 0.01 0 {n} {ranges} "
-        "2 0.5 0.6 3.0 4.0 1.57 2.9 4.1 1.5 0.3 0.1 0.5 0.4 0.0 99.25 host 0.2"
-    )
-
-
-def test_parse_carmen_both_line_types(tmp_path):
-    log = tmp_path / "run.clf"
-    log.write_text(
-        "# a CARMEN log\n"
-        "PARAM robot_frontlaser_offset 0.0 nohost 0\n"
-        "ODOM 1.0 2.0 0.5 0.0 0.0 0.0 12.0 nohost 0.0\n"
-        f"{_flaser()}\n"
-        "\n"
-        f"{_robotlaser()}\n"
-    )
-    scans = parse_carmen(log)
-    assert [s.kind for s in scans] == ["FLASER", "ROBOTLASER1"]
-    f, r = scans
-    assert f.line_no == 4 and r.line_no == 6
-    assert f.ranges.shape == (181,) and f.ranges[10] == pytest.approx(1.1)
-    assert f.start_angle == pytest.approx(-math.pi / 2) and f.fov == pytest.approx(math.pi)
-    assert f.angular_resolution == pytest.approx(math.pi / 180)
-    assert f.pose == (1.0, 2.0, 0.5) and f.robot_pose == (1.1, 2.1, 0.49)
-    assert f.max_range == 80.0 and f.timestamp == 1234.5
-    assert r.ranges.shape == (361,) and r.max_range == 30.0
-    assert r.pose == (3.0, 4.0, 1.57) and r.robot_pose == (2.9, 4.1, 1.5)
-    assert r.timestamp == 99.25
-
-
-@pytest.mark.parametrize(
-    "line, match",
-    [
-        ("FLASER 3 1.0 2.0 1 2 3 4 5 6 7", r"run\.clf:2: FLASER line with 3 readings"),
-        ("FLASER 3 1.0 x 3.0 1 2 3 4 5 6 7 h 0", r"run\.clf:2: FLASER range: 'x' is not a number"),
-        ("FLASER abc", r"run\.clf:2: FLASER num_readings 'abc' is not an integer"),
-        ("ROBOTLASER1 0 -1.5 3.1 0.1 30 0.01 0 2 1.0 1.0 0 1 2 3 4 5", r"run\.clf:2: ROBOTLASER1 line needs"),
-        ("ROBOTLASER1 0 -1.5", r"run\.clf:2: ROBOTLASER1 line is too short"),
-    ],
-)
-def test_parse_carmen_broken_line(tmp_path, line, match):
-    log = tmp_path / "run.clf"
-    log.write_text(f"{_flaser()}\n{line}\n")
-    with pytest.raises(TrajectoryError, match=match):
-        parse_carmen(log)
-
-
-def test_parse_carmen_empty_and_missing(tmp_path):
-    log = tmp_path / "empty.clf"
-    log.write_text("# nothing\nODOM 1 2 3 0 0 0 1 h 0\n")
-    with pytest.raises(TrajectoryError, match="no FLASER or ROBOTLASER1"):
-        parse_carmen(log)
-    with pytest.raises(TrajectoryError, match="cannot read"):
-        parse_carmen(tmp_path / "missing.clf")
-
-
-def _reading(ranges, start, res, max_range=10.0):
-    n = len(ranges)
-    return LaserReading(
-        ranges=np.asarray(ranges, float), start_angle=start, fov=(n - 1) * res,
-        angular_resolution=res, max_range=max_range, pose=(0, 0, 0), robot_pose=(0, 0, 0),
-        line_no=1, kind="FLASER", timestamp=0.0,
-    )
-
-
-def test_resample_front_laser_half_coverage():
-    deg = math.pi / 180
-    ranges = np.arange(181) * 0.01 + 1.0           # beam i at -90 + i degrees
-    ranges[5] = 0.0                                # invalid -> max range
-    reading = _reading(ranges, -90 * deg, deg)
-    out, cov = resample_scan(reading, 360)
-    assert cov == pytest.approx(181 / 360)
-    assert out[0] == pytest.approx(ranges[90])     # straight ahead
-    assert out[45] == pytest.approx(ranges[135])   # 45 deg left
-    assert out[270] == pytest.approx(ranges[0])    # -90 deg
-    assert out[275] == 10.0                        # the invalid reading
-    assert out[180] == 10.0                        # behind: max range fill
-    near, _ = resample_scan(reading, 360, fill="nearest")
-    assert near[91] == pytest.approx(ranges[180]) and near[269] == pytest.approx(ranges[0])
-    np.testing.assert_array_equal(near[:91], out[:91])
-
-
-def test_resample_full_circle_scanner():
-    n = 720
-    res = 2 * math.pi / n
-    ranges = np.linspace(1, 5, n)
-    out, cov = resample_scan(_reading(ranges, -math.pi, res), 360)
-    assert cov == 1.0
-    # target beam k at 2πk/360 = recorded beam (k*2 + 360) mod 720
-    idx = (np.arange(360) * 2 + 360) % n
-    np.testing.assert_allclose(out, ranges[idx])
 
 
 # --------------------------------------------------------------------------- pose files

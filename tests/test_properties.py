@@ -472,7 +472,7 @@ def _flaser(draw):
 @PROFILE
 @given(text=st.lists(_flaser(), min_size=1, max_size=4).map("\n".join) | carmen_lines | st.text(max_size=200))
 def test_carmen_arbitrary_logs(folder, text):
-    from topomap.hmm import parse_carmen, resample_scan
+    from topomap.logs import parse_carmen, resample_scan
 
     p = _write(folder / "log.clf", text.encode("utf-8", errors="surrogatepass"))
     readings = _load_or_our_error(parse_carmen, p)

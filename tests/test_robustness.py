@@ -781,9 +781,57 @@ def _(d, tiny):
     return _track(d, tiny, p), p
 
 
-@case("carmen_no_scans", r"carmen_no_scans.clf: no FLASER or ROBOTLASER1 line")
+@case("carmen_no_scans", r"carmen_no_scans.clf: no laser scan in the log \(no FLASER, ROBOTLASER1 or RAWLASER1 line\)")
 def _(d, tiny):
     p = static(d, "carmen_no_scans.clf")
+    return _track(d, tiny, p), p
+
+
+@case("carmen_rawlaser_no_odom", r"carmen_raw.clf: RAWLASER1 lines carry no pose and the log has no ODOM line", out="new")
+def _(d, tiny):
+    p = d / "carmen_raw.clf"
+    p.write_text("RAWLASER1 0 -1.5708 3.1416 0.0175 81.92 0.05 0 3 1.0 1.0 1.0 0 12.5 host 0.1\n")
+    return _track(d, tiny, p), p
+
+
+# ---- ROS bags (track), written by rosbags' own writer
+def _bag(d, name="run.bag", *, late=False, two_scans=False):
+    from tests.bagwriter import Bag
+
+    b = Bag("ros1")
+    for i in range(3):
+        b.pose(10.0 + i, 0.5 + 0.2 * i, 3.0, 0.0)
+        b.scan(10.0 + i, np.full(181, 1.5))
+        if two_scans:
+            b.scan(10.0 + i, np.full(90, 1.5), topic="/scan_rear")
+    if late:
+        b.scan(20.0, np.full(181, 1.5))
+    return b.write(d / name)
+
+
+@case("bag_garbage", r"garbage.bag: not a readable ROS bag", out="existing")
+def _(d, tiny):
+    p = d / "garbage.bag"
+    p.write_bytes(b"#ROSBAG V2.0\n" + bytes(range(256)) * 8)
+    return _track(d, tiny, p), p
+
+
+@case("bag_missing_topic", r"run.bag: no topic /front_scan in the bag \(LaserScan topics: /scan\)", out="new")
+def _(d, tiny):
+    p = _bag(d)
+    return [*_track(d, tiny, p), "--scan-topic", "/front_scan"], p
+
+
+@case("bag_two_scan_topics", r"run.bag: several LaserScan topics \(/scan, /scan_rear\); choose one with --scan-topic")
+def _(d, tiny):
+    p = _bag(d, two_scans=True)
+    return _track(d, tiny, p), p
+
+
+@case("bag_pose_too_far", r"run.bag: message 4 on /scan at t = 20.000 s is 8 s from the nearest pose on /amcl_pose",
+      out="existing")
+def _(d, tiny):
+    p = _bag(d, late=True)
     return _track(d, tiny, p), p
 
 

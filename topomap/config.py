@@ -123,6 +123,15 @@ class HmmSettings:
 
 
 @dataclass(frozen=True)
+class TrackSettings:
+    """Recorded scans for ``topomap track`` (CARMEN logs, ROS bags)."""
+
+    max_pose_gap_s: float = 0.5  # a scan takes the pose interpolated between poses at most this far in time,
+    # else the nearest one within it; farther from every pose is an error (seconds)
+    map_frame: str = "map"  # ROS: the frame poses are wanted in (/tf chains from it to the laser)
+
+
+@dataclass(frozen=True)
 class Config:
     """All settings."""
 
@@ -136,6 +145,7 @@ class Config:
     regions: RegionSettings = field(default_factory=RegionSettings)
     doors: DoorSettings = field(default_factory=DoorSettings)
     hmm: HmmSettings = field(default_factory=HmmSettings)
+    track: TrackSettings = field(default_factory=TrackSettings)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Plain, JSON-able nested dict (tuples become lists)."""
@@ -168,6 +178,7 @@ _POSITIVE = {
     ("training", "hmm_step_max_m"),
     ("training", "short_return_mean_m"),
     ("sensor", "fov_deg"),
+    ("track", "max_pose_gap_s"),
 }
 _NON_NEGATIVE = {
     ("training", "noise_std_m"),

@@ -42,6 +42,10 @@ class TrajectoryError(TopomapError):
     """A pose file or laser log is malformed."""
 
 
+class LogError(TrajectoryError):
+    """A recorded laser log (CARMEN) or ROS bag is malformed or unusable: names the file and line/message."""
+
+
 class OutputError(TopomapError):
     """An output cannot be written (exists without --overwrite, folder missing, ...)."""
 

@@ -5,9 +5,9 @@
 * Transition models for the two actions Move and Stay: Move learned from simulated 20–50 cm
   runs in a labelled map, Stay the (smoothed) identity.
 * The forward filter of eq. (1.3) with a uniform Bel(l₀).
-* Inputs: pose CSV files (``x,y[,theta]``, metres and degrees, map frame), CARMEN laser logs
-  (``FLASER`` and ``ROBOTLASER1`` lines, the format of the public Radish logs), random
-  trajectories through free space.
+* Inputs: pose CSV files (``x,y[,theta]``, metres and degrees, map frame) and random
+  trajectories through free space. Recorded scans (CARMEN logs, ROS bags) are read by
+  :mod:`topomap.logs` and :mod:`topomap.bags`.
 
 Coordinates: ``free``/``labels`` rasters have row 0 at the top of the map. Inside this module
 continuous positions are in cell units, (row, col) with integers at cell centres, so cell
@@ -20,15 +20,14 @@ from __future__ import annotations
 import csv
 import io
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from topomap.errors import LabelError, TrajectoryError
+from topomap.logs import LaserReading, parse_carmen, resample_scan  # noqa: F401  (moved to topomap.logs)
 
 __all__ = [
-    "LaserReading",
     "observation_likelihood",
     "move_transition_counts",
     "transitions_from_counts",
@@ -37,8 +36,6 @@ __all__ = [
     "forward_filter",
     "filter_likelihoods",
     "actions_from_poses",
-    "parse_carmen",
-    "resample_scan",
     "read_poses_csv",
     "write_poses_csv",
     "random_trajectory",
@@ -382,251 +379,12 @@ def actions_from_poses(xy, *, stay_below_m=0.05):
     return moved
 
 
-# --------------------------------------------------------------------------- CARMEN logs
-
-
-@dataclass(frozen=True)
-class LaserReading:
-    """One laser scan of a CARMEN log.
-
-    Attributes
-    ----------
-    ranges : (n,) ndarray of float64
-        Metres; beam i at angle ``start_angle + i * angular_resolution`` from the laser's
-        heading, counter-clockwise.
-    start_angle, fov, angular_resolution : float
-        Radians.
-    max_range : float
-        Metres (80 m for ``FLASER``, which does not record it — CARMEN's own default).
-    pose : (float, float, float)
-        Laser pose x, y (metres), theta (radians) in the map frame: the scan's origin.
-    robot_pose : (float, float, float)
-        The robot (odometry) pose stored on the same line.
-    line_no : int
-        1-based line of the log.
-    kind : str
-        ``"FLASER"`` or ``"ROBOTLASER1"``.
-    timestamp : float
-        The line's ipc timestamp (seconds).
-    """
-
-    ranges: np.ndarray
-    start_angle: float
-    fov: float
-    angular_resolution: float
-    max_range: float
-    pose: tuple
-    robot_pose: tuple
-    line_no: int
-    kind: str
-    timestamp: float
-
-
-def _flaser_geometry(n):
-    # CARMEN's carmen_laser_guess_fov / carmen_laser_guess_angle_increment for old logs.
-    deg = math.pi / 180.0
-    fov = {181: 180.0, 180: 179.0, 361: 180.0, 360: 179.5, 401: 100.0, 400: 99.75}.get(n)
-    fov = math.pi if fov is None else fov * deg
-    if n in (181, 180):
-        res = deg
-    elif n in (361, 360):
-        res = deg / 2
-    elif n in (401, 400):
-        res = deg / 4
-    else:
-        res = fov / (n - 1) if n > 1 else fov
-    return -math.pi / 2, fov, res
-
-
-def _floats(tokens, where, what):
-    try:
-        vals = [float(t) for t in tokens]
-    except ValueError:
-        bad = next(t for t in tokens if not _is_float(t))
-        raise TrajectoryError(f"{where}: {what}: '{bad}' is not a number") from None
-    return vals
-
-
 def _is_float(t):
     try:
         float(t)
         return True
     except ValueError:
         return False
-
-
-def _count(tok, where, what):
-    try:
-        n = int(tok)
-    except ValueError:
-        raise TrajectoryError(f"{where}: {what} '{tok}' is not an integer") from None
-    if n < 1:
-        raise TrajectoryError(f"{where}: {what} must be >= 1, found {n}")
-    return n
-
-
-def _parse_flaser(tok, where, line_no):
-    if len(tok) < 2:
-        raise TrajectoryError(f"{where}: FLASER line has no reading count")
-    n = _count(tok[1], where, "FLASER num_readings")
-    need = 2 + n + 7  # ranges, x y theta, odom x y theta, ipc timestamp
-    if len(tok) < need:
-        raise TrajectoryError(
-            f"{where}: FLASER line with {n} readings needs at least {need} fields, found {len(tok)}"
-        )
-    ranges = np.array(_floats(tok[2 : 2 + n], where, "FLASER range"))
-    x, y, th, ox, oy, oth, ts = _floats(tok[2 + n : 2 + n + 7], where, "FLASER pose")
-    start, fov, res = _flaser_geometry(n)
-    return LaserReading(
-        ranges=ranges, start_angle=start, fov=fov, angular_resolution=res, max_range=80.0,
-        pose=(x, y, th), robot_pose=(ox, oy, oth), line_no=line_no, kind="FLASER",
-        timestamp=ts,
-    )
-
-
-def _parse_robotlaser(tok, where, line_no):
-    head = 8  # name, laser_type, start, fov, res, max_range, accuracy, remission_mode
-    if len(tok) < head + 1:
-        raise TrajectoryError(f"{where}: ROBOTLASER1 line is too short ({len(tok)} fields)")
-    start, fov, res, max_range, _acc = _floats(tok[2:7], where, "ROBOTLASER1 laser settings")
-    n = _count(tok[head], where, "ROBOTLASER1 num_readings")
-    pos = head + 1
-    if len(tok) < pos + n + 1:
-        raise TrajectoryError(
-            f"{where}: ROBOTLASER1 line with {n} readings is too short ({len(tok)} fields)"
-        )
-    ranges = np.array(_floats(tok[pos : pos + n], where, "ROBOTLASER1 range"))
-    pos += n
-    try:
-        n_rem = int(tok[pos])
-    except ValueError:
-        raise TrajectoryError(
-            f"{where}: ROBOTLASER1 num_remissions '{tok[pos]}' is not an integer"
-        ) from None
-    if n_rem < 0:
-        raise TrajectoryError(f"{where}: ROBOTLASER1 num_remissions must be >= 0, found {n_rem}")
-    pos += 1 + n_rem
-    need = pos + 12  # laser pose 3, robot pose 3, tv rv fsd ssd turn_axis, timestamp
-    if len(tok) < need:
-        raise TrajectoryError(
-            f"{where}: ROBOTLASER1 line needs at least {need} fields, found {len(tok)}"
-        )
-    vals = _floats(tok[pos : pos + 12], where, "ROBOTLASER1 pose")
-    if not (max_range > 0 and fov > 0 and res > 0):
-        raise TrajectoryError(
-            f"{where}: ROBOTLASER1 needs positive field_of_view, angular_resolution and "
-            f"maximum_range, found {fov}, {res}, {max_range}"
-        )
-    return LaserReading(
-        ranges=ranges, start_angle=start, fov=fov, angular_resolution=res,
-        max_range=max_range, pose=tuple(vals[0:3]), robot_pose=tuple(vals[3:6]),
-        line_no=line_no, kind="ROBOTLASER1", timestamp=vals[11],
-    )
-
-
-def parse_carmen(path):
-    """Read the laser scans of a CARMEN log (``.clf``, the format of the Radish logs).
-
-    ``FLASER num_readings r1..rn x y theta odom_x odom_y odom_theta ipc_timestamp host
-    logger_timestamp`` (front laser; its geometry is guessed from the reading count the way
-    CARMEN does: 181 or 180 readings = 1° steps from −90°, 361/360 = 0.5°, 401/400 = 0.25°,
-    otherwise 180° spread evenly; max range 80 m) and ``ROBOTLASER1 laser_type start_angle
-    field_of_view angular_resolution maximum_range accuracy remission_mode num_readings r…
-    num_remissions rem… laser_x laser_y laser_theta robot_x robot_y robot_theta tv rv
-    forward_safety_dist side_safety_dist turn_axis timestamp host logger_timestamp``.
-    Other message types (ODOM, PARAM, RLASER, …), blank lines and ``#`` comments are skipped.
-    The host and logger timestamp at the end are optional.
-
-    Parameters
-    ----------
-    path : str or Path
-
-    Returns
-    -------
-    list of LaserReading
-        In file order.
-
-    Raises
-    ------
-    TrajectoryError
-        ``path:line: …`` for a malformed FLASER/ROBOTLASER1 line, or when the file cannot be
-        read or holds no scan.
-    """
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8", errors="replace")
-    except OSError as e:
-        raise TrajectoryError(f"{path}: cannot read the log ({e.strerror})") from None
-    readings = []
-    for line_no, line in enumerate(text.splitlines(), start=1):
-        tok = line.split()
-        if not tok or tok[0].startswith("#"):
-            continue
-        where = f"{path}:{line_no}"
-        if tok[0] == "FLASER":
-            readings.append(_parse_flaser(tok, where, line_no))
-        elif tok[0] == "ROBOTLASER1":
-            readings.append(_parse_robotlaser(tok, where, line_no))
-    if not readings:
-        raise TrajectoryError(f"{path}: no FLASER or ROBOTLASER1 line in the log")
-    return readings
-
-
-def resample_scan(reading, n_beams, *, fill="max_range"):
-    """Resample a recorded scan onto the simulated beam layout.
-
-    Target beam k points at 2πk/n_beams counter-clockwise from the laser's heading (the
-    robot's heading for a front laser; the features are rotation-invariant, so only the
-    coverage matters). Each target beam within half an angular step of a recorded beam takes
-    the nearest recorded one (the recorded beams are ``start_angle + i * angular_resolution``,
-    i < n; ``fov`` is not consulted). Readings that are not finite, ≤ 0 or above the maximum range become the maximum
-    range (CARMEN writes "no return" as the maximum).
-
-    Parameters
-    ----------
-    reading : LaserReading
-    n_beams : int
-    fill : {"max_range", "nearest"}, keyword-only
-        Beams outside the field of view: the maximum range (default: "nothing seen there";
-        biases towards open space) or the range of the nearest edge beam of the scan.
-
-    Returns
-    -------
-    ranges : (n_beams,) ndarray of float64
-        Metres.
-    covered : float
-        Fraction of the target beams inside the recorded field of view (1.0 for 360°); the
-        CLI should warn when it is below 1.
-    """
-    n_beams = int(n_beams)
-    if n_beams < 1:
-        raise ValueError(f"n_beams must be >= 1, got {n_beams}")
-    if fill not in ("max_range", "nearest"):
-        raise ValueError(f"fill must be 'max_range' or 'nearest', got {fill!r}")
-    r = np.asarray(reading.ranges, dtype=np.float64)
-    n = r.size
-    mr = float(reading.max_range)
-    r = np.where(np.isfinite(r) & (r > 0) & (r <= mr), r, mr)
-    res = float(reading.angular_resolution)
-    span = (n - 1) * res  # angle between first and last beam
-    angles = 2 * math.pi * np.arange(n_beams) / n_beams
-    rel = np.mod(angles - reading.start_angle, 2 * math.pi)
-    # A target beam is covered when it lies within half a step of a recorded beam.
-    half = 0.5 * res
-    idx = np.rint(rel / res).astype(np.int64)
-    # rel just below 2π is within half a step before the first beam.
-    near_start = (2 * math.pi - rel) <= half + 1e-12
-    idx = np.where(near_start, 0, idx)
-    covered_mask = (rel <= span + half + 1e-12) | near_start
-    out = np.full(n_beams, mr)
-    out[covered_mask] = r[np.clip(idx[covered_mask], 0, n - 1)]
-    if fill == "nearest" and not covered_mask.all():
-        gap = ~covered_mask
-        # distance (angle) past the last beam vs before the first beam
-        past_end = rel[gap] - span
-        before_start = 2 * math.pi - rel[gap]
-        out[gap] = np.where(past_end <= before_start, r[n - 1], r[0])
-    return out, float(covered_mask.mean())
 
 
 # --------------------------------------------------------------------------- pose files

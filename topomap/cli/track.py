@@ -21,22 +21,12 @@ from topomap.cli.options import (
 )
 
 
-def _is_carmen(path: Path) -> bool:
-    if path.suffix.lower() in (".clf", ".log", ".carmen"):
-        return True
-    try:
-        with open(path, "rb") as fh:
-            head = fh.read(4096)
-    except OSError:
-        return False
-    return any(line.split()[:1] in ([b"FLASER"], [b"ROBOTLASER1"], [b"ODOM"], [b"PARAM"])
-               for line in head.splitlines() if line.strip())
-
-
 @app.command()
 def track(
     map_path: Annotated[Path, typer.Argument(metavar="MAP", help="Map image or its YAML.")],
-    poses: Annotated[Path, typer.Argument(metavar="POSES", help="CSV x,y[,theta] (map frame) or a CARMEN log.")],
+    poses: Annotated[Path, typer.Argument(
+        metavar="POSES", help="CSV x,y[,theta] (map frame), a CARMEN log (.clf/.log, .gz too) or a ROS bag "
+        "(.bag, .db3, .mcap or a ROS 2 bag folder).")],
     model: ModelOpt = None,
     out: Annotated[Optional[Path], typer.Option("--output", "-o", help="CSV to write (default: stdout).")] = None,
     truth: Annotated[Optional[Path], typer.Option("--truth", help="Labelled map aligned with MAP: report rates.")] = None,
@@ -44,6 +34,11 @@ def track(
     config: ConfigOpt = None,
     set_: SetOpt = None,
     resolution: ResolutionOpt = None,
+    scan_topic: Annotated[Optional[str], typer.Option(
+        "--scan-topic", help="ROS bag: the sensor_msgs/LaserScan topic (default: the only one).")] = None,
+    pose_topic: Annotated[Optional[str], typer.Option(
+        "--pose-topic", help="ROS bag: PoseWithCovarianceStamped, PoseStamped or Odometry topic, or /tf "
+        "(default: the only pose topic, else /tf).")] = None,
     quiet: QuietOpt = False,
     overwrite: OverwriteOpt = False,
 ) -> None:
@@ -51,9 +46,10 @@ def track(
     import numpy as np
 
     from topomap.config import load_config
-    from topomap.errors import LabelError
+    from topomap.errors import LabelError, UsageError
     from topomap.features import compute_features
-    from topomap.hmm import actions_from_poses, forward_filter, parse_carmen, read_poses_csv, resample_scan
+    from topomap.hmm import actions_from_poses, forward_filter, read_poses_csv
+    from topomap.logs import read_recording, recording_kind, resample_scans
     from topomap.io import atomic_write, check_writable
     from topomap.model import load_model
     from topomap.raycast import cast_scans
@@ -67,21 +63,22 @@ def track(
     grid = load_grid(map_path, resolution=resolution, config=cfg, reporter=reporter)
     free = grid.free
     n_beams = cfg.scan.n_beams
-    if _is_carmen(poses):
-        readings = parse_carmen(poses)
-        if not readings:
-            from topomap.errors import TrajectoryError
-
-            raise TrajectoryError(f"{poses}: no FLASER or ROBOTLASER1 lines")
-        ranges = np.empty((len(readings), n_beams))
-        partial = 0
-        for i, r in enumerate(readings):
-            scan_i, covered = resample_scan(r, n_beams)
-            ranges[i] = np.minimum(scan_i, cfg.scan.max_range_m)  # the model's range cap
-            partial += covered < 0.999
-        if partial:
-            reporter.warn(f"{poses}: {partial} of {len(readings)} scans cover less than 360°; used as they are")
-        xy = np.array([r.pose[:2] for r in readings], dtype=np.float64)
+    kind = recording_kind(poses)
+    if kind != "bag" and (scan_topic is not None or pose_topic is not None):
+        raise UsageError(f"{poses}: --scan-topic and --pose-topic are for ROS bags, this is not one")
+    if kind != "csv":
+        log = read_recording(poses, scan_topic=scan_topic, pose_topic=pose_topic,
+                             max_pose_gap_s=cfg.track.max_pose_gap_s, map_frame=cfg.track.map_frame)
+        for note in log.notes:
+            reporter.warn(f"{poses}: {note}")
+        scans, covered = resample_scans(log, n_beams)
+        # No return and the unseen sector: the model's range cap (what a simulated beam that
+        # hits nothing gets).
+        ranges = np.minimum(scans, cfg.scan.max_range_m)
+        if not covered.all():
+            reporter.warn(f"{poses}: the scans ({log.layout.describe()}) cover {100 * covered.mean():.0f} % "
+                          "of the 360° the model expects; the rest is taken as max range")
+        xy = log.poses[:, :2].copy()
     else:
         xy, _theta = read_poses_csv(poses, free=free, to_cell=grid.world_to_cell)
         rows, cols = grid.world_to_cell(xy[:, 0], xy[:, 1])
