@@ -65,7 +65,8 @@ doors:                       # geometric doors between spaces the classifier joi
   min_jamb_m: 0.5            # the wall goes on at least this far beyond each end (not chairs)
   band_m: 0.15               # door lines are thickened by this much on both sides
   min_side_area_m2: 4.0      # a door must separate two spaces at least this large
-  n_directions: 4            # 2 (0°, 90°) or 4 (also 45°, 135°)
+  n_directions: 0            # 0: any direction (each cell along the line to its nearest wall);
+                             # 2 (0°, 90°) or 4 (also 45°, 135°)
 
 hmm:
   stay_below_m: 0.05         # a step shorter than this is the action Stay

@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from topomap.doors import detect_doors, door_lines
+from topomap.doors import WALL_WINDOW_M, detect_doors, door_lines, nearest_blocking, wall_axes
 from topomap.errors import ConfigError, MapError
-from tests.naive_doors import naive_door_lines, naive_keep_bands
+from tests.naive_doors import naive_door_lines, naive_door_lines_any, naive_keep_bands, naive_nearest_sq, \
+    naive_wall_axes
 
 RES = 0.05
 EIGHT = np.ones((3, 3), dtype=bool)
@@ -64,7 +65,7 @@ def random_plan(rng, h, w):
 def test_door_lines_match_naive(seed):
     rng = np.random.default_rng(seed)
     b = random_plan(rng, int(rng.integers(16, 28)), int(rng.integers(16, 28)))
-    kw = dict(resolution=0.1, n_directions=int(rng.choice([2, 4])),
+    kw = dict(resolution=0.1, n_directions=int(rng.choice([2, 4])),  # 0: see below
               min_jamb_m=float(rng.choice([0.0, 0.3])), band_m=float(rng.choice([0.0, 0.1, 0.2])),
               max_depth_m=float(rng.choice([0.3, 0.5])), open_margin_m=float(rng.choice([0.3, 0.5])))
     np.testing.assert_array_equal(door_lines(b, **kw), naive_door_lines(b, **kw))
@@ -87,7 +88,7 @@ def test_area_filter_matches_naive(seed):
     labels = np.where(b, -1, 0)
     old = (rng.random(b.shape) < 0.02) & ~b
     labels[old] = 2
-    kw = dict(resolution=0.1, min_jamb_m=0.2, band_m=0.1)
+    kw = dict(resolution=0.1, min_jamb_m=0.2, band_m=0.1, n_directions=4)
     area = float(rng.choice([0.5, 1.0, 2.0]))
     got = detect_doors(b, labels, door_label=2, min_side_area_m2=area, **kw)
     want = naive_keep_bands(b, naive_door_lines(b, **kw), old, resolution=0.1, min_side_area_m2=area)
@@ -206,3 +207,89 @@ def test_coarse_maps_still_work():
     door = detect_doors(b, resolution=0.6)
     assert door[6:8, 12].all()
     assert not door[1:5].any() and not door[9:].any()
+
+
+def slanted_wall(angle_deg, gap_m, *, size_m=8.0, wall_m=0.15, res=RES):
+    """A square box cut in two by a straight wall through its centre at ``angle_deg`` from
+    the rows, ``wall_m`` thick, with a gap of ``gap_m`` centred on the box's centre."""
+    n = cells(size_m) if res == RES else int(round(size_m / res))
+    b = boxed(n, n)
+    th = np.radians(angle_deg)
+    y, x = np.mgrid[0:n, 0:n] + 0.5
+    y, x = (y - n / 2) * res, (x - n / 2) * res
+    along = x * np.cos(th) - y * np.sin(th)
+    across = x * np.sin(th) + y * np.cos(th)
+    b |= np.abs(across) <= wall_m / 2
+    b[(np.abs(across) <= wall_m / 2) & (np.abs(along) < gap_m / 2)] = False
+    b[0, :] = b[-1, :] = b[:, 0] = b[:, -1] = True
+    return b
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_nearest_blocking_matches_brute_force(seed):
+    rng = np.random.default_rng(300 + seed)
+    b = rng.random((int(rng.integers(1, 20)), int(rng.integers(1, 20)))) < rng.choice([0.02, 0.1, 0.4])
+    nr, nc = nearest_blocking(b)
+    want = naive_nearest_sq(b)
+    rows, cols = np.mgrid[0:b.shape[0], 0:b.shape[1]]
+    if not b.any():
+        assert (nr == -1).all() and (nc == -1).all()
+        return
+    assert b[nr, nc].all()  # a blocking cell ...
+    np.testing.assert_array_equal((nr - rows) ** 2 + (nc - cols) ** 2, want)  # ... at the least distance
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_door_lines_any_direction_match_naive(seed):
+    rng = np.random.default_rng(400 + seed)
+    if seed % 2:
+        b = random_plan(rng, int(rng.integers(16, 28)), int(rng.integers(16, 28)))
+    else:
+        b = slanted_wall(float(rng.uniform(0, 90)), float(rng.uniform(0.5, 1.5)), size_m=2.6, res=0.1)
+        b |= rng.random(b.shape) < 0.01
+    kw = dict(resolution=0.1, min_jamb_m=float(rng.choice([0.0, 0.3])), band_m=float(rng.choice([0.0, 0.1, 0.2])),
+              max_depth_m=float(rng.choice([0.3, 0.5])), open_margin_m=float(rng.choice([0.3, 0.5])))
+    nr, nc = nearest_blocking(b)
+    wy, wx = wall_axes(b, resolution=0.1)
+    np.testing.assert_array_equal(door_lines(b, n_directions=0, **kw), naive_door_lines_any(b, nr, nc, wy, wx, **kw))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_wall_axes_are_the_principal_axes(seed):
+    rng = np.random.default_rng(500 + seed)
+    b = slanted_wall(float(rng.uniform(0, 180)), 0.9, size_m=2.6, res=0.1) | (rng.random((26, 26)) < 0.05)
+    wy, wx = wall_axes(b, resolution=0.1)
+    want = naive_wall_axes(b, int(round(WALL_WINDOW_M / 0.1)))
+    have = (wy != 0) | (wx != 0)
+    np.testing.assert_array_equal(have, (want != 0).any(axis=2))
+    np.testing.assert_allclose(np.hypot(wy, wx)[have], 1.0)
+    # same axis up to sign
+    np.testing.assert_allclose(np.abs(wy * want[..., 0] + wx * want[..., 1])[have], 1.0, atol=1e-9)
+
+
+def test_any_direction_plans_have_door_lines():
+    found = sum(door_lines(slanted_wall(float(a), 0.9, size_m=2.6, res=0.1), resolution=0.1, n_directions=0,
+                           min_jamb_m=0.3).any() for a in (0, 20, 40, 60))
+    assert found >= 3
+
+
+@pytest.mark.parametrize("angle", [0.0, 10.0, 17.0, 30.0, 45.0, 72.0])
+def test_door_in_a_wall_at_any_angle(angle):
+    b = slanted_wall(angle, 0.9)
+    door = detect_doors(b, resolution=RES)  # default: any direction
+    assert door.any() and spaces(b, door) == 2
+    assert spaces(b, np.zeros_like(door)) == 1
+    # the door cells sit in and around the gap, nowhere else
+    rows, cols = np.nonzero(door)
+    centre = b.shape[0] / 2
+    assert np.hypot(rows + 0.5 - centre, cols + 0.5 - centre).max() * RES < 0.9
+
+
+def test_fixed_directions_miss_a_door_in_a_17_degree_wall():
+    b = slanted_wall(17.0, 0.9)
+    assert not detect_doors(b, resolution=RES, n_directions=4).any()
+    assert detect_doors(b, resolution=RES, n_directions=0).any()
+
+
+def test_wide_gap_in_a_slanted_wall_is_not_a_door():
+    assert not detect_doors(slanted_wall(30.0, 2.5), resolution=RES).any()

@@ -112,7 +112,7 @@ class DoorSettings:
     min_jamb_m: float = 0.5  # the wall goes on at least this far beyond each end
     band_m: float = 0.15  # door lines are thickened by this much on both sides
     min_side_area_m2: float = 4.0  # a door must separate two spaces at least this large
-    n_directions: int = 4  # 2 (0°, 90°) or 4 (also 45°, 135°)
+    n_directions: int = 0  # 0: any (along the nearest wall); 2 (0°, 90°) or 4 (also 45°, 135°)
 
 
 @dataclass(frozen=True)
@@ -248,8 +248,8 @@ def _check(where: str, section: str, key: str, value: Any) -> None:
         raise ConfigError(f"{name} must be in [0, 1], found {value!r}")
     if (section, key) == ("boosting", "validation_fraction") and not 0.0 < value < 1.0:
         raise ConfigError(f"{name} must be in (0, 1), found {value!r}")
-    if (section, key) == ("doors", "n_directions") and value not in (2, 4):
-        raise ConfigError(f"{name} must be 2 or 4, found {value!r}")
+    if (section, key) == ("doors", "n_directions") and value not in (0, 2, 4):
+        raise ConfigError(f"{name} must be 0 (any direction), 2 or 4, found {value!r}")
     if (section, key) == ("boosting", "weak"):
         bad = [v for v in value if v not in ("threshold", "interval")]
         if bad or len(set(value)) != len(value):

@@ -13,6 +13,10 @@ side door (only one side opens). The free cells of the accepted lines, thickened
 of ``band_m`` across the wall, are the door cells; a band is kept only when it touches at
 least two distinct spaces of at least ``min_side_area_m2`` each (an alcove is not cut off).
 
+Lines run in a fixed set of directions (``n_directions`` 2 or 4, digital lines) or, by
+default (0), in each cell's own direction along the nearest wall, so that a door in a wall
+at any angle is found (see the section "any direction" below).
+
 The kernels take only arrays and scalars; :func:`detect_doors` validates and converts.
 Cost: O(cells · directions · (max_width + open_margin) / resolution). This is topomap's
 addition to the paper (whose doorways come from the classifier only).
@@ -181,8 +185,332 @@ def _door_lines(blocking, widths, steps, step_len, w_min, w_max, margin, depth, 
     return out
 
 
+# --------------------------------------------------------------------------- any direction
+#
+# With ``n_directions = 0`` every free cell tries lines of its own. In a door opening the
+# nearest blocking cell (exact Euclidean feature transform) lies on a jamb, so the line
+# through the cell towards it, and the line along the wall at that jamb cell (principal
+# axis of the blocking cells around it, ``WALL_WINDOW_M``), run along the wall at whatever
+# angle the wall has; the first catches openings whose jamb ends face each other, the
+# second the cells beside the middle of an opening, where the nearest cell is a jamb's
+# corner. The runs along a line are measured with exact ray traversal instead of digital
+# steps. Everything else (width, jambs, opening on both sides, band) is the test of the
+# fixed directions in the line's own direction; the jamb test allows one cell of slack
+# across the line, as a wall drawn at an angle zigzags about it. Only cells within half
+# the widest door (plus a cell) of a wall are tried. Cost: O(cells) for the transforms and
+# the wall axes, then a few rays of at most ``max_width_m + open_margin_m`` per candidate.
+
+_BIG = np.int64(1) << 40
+#: Half-size (m) of the box whose blocking cells give the wall's direction at a jamb: small
+#: enough to leave out the opposite jamb of the narrowest door (0.6 m).
+WALL_WINDOW_M = 0.3
+
+
+@njit(cache=True)
+def _edt_1d(f, n, v, z, best_d, best_q):  # pragma: no cover - compiled
+    """Lower envelope of parabolas (Felzenszwalb & Huttenlocher 2012) of ``f[0..n)``:
+    ``best_d[q] = min_p (q - p)^2 + f[p]`` and its first minimiser ``best_q[q]``."""
+    k = 0
+    v[0] = 0
+    z[0] = -1e300
+    z[1] = 1e300
+    for q in range(1, n):
+        if f[q] >= _BIG:
+            continue
+        if f[v[0]] >= _BIG:
+            v[0] = q
+            continue
+        while True:
+            p = v[k]
+            s = ((f[q] + q * q) - (f[p] + p * p)) / (2.0 * q - 2.0 * p)
+            if s <= z[k]:
+                if k == 0:
+                    v[0] = q
+                    break
+                k -= 1
+            else:
+                k += 1
+                v[k] = q
+                z[k] = s
+                z[k + 1] = 1e300
+                break
+    if f[v[0]] >= _BIG:
+        for q in range(n):
+            best_d[q] = _BIG
+            best_q[q] = -1
+        return
+    k = 0
+    for q in range(n):
+        while z[k + 1] < q:
+            k += 1
+        p = v[k]
+        best_d[q] = (q - p) * (q - p) + f[p]
+        best_q[q] = p
+
+
+@njit(cache=True, parallel=True)
+def _nearest_blocking(blocking):  # pragma: no cover - compiled
+    """Row and column of a nearest blocking cell (Euclidean, cell centres) for every cell;
+    -1 when the map has no blocking cell. Blocking cells are their own nearest."""
+    h, w = blocking.shape
+    col_d = np.empty((h, w), dtype=np.int64)   # squared vertical distance
+    col_r = np.empty((h, w), dtype=np.int64)   # row of that blocking cell
+    for c in prange(w):
+        last = -1
+        for r in range(h):
+            if blocking[r, c]:
+                last = r
+            col_r[r, c] = last
+        nxt = -1
+        for r in range(h - 1, -1, -1):
+            if blocking[r, c]:
+                nxt = r
+            a = col_r[r, c]
+            if a < 0 or (nxt >= 0 and nxt - r < r - a):
+                a = nxt
+            col_r[r, c] = a
+            col_d[r, c] = _BIG if a < 0 else (r - a) * (r - a)
+    near_r = np.full((h, w), -1, dtype=np.int32)
+    near_c = np.full((h, w), -1, dtype=np.int32)
+    for r in prange(h):
+        f = col_d[r].copy()
+        v = np.empty(w, dtype=np.int64)
+        z = np.empty(w + 1, dtype=np.float64)
+        bd = np.empty(w, dtype=np.int64)
+        bq = np.empty(w, dtype=np.int64)
+        _edt_1d(f, w, v, z, bd, bq)
+        for c in range(w):
+            q = bq[c]
+            if q >= 0:
+                near_r[r, c] = col_r[r, q]
+                near_c[r, c] = q
+    return near_r, near_c
+
+
+@njit(cache=True)
+def _ray(blocking, y, x, dy, dx, cap, stop_free=False):  # pragma: no cover - compiled
+    """Exact traversal from the point (y, x) (row, col coordinates, cell (r, c) spans
+    [r, r + 1) x [c, c + 1)) along the unit vector (dy, dx): the distance to where the ray
+    first enters a blocking cell or leaves the map (``stop_free``: first enters a free cell
+    of the map), at most ``cap``, and that cell (off the map: a cell outside). Ties at a
+    cell corner step along the rows first."""
+    h, w = blocking.shape
+    r = np.int64(np.floor(y))
+    c = np.int64(np.floor(x))
+    sr = 1 if dy > 0 else -1
+    sc = 1 if dx > 0 else -1
+    inf = 1e300
+    # Next row / column boundary; crossing times are computed from them afresh each step
+    # (not accumulated), so the tests' reference gets bit-identical times.
+    br = r + 1 if dy > 0 else r
+    bc = c + 1 if dx > 0 else c
+    while True:
+        t_r = (br - y) / dy if dy != 0 else inf
+        t_c = (bc - x) / dx if dx != 0 else inf
+        if t_r <= t_c:
+            t = t_r
+            r += sr
+            br += sr
+        else:
+            t = t_c
+            c += sc
+            bc += sc
+        if t >= cap:
+            return cap, r, c
+        inside = 0 <= r < h and 0 <= c < w
+        if stop_free:
+            if inside and not blocking[r, c]:
+                return t, r, c
+        elif not inside or blocking[r, c]:
+            return t, r, c
+
+
+@njit(cache=True)
+def _blocked_run(blocking, y, x, dy, dx, need):  # pragma: no cover - compiled
+    """True when the wall goes on beyond an opening: from the point (y, x) where the ray
+    along (dy, dx) enters a blocking cell, at every whole cell step up to ``need`` along
+    the ray, the cell there or one of the two cells one step to either side across the
+    ray blocks (off the map blocks). The sideways cell of slack lets a wall drawn at any
+    angle, whose cells zigzag about the line, count as going on."""
+    h, w = blocking.shape
+    n = int(np.ceil(need))
+    for i in range(n):
+        t = i + 0.5
+        hit = False
+        for side in (0.0, 1.0, -1.0):
+            yy = y + t * dy + side * dx
+            xx = x + t * dx - side * dy
+            rr = np.int64(np.floor(yy))
+            cc = np.int64(np.floor(xx))
+            if not (0 <= rr < h and 0 <= cc < w) or blocking[rr, cc]:
+                hit = True
+                break
+        if not hit:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _chord(blocking, y, x, dy, dx, cap):  # pragma: no cover - compiled
+    """Free length through the point (y, x) along ±(dy, dx), each way capped at ``cap``."""
+    a, _r, _c = _ray(blocking, y, x, dy, dx, cap)
+    b, _r, _c = _ray(blocking, y, x, -dy, -dx, cap)
+    return a + b
+
+
+@njit(cache=True, parallel=True)
+def _wall_axes(blocking, half):  # pragma: no cover - compiled
+    """Unit vector (row, col) along the wall at every blocking cell that has a free
+    8-neighbour: the principal axis of the blocking cells in the (2 half + 1)² box around it
+    (0, 0 elsewhere, and where the box is round: no axis)."""
+    h, w = blocking.shape
+    ay = np.zeros((h, w), dtype=np.float64)
+    ax = np.zeros((h, w), dtype=np.float64)
+    for r in prange(h):
+        for c in range(w):
+            if not blocking[r, c]:
+                continue
+            edge = False
+            for dr in range(-1, 2):
+                for dc in range(-1, 2):
+                    rr, cc = r + dr, c + dc
+                    if 0 <= rr < h and 0 <= cc < w and not blocking[rr, cc]:
+                        edge = True
+            if not edge:
+                continue
+            n = 0.0
+            sy = 0.0
+            sx = 0.0
+            syy = 0.0
+            sxx = 0.0
+            sxy = 0.0
+            for rr in range(max(0, r - half), min(h, r + half + 1)):
+                for cc in range(max(0, c - half), min(w, c + half + 1)):
+                    if blocking[rr, cc]:
+                        y = float(rr - r)
+                        x = float(cc - c)
+                        n += 1.0
+                        sy += y
+                        sx += x
+                        syy += y * y
+                        sxx += x * x
+                        sxy += x * y
+            cyy = syy - sy * sy / n
+            cxx = sxx - sx * sx / n
+            cxy = sxy - sx * sy / n
+            if cxy == 0.0 and cxx == cyy:
+                continue
+            th = 0.5 * np.arctan2(2.0 * cxy, cxx - cyy)
+            ay[r, c] = np.sin(th)
+            ax[r, c] = np.cos(th)
+    return ay, ax
+
+
+@njit(cache=True)
+def _line_test(blocking, y0, x0, vy, vx, w_min, w_max, margin, depth, jamb, cap):  # pragma: no cover
+    """The door-line test of the cell centred at (y0, x0) along the unit vector (vy, vx)."""
+    h, w = blocking.shape
+    eps = 1e-9
+    a, _r1, _c1 = _ray(blocking, y0, x0, vy, vx, cap)
+    b, _r2, _c2 = _ray(blocking, y0, x0, -vy, -vx, cap)
+    width = a + b
+    if width < w_min or width > w_max:
+        return False
+    if jamb > 0:
+        if not (_blocked_run(blocking, y0 + (a + eps) * vy, x0 + (a + eps) * vx, vy, vx, jamb) and
+                _blocked_run(blocking, y0 - (b + eps) * vy, x0 - (b + eps) * vx, -vy, -vx, jamb)):
+            return False
+    need = width + margin
+    py, px = vx, -vy  # across the line
+    for sgn in (1.0, -1.0):
+        found = False
+        for i in range(1, depth + 1):
+            rr = np.int64(np.floor(y0 + sgn * i * py))
+            cc = np.int64(np.floor(x0 + sgn * i * px))
+            if not (0 <= rr < h and 0 <= cc < w) or blocking[rr, cc]:
+                break
+            if _chord(blocking, rr + 0.5, cc + 0.5, vy, vx, cap) >= need:
+                found = True
+                break
+        if not found:
+            return False
+    return True
+
+
+@njit(cache=True, parallel=True)
+def _door_lines_any(blocking, near_r, near_c, wall_y, wall_x, w_min, w_max, margin, depth, jamb,
+                    band):  # pragma: no cover - compiled
+    """Door-line cells, each tried along two lines of its own (see the section comment):
+    towards its nearest blocking cell, then along the wall at that cell
+    (``wall_y, wall_x``); thickened by ``band`` cells on both sides across the accepted
+    line. All lengths in cells: ``w_min``, ``w_max``, ``margin``, ``jamb``; ``depth`` and
+    ``band`` are numbers of one-cell steps across the line."""
+    h, w = blocking.shape
+    line = np.zeros((h, w), dtype=np.bool_)
+    ux = np.zeros((h, w), dtype=np.float64)
+    uy = np.zeros((h, w), dtype=np.float64)
+    cap = w_max + margin + 1.0
+    for r in prange(h):
+        for c in range(w):
+            if blocking[r, c] or near_r[r, c] < 0:
+                continue
+            qr, qc = near_r[r, c], near_c[r, c]
+            vy = float(qr - r)
+            vx = float(qc - c)
+            n = np.sqrt(vy * vy + vx * vx)
+            # In an opening the nearest wall cell is a jamb, at most half the width away.
+            if n > 0.5 * w_max + 1.0:
+                continue
+            vy /= n
+            vx /= n
+            y0, x0 = r + 0.5, c + 0.5
+            for k in range(2):
+                if k == 1:
+                    ty, tx = wall_y[qr, qc], wall_x[qr, qc]
+                    if (ty == 0.0 and tx == 0.0) or abs(ty * vy + tx * vx) > 0.9999:
+                        break
+                    vy, vx = ty, tx
+                if _line_test(blocking, y0, x0, vy, vx, w_min, w_max, margin, depth, jamb, cap):
+                    line[r, c] = True
+                    uy[r, c] = vx
+                    ux[r, c] = -vy
+                    break
+    if band == 0:
+        return line
+    out = line.copy()
+    for r in prange(h):
+        for c in range(w):
+            if not line[r, c]:
+                continue
+            for sgn in (1.0, -1.0):
+                for i in range(1, band + 1):
+                    rr = np.int64(np.floor(r + 0.5 + sgn * i * uy[r, c]))
+                    cc = np.int64(np.floor(c + 0.5 + sgn * i * ux[r, c]))
+                    if not (0 <= rr < h and 0 <= cc < w) or blocking[rr, cc]:
+                        break
+                    out[rr, cc] = True
+    return out
+
+
+def wall_axes(blocking, *, resolution) -> tuple[np.ndarray, np.ndarray]:
+    """Direction along the wall (unit row, col components, ``(H, W) float64``) at every
+    blocking cell next to a free cell, from the blocking cells within ``WALL_WINDOW_M``."""
+    blk = _check_blocking(blocking)
+    half = max(1, int(round(WALL_WINDOW_M / float(resolution))))
+    return _wall_axes(blk, half)
+
+
+def nearest_blocking(blocking) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column ``(H, W) int32`` of a nearest blocking cell of every cell (Euclidean
+    distance between cell centres; -1 when nothing blocks). Blocking cells are their own."""
+    blk = _check_blocking(blocking)
+    if not blk.size:
+        return np.zeros(blk.shape, np.int32), np.zeros(blk.shape, np.int32)
+    return _nearest_blocking(blk)
+
+
 def door_lines(blocking, *, resolution, min_width_m=0.6, max_width_m=1.4, max_depth_m=0.5,
-               open_margin_m=0.5, min_jamb_m=0.5, band_m=0.15, n_directions=4) -> np.ndarray:
+               open_margin_m=0.5, min_jamb_m=0.5, band_m=0.15, n_directions=0) -> np.ndarray:
     """Cells of door lines (no area test): the geometric part of :func:`detect_doors`.
 
     Parameters and Raises as :func:`detect_doors` (without ``labels`` and the area test).
@@ -195,22 +523,26 @@ def door_lines(blocking, *, resolution, min_width_m=0.6, max_width_m=1.4, max_de
     blk = _check_blocking(blocking)
     _check_settings(resolution, min_width_m, max_width_m, max_depth_m, open_margin_m, min_jamb_m,
                     band_m, 0.0, n_directions)
-    steps = _DIRECTIONS[int(n_directions)]
-    step_len = np.sqrt((steps ** 2).sum(axis=1)).astype(np.float64)
     res = float(resolution)
     w_min, w_max, margin = min_width_m / res, max_width_m / res, open_margin_m / res
-    cap = int(np.ceil((w_max + margin) / step_len.min())) + 1
     depth = max(1, int(round(max_depth_m / res)))
     band = max(0, int(round(band_m / res)))
     if not blk.size or blk.all():
         return np.zeros(blk.shape, dtype=bool)
+    if int(n_directions) == 0:
+        near_r, near_c = _nearest_blocking(blk)
+        wy, wx = wall_axes(blk, resolution=res)
+        return _door_lines_any(blk, near_r, near_c, wy, wx, w_min, w_max, margin, depth, min_jamb_m / res, band)
+    steps = _DIRECTIONS[int(n_directions)]
+    step_len = np.sqrt((steps ** 2).sum(axis=1)).astype(np.float64)
+    cap = int(np.ceil((w_max + margin) / step_len.min())) + 1
     widths = _widths(blk, steps, cap)
     return _door_lines(blk, widths, steps, step_len, w_min, w_max, margin, depth, min_jamb_m / res, band)
 
 
 def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_width_m=0.6,
                  max_width_m=1.4, max_depth_m=0.5, open_margin_m=0.5, min_jamb_m=0.5, band_m=0.15,
-                 min_side_area_m2=4.0, n_directions=4) -> np.ndarray:
+                 min_side_area_m2=4.0, n_directions=0) -> np.ndarray:
     """Door cells between two spaces, found from the map's geometry alone.
 
     Parameters
@@ -240,8 +572,10 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
     min_side_area_m2 : float
         A band is kept only when it touches at least two distinct spaces (8-connected free
         cells that are neither door cells nor labelled doorway) of at least this area (m²).
-    n_directions : {2, 4}
-        Line directions: 0° and 90°, or also 45° and 135°.
+    n_directions : {0, 2, 4}
+        Line directions: 0 (default) lets every cell try lines of its own, towards its
+        nearest blocking cell and along the wall there, so doors are found in walls at
+        any angle; 2 tries 0° and 90° only, 4 also 45° and 135° (digital lines).
 
     Returns
     -------
@@ -333,5 +667,5 @@ def _check_settings(resolution, min_width_m, max_width_m, max_depth_m, open_marg
             raise ConfigError(f"doors.{key} must be a number >= 0, found {val}")
     if max_width_m < min_width_m:
         raise ConfigError(f"doors.max_width_m ({max_width_m}) must be >= doors.min_width_m ({min_width_m})")
-    if n_directions not in _DIRECTIONS:
-        raise ConfigError(f"doors.n_directions must be one of {sorted(_DIRECTIONS)}, found {n_directions}")
+    if n_directions not in (0, *_DIRECTIONS):
+        raise ConfigError(f"doors.n_directions must be one of {[0, *sorted(_DIRECTIONS)]}, found {n_directions}")
