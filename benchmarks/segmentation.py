@@ -2,8 +2,9 @@
 
 Builds every map, plain and furnished, with the default model (or ``--model``), scores the
 regions against ``NAME_gt_segmentation.png`` with the benchmark's recall / precision
-(``../shared/data/ipa/README.md``), prints the table with the peer methods' figures next to
-ours and the time per map; then the per-cell rate on the seven labelled maps before
+(``../shared/data/ipa/README.md``) and with the field's other metrics (MAORIS's per-room
+Matthews correlation coefficient, ROSE²'s best-match IoU over rooms and over segments), prints the
+table with the peer methods' figures next to ours and the time per map; then the per-cell rate on the seven labelled maps before
 relaxation, after relaxation and after correction. Segments are the graph's nodes with doors
 as edges (``build --doors-as-edges --segments``): each doorway cell belongs to the nearest
 room or corridor it joins, as in the benchmark's ground truth.
@@ -25,11 +26,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.common import IPA_LEGEND, LABELED, MAPS, ipa_yaml, load  # noqa: E402
 
-PEERS = [  # recall / precision, plain | furnished, on all 20 buildings (README of the data)
+PEERS = [  # recall / precision, plain | furnished, on all 20 buildings
+    # re-measured with each peer's own code (README of the data)
     ("morphological", 98.1, 88.5, 84.6, 90.5, "0.35 s"),
     ("distance", 96.9, 88.4, 76.1, 88.4, "0.5 s"),
     ("Voronoi", 94.9, 94.9, 87.0, 94.4, "10 s"),
-    ("AdaBoost (published)", 91.7, 90.2, 85.4, 88.1, "~100 s"),
+    ("AdaBoost (re-measured)", 91.7, 90.2, 85.4, 88.1, "~100 s"),
+    # as published (Bormann et al., ICRA 2016)
+    ("AdaBoost (published)", 89.2, 90.4, 85.1, 87.1, "-"),
 ]
 
 
@@ -94,8 +98,9 @@ def main() -> None:
     config = load_config(None, args.set)
     names = args.maps.split(",") if args.maps else building_names()
     print(f"# segmentation benchmark, model {args.model or 'default'}, {load()}")
-    print(f"{'map':24s} {'plain R':>8s} {'P':>6s} {'s':>6s} {'furn R':>8s} {'P':>6s} {'s':>6s} {'segs':>5s} {'rooms':>5s}")
-    plain, furn, times = [], [], []
+    print(f"{'map':24s} {'plain R':>8s} {'P':>6s} {'s':>6s} {'furn R':>8s} {'P':>6s} {'s':>6s} {'segs':>5s} {'rooms':>5s}"
+          f" | {'MCC':>6s} {'IoU r':>6s} {'IoU s':>6s} {'fMCC':>6s} {'IoU r':>6s} {'IoU s':>6s}")
+    plain, furn, times, extra = [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         for name in names:
@@ -105,12 +110,17 @@ def main() -> None:
             plain.append((a.recall, a.precision))
             furn.append((b.recall, b.precision))
             times += [ta, tb]
+            extra.append((a.mcc, a.room_iou, a.segment_iou, b.mcc, b.room_iou, b.segment_iou))
             print(f"{name:24s} {a.recall:8.1f} {a.precision:6.1f} {ta:6.2f} {b.recall:8.1f} {b.precision:6.1f} "
-                  f"{tb:6.2f} {a.n_segments:5d} {a.n_rooms:5d}", flush=True)
+                  f"{tb:6.2f} {a.n_segments:5d} {a.n_rooms:5d} | {a.mcc:6.3f} {a.room_iou:6.1f} {a.segment_iou:6.1f} "
+                  f"{b.mcc:6.3f} {b.room_iou:6.1f} {b.segment_iou:6.1f}", flush=True)
     pm, fm = np.mean(plain, axis=0), np.mean(furn, axis=0)
+    em = np.mean(extra, axis=0)
     print(f"{'topomap (mean)':24s} {pm[0]:8.1f} {pm[1]:6.1f} {'':6s} {fm[0]:8.1f} {fm[1]:6.1f}   "
           f"{np.mean(times):.2f} s per map (median {np.median(times):.2f}, max {np.max(times):.2f})")
-    print("# peers (all 20 buildings; ours: the 12 shared ones)")
+    print(f"{'topomap (mean)':24s} plain MCC {em[0]:.3f}, best-match IoU rooms {em[1]:.1f} / segments {em[2]:.1f}; "
+          f"furnished MCC {em[3]:.3f}, IoU {em[4]:.1f} / {em[5]:.1f}")
+    print("# peers (all 20 buildings; ours: the 12 shared ones); MCC and IoU are not known for them")
     for name, pr, pp, fr, fp, t in PEERS:
         print(f"{name:24s} {pr:8.1f} {pp:6.1f} {'':6s} {fr:8.1f} {fp:6.1f}   {t} per map")
     if not args.skip_labelled:

@@ -126,3 +126,28 @@ def test_verbose_shows_topomap_detail_not_other_libraries(capsys, quiet, verbose
     assert ("library warning" in err) == (not quiet)
     logging.basicConfig(level=logging.WARNING, force=True)
     logging.getLogger("topomap").setLevel(logging.NOTSET)
+
+
+def test_evaluate_segments_reports_recall_precision_mcc_and_iou(tmp_path, capsys):
+    from PIL import Image
+
+    from topomap.render import png_bytes, render_segments
+
+    gt = np.zeros((40, 61), np.uint8)
+    gt[10:30, 0:30] = 255
+    gt[10:30, 31:61] = 255
+    seg = np.zeros(gt.shape, np.int32)
+    seg[10:20, 0:30] = 1     # room A split in two halves
+    seg[20:30, 0:30] = 2
+    seg[10:30, 31:61] = 300  # room B whole (an id above 255: the PNG is 16-bit)
+    (tmp_path / "segs.png").write_bytes(png_bytes(render_segments(seg)))
+    Image.fromarray(gt).save(tmp_path / "gt.png")
+    code, out, err = run(["evaluate", "segments", tmp_path / "segs.png", tmp_path / "gt.png", "--json"], capsys)
+    assert code == 0, err
+    s = json.loads(out)
+    assert (s["recall"], s["precision"]) == pytest.approx((75.0, 100.0))
+    assert s["mcc"] == pytest.approx((1 + 1 / np.sqrt(3)) / 3)
+    assert (s["room_iou"], s["segment_iou"]) == pytest.approx((75.0, 200 / 3))
+    code, out, err = run(["evaluate", "segments", tmp_path / "segs.png", tmp_path / "gt.png"], capsys)
+    assert code == 0, err
+    assert "MCC 0.526" in out and "IoU rooms 75.0% segments 66.7%" in out

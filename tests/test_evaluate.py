@@ -1,5 +1,6 @@
 """Tests of topomap.evaluate on hand-made rasters whose scores are known."""
 
+import math
 import numpy as np
 import pytest
 
@@ -64,6 +65,8 @@ def test_perfect_segmentation_is_100_100():
     s = segmentation_scores(seg, gt)
     assert (s.recall, s.precision) == (100.0, 100.0)
     assert s.n_rooms == 2 and s.n_segments == 2
+    assert s.mcc == pytest.approx(1.0)
+    assert (s.room_iou, s.segment_iou) == pytest.approx((100.0, 100.0))
     np.testing.assert_array_equal(np.sort(s.segment_ids), [3, 7])
 
 
@@ -75,6 +78,12 @@ def test_one_segment_over_two_rooms_halves_precision():
     s = segmentation_scores(seg, gt)
     assert s.recall == pytest.approx(100.0)
     assert s.precision == pytest.approx(50.0)
+    # MAORIS: N = 1200; the segment takes room A (tie, lower index): TP 600, FP 600, FN 0, TN 0,
+    # so a zero factor and MCC 0; room B is left without a segment: 0. Mean 0.
+    assert s.mcc == pytest.approx(0.0)
+    # IoU: each room 600 / 1200 with the one segment; the segment's best is also 50 %
+    assert s.room_best_iou.tolist() == pytest.approx([50.0, 50.0])
+    assert (s.room_iou, s.segment_iou) == pytest.approx((50.0, 50.0))
 
 
 def test_room_split_in_two_segments_halves_recall():
@@ -87,6 +96,14 @@ def test_room_split_in_two_segments_halves_recall():
     assert s.room_recall.tolist() == pytest.approx([50.0, 100.0])
     assert s.recall == pytest.approx(75.0)
     assert s.precision == pytest.approx(100.0)
+    # MAORIS, N = 1200: segment 3 (largest overlap, 600) takes room B: MCC 1. Segment 1 (300,
+    # before 2 on the tie) takes room A: TP 300, FP 0, FN 300, TN 600,
+    # MCC = 300·600 / sqrt(300·600·600·900) = 1/√3. Segment 2 finds A taken: 0.
+    assert s.mcc == pytest.approx((1.0 + 1.0 / math.sqrt(3.0)) / 3.0)
+    # IoU: room A 300/600 with either half, room B 100 %; segments 50, 50, 100
+    assert s.room_iou == pytest.approx(75.0)
+    assert s.segment_best_iou.tolist() == pytest.approx([50.0, 50.0, 100.0])
+    assert s.segment_iou == pytest.approx(200.0 / 3)
 
 
 def test_small_components_ignored_and_threshold():
@@ -103,6 +120,9 @@ def test_small_components_ignored_and_threshold():
     assert s.n_segments == 3
     assert s.recall == pytest.approx(100.0)
     assert s.precision == pytest.approx(200.0 / 3)
+    # segment 8 has no pixel in any room: no part in MAORIS's MCC; its best IoU is 0
+    assert s.mcc == pytest.approx(1.0)
+    assert s.segment_iou == pytest.approx(200.0 / 3) and s.room_iou == pytest.approx(100.0)
 
 
 def test_eight_connectivity_of_rooms():
@@ -129,12 +149,44 @@ def test_partial_overlap_numbers():
     assert s.room_recall.tolist() == pytest.approx([100.0, 100.0 * 320 / 600])
     # segment 1: 600/900; segment 2: 320/320
     assert s.segment_precision.tolist() == pytest.approx([100.0 * 600 / 900, 100.0])
+    # MAORIS counts only the 1200 pixels in a room and a segment: |s1| = 880, |s2| = 320.
+    # s1 takes A: TP 600, FP 280, FN 0, TN 320; s2 takes B: TP 320, FP 0, FN 280, TN 600.
+    # Both: 600·320 / sqrt(880·600·600·320) = 192000 / sqrt(101376000000).
+    assert s.mcc == pytest.approx(192000 / math.sqrt(101376000000))
+    # IoU with whole sizes: s1–A 600/900, s1–B 280/1220, s2–B 320/600
+    assert s.room_best_iou.tolist() == pytest.approx([100 * 600 / 900, 100 * 320 / 600])
+    assert s.segment_best_iou.tolist() == pytest.approx([100 * 600 / 900, 100 * 320 / 600])
+    assert (s.room_iou, s.segment_iou) == pytest.approx((60.0, 60.0))
+
+
+def test_mcc_matching_is_one_to_one_and_a_zero_factor_scores_zero():
+    # one room split 90/10 by two segments, the second room covered by the small segment too
+    gt = _two_rooms()
+    seg = np.zeros(gt.shape, np.int32)
+    seg[10:28, 0:30] = 1     # 540 px of room A
+    seg[28:30, 0:30] = 2     # 60 px of room A ...
+    seg[10:30, 31:61] = 2    # ... and all 600 of room B: segment 2 = 660 px
+    s = segmentation_scores(seg, gt)
+    # N = 1200. Segment 2 (best overlap 600) takes B first: TP 600, FP 60, FN 0, TN 540,
+    # MCC = 600·540 / sqrt(660·600·600·540). Segment 1 then takes A: TP 540, FP 0, FN 60,
+    # TN 600, MCC = 540·600 / sqrt(540·600·600·660): the same.
+    want = 600 * 540 / math.sqrt(660 * 600 * 600 * 540)
+    assert s.mcc == pytest.approx(want)
+    # one room, one segment equal to it: TN = 0, a zero factor, so 0 (sklearn's convention too)
+    gt2 = np.zeros((20, 20), np.uint8)
+    gt2[0:10, :] = 255       # room 1: 200 px
+    gt2[10:20, :] = 200      # not a room: not counted
+    seg2 = np.zeros(gt2.shape, np.int32)
+    seg2[0:10, :] = 5
+    assert segmentation_scores(seg2, gt2).mcc == pytest.approx(0.0)
 
 
 def test_no_segments_and_errors():
     gt = _two_rooms()
     s = segmentation_scores(np.zeros(gt.shape, np.int32), gt)
     assert s.recall == 0.0 and np.isnan(s.precision) and s.n_segments == 0
+    assert np.isnan(s.mcc) and s.room_iou == 0.0 and np.isnan(s.segment_iou)
+    assert s.to_dict()["mcc"] is None
     with pytest.raises(LabelError, match="same size"):
         segmentation_scores(np.zeros((3, 3), int), gt)
     with pytest.raises(LabelError, match="no room"):

@@ -7,8 +7,10 @@ import numpy as np
 import pytest
 
 from topomap.errors import LabelError
-from topomap.graph import build_graph, read_graphml, to_geojson, to_graphml, to_json
+from topomap.graph import (_border_distance_sq, build_graph, interior_points, read_graphml, to_geojson,
+                           to_graphml, to_json)
 from topomap.regions import find_regions
+from tests.naive_graph import naive_border_distance_sq, naive_interior_points
 
 CLASSES = ["room", "corridor", "doorway"]
 ROOM, CORR, DOOR = 0, 1, 2
@@ -79,8 +81,10 @@ def test_nodes_and_attributes_are_plain_and_correct():
         assert d["area_m2"] == pytest.approx(cells.sum() * RES**2)
         r, c = np.nonzero(cells)
         x, y = tw(r, c)
-        assert d["x"] == pytest.approx(x.mean(), abs=1e-4)
-        assert d["y"] == pytest.approx(y.mean(), abs=1e-4)
+        assert d["centroid_x"] == pytest.approx(x.mean(), abs=1e-4)
+        assert d["centroid_y"] == pytest.approx(y.mean(), abs=1e-4)
+        pr, pc = naive_interior_points(reg.ids)[v]
+        assert (d["x"], d["y"]) == pytest.approx(tw(pr, pc), abs=1e-4)
         # bbox = extent of the cells' corners (yaw 0)
         assert d["min_x"] == pytest.approx(x.min() - RES / 2)
         assert d["max_x"] == pytest.approx(x.max() + RES / 2)
@@ -107,7 +111,9 @@ def test_node_areas_sum_to_free_area_and_centroids_with_yaw():
     for v, d in G.nodes(data=True):
         r, c = np.nonzero(reg.ids == v)
         x, y = tw(r, c)
-        assert (d["x"], d["y"]) == pytest.approx((x.mean(), y.mean()), abs=1e-4)
+        assert (d["centroid_x"], d["centroid_y"]) == pytest.approx((x.mean(), y.mean()), abs=1e-4)
+        pr, pc = naive_interior_points(reg.ids)[v]
+        assert (d["x"], d["y"]) == pytest.approx(tw(pr, pc), abs=1e-4)
         # bbox contains every cell centre, also when rotated
         assert d["min_x"] <= x.min() + 1e-4 and x.max() - 1e-4 <= d["max_x"]
         assert d["min_y"] <= y.min() + 1e-4 and y.max() - 1e-4 <= d["max_y"]
@@ -167,12 +173,14 @@ def test_doors_as_edges_room_door_corridor():
     assert labels == ["corridor", "room"]
     assert G.number_of_edges() == 1
     (u, v, e), = G.edges(data=True)
-    door_cells = np.argwhere(lab == DOOR)
     tw = make_to_world(lab.shape)
-    dx, dy = tw(door_cells[:, 0], door_cells[:, 1])
+    # the door's point: one cell wide, so every cell ties; the one nearest its centroid (row 5.5),
+    # rows 5 and 6 tie again and raster order takes row 5
+    assert naive_interior_points(reg.ids)[door_id] == (5, 10)
+    dx, dy = tw(5, 10)
     assert e["door"] == door_id and e["doors"] == [door_id]
     assert e["door_width_m"] == pytest.approx(4 * RES)
-    assert (e["door_x"], e["door_y"]) == pytest.approx((dx.mean(), dy.mean()))
+    assert (e["door_x"], e["door_y"]) == pytest.approx((dx, dy))
     assert e["border_m"] == 0.0
     assert G.graph["doors_as_edges"] is True
 
@@ -209,8 +217,9 @@ def test_doors_as_edges_two_doors_between_one_pair_are_all_kept():
     tw = make_to_world(lab.shape)
     want = {}
     for rid, rows in ((top, [2, 3]), (bottom, [6, 7, 8])):
-        x, y = tw(np.array(rows), np.full(len(rows), 10))
-        want[rid] = (x.mean(), y.mean(), len(rows) * RES)
+        x, y = tw(*naive_interior_points(reg.ids)[rid])  # a cell of the door
+        assert naive_interior_points(reg.ids)[rid][0] in rows
+        want[rid] = (x, y, len(rows) * RES)
     for rid, (x, y), w in zip(e["doors"], e["doors_xy"], e["doors_width_m"]):
         assert (x, y, w) == pytest.approx(want[rid])
     # the edge's own door is the widest one
@@ -414,3 +423,63 @@ def test_region_sums_equal_bincount_and_find_objects():
         assert got.tobytes() == ref.tobytes()
     slices = ndimage.find_objects(reg.ids, max_label=reg.n)
     assert box.tolist() == [[a.start, a.stop, b.start, b.stop] for a, b in slices]
+
+
+# --------------------------------------------------------------------------- node points
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_border_distance_equals_brute_force(seed):
+    rng = np.random.default_rng(seed)
+    H, W = rng.integers(1, 26, size=2)
+    lab = rng.integers(-1, 3, size=(H, W))
+    if seed % 2:  # blobs as well as salt
+        lab = np.kron(lab[: max(1, H // 3), : max(1, W // 3)], np.ones((3, 3), int))
+    ids = find_regions(lab).ids
+    got = _border_distance_sq(np.ascontiguousarray(ids, dtype=np.int32))
+    np.testing.assert_array_equal(got, naive_border_distance_sq(ids))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_interior_points_equal_brute_force_and_lie_in_their_region(seed):
+    lab = random_lab(seed, shape=(24, 36))
+    reg = find_regions(lab)
+    r, c = np.nonzero(reg.ids > 0)
+    n = reg.n
+    mean_r = np.bincount(reg.ids[r, c] - 1, weights=r, minlength=n) / reg.n_cells
+    mean_c = np.bincount(reg.ids[r, c] - 1, weights=c, minlength=n) / reg.n_cells
+    got = interior_points(reg.ids, mean_r, mean_c)
+    want = naive_interior_points(reg.ids)
+    for i in range(n):
+        assert tuple(got[i]) == want[i + 1]
+        assert reg.ids[got[i][0], got[i][1]] == i + 1
+
+
+def test_l_shaped_corridor_node_lies_inside_although_its_centroid_does_not():
+    lab = np.full((30, 30), -1)
+    lab[2:6, 2:28] = CORR    # top arm, 4 cells wide
+    lab[2:28, 2:6] = CORR    # left arm
+    lab[10:26, 10:26] = ROOM  # a room in the elbow, not touching the corridor
+    reg, G = build(lab)
+    tw = make_to_world(lab.shape)
+    corr = next(v for v, d in G.nodes(data=True) if d["label"] == "corridor")
+    d = G.nodes[corr]
+    # the centroid is in the room's wall gap / room, not on the corridor
+    to_cell = lambda x, y: (int(round(lab.shape[0] - 1 - (y / RES - 0.5))), int(round(x / RES - 0.5)))  # noqa: E731
+    cr, cc = to_cell(d["centroid_x"], d["centroid_y"])
+    assert reg.ids[cr, cc] != corr
+    pr, pc = to_cell(d["x"], d["y"])
+    assert reg.ids[pr, pc] == corr
+    # every arm cell two cells from both long walls ties (distance 2); the one nearest the centroid wins
+    assert (pr, pc) == naive_interior_points(reg.ids)[corr]
+    assert (d["x"], d["y"]) == pytest.approx(tw(pr, pc))
+
+
+def test_every_node_lies_on_a_cell_of_its_own_region_with_doors_as_edges():
+    lab = two_rooms_and_corridor()
+    reg, G = build(lab, doors_as_edges=True)
+    H = lab.shape[0]
+    for v, d in G.nodes(data=True):
+        r = int(round(H - 1 - (d["y"] / RES - 0.5)))
+        c = int(round(d["x"] / RES - 0.5))
+        assert reg.ids[r, c] == v

@@ -3,7 +3,9 @@
 * :func:`label_rates` — classification rate and confusion matrix of a label raster against a
   labelled ground truth, as in the paper's experiments (before/after relaxation/correction).
 * :func:`segmentation_scores` — the metric of the public room-segmentation benchmark
-  (Bormann et al., ICRA 2016) as described in ``../shared/data/ipa/README.md``.
+  (Bormann et al., ICRA 2016) as described in ``../shared/data/ipa/README.md``, beside the
+  field's other two: MAORIS's per-room Matthews correlation coefficient (Mielle et al., ICRA
+  2018) and the per-room best-match IoU that ROSE² reports (Luperto et al., 2022), both ways.
 """
 
 from __future__ import annotations
@@ -160,6 +162,16 @@ class SegScore:
         The segment-image values of the scored segments, in the order of
         ``segment_precision``.
     n_rooms, n_segments : int
+    mcc : float
+        Matthews correlation coefficient per room as MAORIS defines it (Mielle, Magnusson and
+        Lilienthal, ICRA 2018; see :func:`segmentation_scores`), -1..1, averaged.
+    room_iou, segment_iou : float
+        Mean best-match intersection over union, in %: over rooms (each room with the segment it
+        overlaps most in IoU) and over segments (each with its best room), as ROSE² reports it.
+    room_best_iou : (n_rooms,) ndarray of float64
+        Per room, in %.
+    segment_best_iou : (n_segments,) ndarray of float64
+        Per segment, in %.
     """
 
     recall: float
@@ -169,19 +181,73 @@ class SegScore:
     segment_ids: np.ndarray
     n_rooms: int
     n_segments: int
+    mcc: float = float("nan")
+    room_iou: float = float("nan")
+    segment_iou: float = float("nan")
+    room_best_iou: np.ndarray = None
+    segment_best_iou: np.ndarray = None
 
     def to_dict(self) -> dict:
-        """Plain JSON-able form (percentages)."""
+        """Plain JSON-able form (percentages; MCC -1..1)."""
         nan = lambda v: None if v != v else float(v)  # noqa: E731
         return {"recall": nan(self.recall), "precision": nan(self.precision),
+                "mcc": nan(self.mcc), "room_iou": nan(self.room_iou),
+                "segment_iou": nan(self.segment_iou),
                 "n_rooms": int(self.n_rooms), "n_segments": int(self.n_segments)}
 
     def format(self) -> str:
-        """One line: recall / precision and the counts."""
+        """One line: recall / precision, MCC, best-match IoU both ways, and the counts."""
         return (
-            f"recall {self.recall:.1f}%  precision {self.precision:.1f}%  "
+            f"recall {self.recall:.1f}%  precision {self.precision:.1f}%  MCC {self.mcc:.3f}  "
+            f"IoU rooms {self.room_iou:.1f}% segments {self.segment_iou:.1f}%  "
             f"({self.n_rooms} rooms, {self.n_segments} segments)"
         )
+
+
+def _maoris_mcc(overlap: np.ndarray) -> float:
+    """Mean per-room Matthews correlation coefficient of MAORIS from the overlap matrix.
+
+    ``overlap[s, g]`` = pixels in segment s and room g. Only pixels in both a segment and a room
+    count (N = ``overlap.sum()``; sizes are taken within them). Segments, in descending order of
+    their largest overlap, each take the room they overlap most that no segment has taken yet
+    (ties: the lower index): a one-to-one match. A matched pair scores
+    MCC = (TP·TN − FP·FN) / sqrt((TP+FP)(TP+FN)(TN+FP)(TN+FN)) with TP = O[s, g],
+    FP = |s| − TP, FN = |g| − TP, TN = N − TP − FP − FN (0 when a factor is 0); every segment and
+    room left without a partner scores 0; the result is the mean over pairs and leftovers. Rooms
+    or segments with no pixel in N take no part, as in MAORIS's evaluation.
+
+    MAORIS's published evaluation code computes TN as N − (FP − |g|) and, when every room a
+    segment touches is taken, matches it anyway to its last one; both are slips against the
+    paper's definition (one-to-one, the standard confusion counts), which is what is computed here.
+    """
+    seg_n = overlap.sum(axis=1)
+    room_n = overlap.sum(axis=0)
+    live_s = np.nonzero(seg_n > 0)[0]
+    live_g = np.nonzero(room_n > 0)[0]
+    if live_s.size == 0 or live_g.size == 0:
+        return float("nan")
+    N = float(overlap.sum())
+    best = overlap.max(axis=1)
+    # descending largest overlap; stable, so ties keep the lower segment index
+    order = live_s[np.argsort(-best[live_s], kind="stable")]
+    taken = np.zeros(overlap.shape[1], bool)
+    scores = []
+    matched_s = 0
+    for s_ in order:
+        cand = np.nonzero((overlap[s_] > 0) & ~taken)[0]
+        if cand.size == 0:
+            continue
+        g = int(cand[np.argmax(overlap[s_, cand])])  # first maximum: the lower room index
+        taken[g] = True
+        matched_s += 1
+        tp = float(overlap[s_, g])
+        fp = float(seg_n[s_]) - tp
+        fn = float(room_n[g]) - tp
+        tn = N - tp - fp - fn
+        den = (tp + fp) * (tp + fn) * (tn + fp) * (tn + fn)
+        scores.append((tp * tn - fp * fn) / np.sqrt(den) if den > 0 else 0.0)
+    n_left = (live_s.size - matched_s) + (live_g.size - int(taken[live_g].sum()))
+    return float(np.sum(scores) / (len(scores) + n_left))
 
 
 def segmentation_scores(segments, gt_grey, *, free_above=250, min_pixels=100):
@@ -206,7 +272,10 @@ def segmentation_scores(segments, gt_grey, *, free_above=250, min_pixels=100):
     -------
     SegScore
         With O[s][g] the number of pixels in segment s and room g:
-        recall = mean_g max_s O[s][g] / |g|, precision = mean_s max_g O[s][g] / |s|, both %.
+        recall = mean_g max_s O[s][g] / |g|, precision = mean_s max_g O[s][g] / |s|, both %;
+        best-match IoU = mean_g max_s O[s][g] / |s ∪ g| (rooms) and mean_s max_g of the same
+        (segments), both % (ROSE²'s per-room IoU, reported both ways); MAORIS's per-room Matthews
+        correlation coefficient (see ``_maoris_mcc``), -1..1.
 
     Raises
     ------
@@ -253,10 +322,15 @@ def segmentation_scores(segments, gt_grey, *, free_above=250, min_pixels=100):
         room_recall = 100.0 * overlap.max(axis=0) / g_size
         seg_precision = 100.0 * overlap.max(axis=1) / s_size
         precision = float(seg_precision.mean())
+        iou = overlap / (s_size[:, None] + g_size[None, :] - overlap)
+        room_iou = 100.0 * iou.max(axis=0)
+        seg_iou = 100.0 * iou.max(axis=1)
     else:
         room_recall = np.zeros(G)
         seg_precision = np.zeros(0)
         precision = float("nan")
+        room_iou = np.zeros(G)
+        seg_iou = np.zeros(0)
     return SegScore(
         recall=float(room_recall.mean()),
         precision=precision,
@@ -265,4 +339,9 @@ def segmentation_scores(segments, gt_grey, *, free_above=250, min_pixels=100):
         segment_ids=ids[keep_seg],
         n_rooms=G,
         n_segments=S,
+        mcc=_maoris_mcc(overlap) if S else float("nan"),
+        room_iou=float(room_iou.mean()),
+        segment_iou=float(seg_iou.mean()) if S else float("nan"),
+        room_best_iou=room_iou,
+        segment_best_iou=seg_iou,
     )

@@ -28,13 +28,13 @@ from typing import Callable
 
 import networkx as nx
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from skimage.measure import find_contours
 
 from topomap.errors import LabelError, OutputError
 from topomap.regions import Regions
 
-__all__ = ["build_graph", "to_graphml", "to_json", "to_geojson", "read_graphml"]
+__all__ = ["build_graph", "interior_points", "to_graphml", "to_json", "to_geojson", "read_graphml"]
 
 COORD_DECIMALS = 4  # metres: 0.1 mm
 VALUE_DECIMALS = 6  # areas (m²), lengths (m), confidences
@@ -120,6 +120,125 @@ def _dp_split(coords, starts, ends, cos_a, sin_a, seg_dist, tolerance):
         if best > tolerance:
             out[s] = at
     return out
+
+
+@njit(cache=True, parallel=True)
+def _border_distance_sq(ids):  # pragma: no cover - compiled
+    """Squared Euclidean distance (cells²) from each free cell's centre to the nearest centre of
+    a cell of another region (id 0 included; cells beyond the map count as another region),
+    i.e. the exact distance transform of every region within itself, all regions at once.
+
+    Separable (Felzenszwalb–Huttenlocher), which works for all regions in one pass because the
+    constraint "nearest cell not in my region" splits along rows and columns: down a column, the
+    nearest cell outside the region is just past the end of the cell's run of equal ids; along a
+    row, only columns inside the cell's own row run can beat the two cells just past that run
+    (whose vertical distance is 0). So each row run gets its own 1-D lower envelope.
+    """
+    H, W = ids.shape
+    big = np.int64(H * H + W * W + 1)
+    # Squared vertical distance to the end of each cell's column run, in row-major sweeps
+    # (up, then down) over blocks of columns: the rows stay contiguous in memory.
+    g = np.empty((H, W), np.int64)
+    nb = (W + 63) // 64
+    for b in prange(nb):
+        c0 = b * 64
+        c1 = min(W, c0 + 64)
+        for r in range(H):
+            for c in range(c0, c1):
+                g[r, c] = g[r - 1, c] + 1 if r > 0 and ids[r, c] == ids[r - 1, c] else 1
+        dn = np.ones(c1 - c0, np.int64)  # run length downwards from row r (incl. r)
+        for r in range(H - 1, -1, -1):
+            for c in range(c0, c1):
+                if r < H - 1 and ids[r, c] == ids[r + 1, c]:
+                    dn[c - c0] += 1
+                else:
+                    dn[c - c0] = 1
+                d = min(g[r, c], dn[c - c0])
+                g[r, c] = d * d
+    out = np.zeros((H, W), np.int64)
+    for r in prange(H):
+        f = np.empty(W + 2, np.int64)
+        v = np.empty(W + 2, np.int64)
+        z = np.empty(W + 3, np.float64)
+        c = 0
+        while c < W:
+            i = ids[r, c]
+            e = c
+            while e < W and ids[r, e] == i:
+                e += 1
+            if i > 0:
+                # Parabolas at q = c-1 .. e (f = 0 at both ends: the cells just outside the run).
+                n = e - c + 2
+                for t in range(n):
+                    q = c - 1 + t
+                    f[t] = 0 if (t == 0 or t == n - 1) else g[r, q]
+                k = 0
+                v[0] = 0
+                z[0] = -1e300
+                z[1] = 1e300
+                for t in range(1, n):
+                    while True:
+                        s = ((f[t] + t * t) - (f[v[k]] + v[k] * v[k])) / (2.0 * (t - v[k]))
+                        if s <= z[k]:
+                            k -= 1
+                        else:
+                            break
+                    k += 1
+                    v[k] = t
+                    z[k] = s
+                    z[k + 1] = 1e300
+                k = 0
+                for t in range(1, n - 1):
+                    while z[k + 1] < t:
+                        k += 1
+                    d = t - v[k]
+                    val = d * d + f[v[k]]
+                    out[r, c - 1 + t] = val if val < big else big
+            c = e
+    return out
+
+
+@njit(cache=True)
+def _interior_points(ids, dist_sq, mean_r, mean_c, n):  # pragma: no cover - compiled
+    """Per region id 1..n the cell (row, col) farthest from the region's border (largest
+    ``dist_sq``); ties go to the cell nearest the centroid (``mean_r``, ``mean_c``), then to the
+    first in raster order."""
+    H, W = ids.shape
+    best = np.full(n + 1, -1, np.int64)
+    best_c = np.full(n + 1, np.inf)
+    rc = np.full((n + 1, 2), -1, np.int64)
+    for r in range(H):
+        for c in range(W):
+            i = ids[r, c]
+            if i <= 0:
+                continue
+            d = dist_sq[r, c]
+            if d < best[i]:
+                continue
+            dr = r - mean_r[i - 1]
+            dc = c - mean_c[i - 1]
+            e = dr * dr + dc * dc
+            if d > best[i] or e < best_c[i]:
+                best[i] = d
+                best_c[i] = e
+                rc[i, 0] = r
+                rc[i, 1] = c
+    return rc[1:]
+
+
+def interior_points(ids, mean_r, mean_c) -> np.ndarray:
+    """``(n, 2) int64``: for every region id 1..n the (row, col) of its cell farthest from the
+    region's border (the largest Euclidean distance from the cell's centre to the centre of a cell
+    outside the region; beyond the map counts as outside). Ties: the cell nearest the region's
+    centroid (``mean_r``, ``mean_c`` in cells), then the first in raster order. A region's point is
+    always one of its own cells, also where its centroid is not (an L-shaped corridor)."""
+    ids = np.ascontiguousarray(ids, dtype=np.int32)
+    n = int(np.asarray(mean_r).shape[0])
+    if n == 0:
+        return np.zeros((0, 2), np.int64)
+    d2 = _border_distance_sq(ids)
+    return _interior_points(ids, d2, np.ascontiguousarray(mean_r, dtype=np.float64),
+                            np.ascontiguousarray(mean_c, dtype=np.float64), n)
 
 
 def _approximate_polygons(rings: list, tolerance: float) -> list:
@@ -220,12 +339,15 @@ def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
     -------
     networkx.Graph
         Nodes keyed by region id (1..n) with ``label`` (str), ``class_index``,
-        ``area_m2``, ``n_cells``, ``x``, ``y`` (centroid), ``min_x``, ``min_y``,
+        ``area_m2``, ``n_cells``, ``x``, ``y`` (the centre of the region's cell farthest from its
+        border, see :func:`interior_points`: always inside the region), ``centroid_x``,
+        ``centroid_y`` (mean of the cell centres; may lie outside a non-convex region), ``min_x``, ``min_y``,
         ``max_x``, ``max_y`` (bounding box of the cells), ``mean_confidence`` and
         ``outline`` (closed CCW ring, list of [x, y]). Edges carry ``border_m`` (shared
         cell-edge length, m) and ``x``, ``y`` (contact point). Door edges also carry
         ``door`` (id of the widest door), ``door_width_m`` (the narrower of the door's two
-        borders, i.e. the passage width), ``door_x``, ``door_y`` and ``doors`` (all door
+        borders, i.e. the passage width), ``door_x``, ``door_y`` (the door node's ``x``, ``y``: a
+        cell of the door) and ``doors`` (all door
         ids joining the pair, with ``doors_xy`` [[x, y], ...] and ``doors_width_m`` of each, in the
         same order); ``border_m`` is 0 when the pair only meets through doors.
         Graph attributes: ``classes``, ``resolution_m``, ``doors_as_edges``, then
@@ -261,6 +383,10 @@ def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
     mean_c = sum_c / np.maximum(cnt, 1)
     mean_conf = sum_conf / np.maximum(cnt, 1)
     cx, cy = _world(to_world, mean_r, mean_c)
+    # The node's position: the region's cell farthest from its border (inside the region even
+    # where the centroid is not, e.g. an L-shaped corridor).
+    inner = interior_points(ids, mean_r, mean_c)
+    px_, py_ = _world(to_world, inner[:, 0], inner[:, 1])
     tol = float(outline_tolerance_m) / res
     # Outlines on each region's bbox slice; all simplified in one batch.
     rings = [_outer_ring(ids[r0:r1, c0:c1] == i + 1) for i, (r0, r1, c0, c1) in enumerate(box.tolist())]
@@ -284,7 +410,8 @@ def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
             "class_index": k,
             "area_m2": _rv(regions.n_cells[i] * res * res),
             "n_cells": int(regions.n_cells[i]),
-            "x": _rc(cx[i]), "y": _rc(cy[i]),
+            "x": _rc(px_[i]), "y": _rc(py_[i]),
+            "centroid_x": _rc(cx[i]), "centroid_y": _rc(cy[i]),
             "min_x": _rc(bx.min()), "min_y": _rc(by.min()),
             "max_x": _rc(bx.max()), "max_y": _rc(by.max()),
             "mean_confidence": _rv(mean_conf[i]),

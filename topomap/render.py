@@ -215,7 +215,7 @@ def render_overlay(state, labels, regions, G, *, colours: Sequence, to_cell: Cal
     big = max(H, W) * s
     # Line width grows with the picture so lines stay visible once it is scaled down.
     lw = max(1, s // 2, round(big / 700))
-    # Edges first: centroid → contact point (or door) → centroid.
+    # Edges first: node point → contact point (or door) → node point.
     for u, v in sorted((min(e), max(e)) for e in G.edges):
         e = G.edges[u, v]
         pts = [px(G.nodes[u]["x"], G.nodes[u]["y"])]
