@@ -10,7 +10,7 @@ from topomap.errors import LabelError
 from topomap.graph import (_border_distance_sq, build_graph, interior_points, read_graphml, to_geojson,
                            to_graphml, to_json)
 from topomap.regions import find_regions
-from tests.naive_graph import naive_border_distance_sq, naive_interior_points
+from tests.naive_graph import naive_border_distance_sq, naive_edge_length, naive_interior_points
 
 CLASSES = ["room", "corridor", "doorway"]
 ROOM, CORR, DOOR = 0, 1, 2
@@ -321,6 +321,66 @@ def test_geojson_structure():
         scalars_only(meta)
 
 
+def read_nav2_route_geojson(data: bytes):
+    """The graph as nav2_route's GeoJsonGraphFileLoader reads it (written from its documented
+    behaviour): Point features are nodes (``properties.id``, ``geometry.coordinates[0:2]``,
+    optional ``frame``), MultiLineString/LineString features are directed edges (``id``,
+    ``startid``, ``endid`` required; ``cost`` default 0, ``overridable`` default true); metadata
+    values are scalars, arrays of scalars or nested objects; ids are unsigned and unique across
+    nodes and edges; an edge whose start or end id is no node is an error; without
+    overridable, or with no scorer, the cost must be > 0."""
+    fc = json.loads(data)
+    nodes, edges = {}, []
+    seen = set()
+
+    def check_meta(m):
+        for val in m.values():
+            if isinstance(val, dict):
+                check_meta(val)
+            elif isinstance(val, list):
+                assert all(isinstance(x, (int, float, str, bool)) for x in val)
+            else:
+                assert isinstance(val, (int, float, str, bool))
+
+    for f in fc["features"]:
+        p = f["properties"]
+        kind = f["geometry"]["type"]
+        if kind not in ("Point", "MultiLineString", "LineString"):
+            continue
+        fid = p["id"]
+        assert isinstance(fid, int) and fid >= 0 and fid not in seen
+        seen.add(fid)
+        check_meta(p.get("metadata", {}))
+        if kind == "Point":
+            x, y = f["geometry"]["coordinates"][:2]
+            nodes[fid] = (float(x), float(y), p.get("frame", ""))
+        else:
+            edges.append((fid, p["startid"], p["endid"], float(p.get("cost", 0.0)),
+                          bool(p.get("overridable", True))))
+    for fid, s, t, cost, over in edges:
+        assert s in nodes and t in nodes, f"edge {fid}: start or end id is no node"
+        if not over:
+            assert cost > 0, f"edge {fid} has no valid cost"
+    return nodes, edges
+
+
+@pytest.mark.parametrize("doors_as_edges", [False, True])
+def test_geojson_reads_as_nav2_route_reads_it(doors_as_edges):
+    lab = two_rooms_and_corridor()
+    _, G = build(lab, doors_as_edges=doors_as_edges)
+    nodes, edges = read_nav2_route_geojson(to_geojson(G))
+    assert set(nodes) == set(G.nodes)
+    for v, (x, y, frame) in nodes.items():
+        assert (x, y, frame) == (G.nodes[v]["x"], G.nodes[v]["y"], "map")
+    # one feature per direction, each with the edge's path length as its cost, not overridable
+    got = {(s, t): (cost, over) for _, s, t, cost, over in edges}
+    assert len(got) == len(edges) == 2 * G.number_of_edges()
+    for u, v, e in G.edges(data=True):
+        assert got[(u, v)] == got[(v, u)] == (e["length_m"], False)
+    # edge ids follow the node ids without clashing
+    assert min(fid for fid, *_ in edges) > max(nodes)
+
+
 def test_writers_are_deterministic():
     lab = random_lab(11)
     outs = []
@@ -483,3 +543,65 @@ def test_every_node_lies_on_a_cell_of_its_own_region_with_doors_as_edges():
         r = int(round(H - 1 - (d["y"] / RES - 0.5)))
         c = int(round(d["x"] / RES - 0.5))
         assert reg.ids[r, c] == v
+
+
+# --------------------------------------------------------------------------- edge lengths
+
+
+def two_rooms_one_door():
+    """Rooms 9 x 9 (points at their centres (5, 5) and (5, 15)), a 3-cell door at column 10."""
+    lab = np.full((11, 21), -1)
+    lab[1:10, 1:10] = ROOM
+    lab[4:7, 10] = DOOR
+    lab[1:10, 11:20] = ROOM
+    return lab
+
+
+def test_edge_length_through_the_door_on_a_hand_made_map():
+    lab = two_rooms_one_door()
+    reg, G = build(lab, doors_as_edges=True)
+    (u, v, e), = G.edges(data=True)
+    # room points (5, 5) and (5, 15), door point (5, 10): 5 + 5 cells of 0.1 m
+    assert e["length_m"] == pytest.approx(1.0, abs=1e-9) and e["doors_length_m"] == [e["length_m"]]
+    # without doors as edges: room point → its cell (5, 9) at the contact (5, 9.5), one step to
+    # the door's cell (5, 10), which is the door's point: 4 + 1 + 0 cells
+    _, G0 = build(lab)
+    assert sorted(e["length_m"] for *_, e in G0.edges(data=True)) == pytest.approx([0.5, 0.5])
+
+
+def test_edge_length_follows_the_corridor_round_its_corner():
+    # A room below the end of an L corridor: the straight node→door→node line would cross the
+    # wall between the arms; the path goes round the elbow.
+    lab = np.full((24, 24), -1)
+    lab[1:4, 1:23] = CORR    # top arm, 3 wide: point on the middle row 2
+    lab[1:23, 1:4] = CORR    # left arm
+    lab[20:23, 6:12] = ROOM
+    lab[21, 4:6] = DOOR      # door from the left arm's foot to the room
+    reg, G = build(lab, doors_as_edges=True)
+    (u, v, e), = G.edges(data=True)
+    pts = {w: (int(round(lab.shape[0] - 1 - (d["y"] / RES - 0.5))), int(round(d["x"] / RES - 0.5)))
+           for w, d in G.nodes(data=True)}
+    door = e["door"]
+    want = naive_edge_length(reg.ids, {**pts, door: naive_interior_points(reg.ids)[door]}, G, u, v)
+    assert e["length_m"] == pytest.approx(want * RES)
+    du = math.dist((G.nodes[u]["x"], G.nodes[u]["y"]), (e["door_x"], e["door_y"]))
+    dv = math.dist((G.nodes[v]["x"], G.nodes[v]["y"]), (e["door_x"], e["door_y"]))
+    assert e["length_m"] > du + dv + 0.2  # well longer than the straight legs
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("doors_as_edges", [False, True])
+def test_edge_lengths_equal_scipy_dijkstra(seed, doors_as_edges):
+    lab = random_lab(seed, shape=(21, 30))
+    reg, G = build(lab, doors_as_edges=doors_as_edges)
+    pts = naive_interior_points(reg.ids)
+    contact = {tuple(p): rc for p, rc in zip(reg.pairs.tolist(), reg.contact_rc.tolist())}
+    for u, v, e in G.edges(data=True):
+        want = naive_edge_length(reg.ids, pts, G, u, v, contact.get((min(u, v), max(u, v))))
+        assert e["length_m"] == pytest.approx(want * RES, abs=1e-6), (u, v)
+        # never shorter than the straight legs through each door's point
+        a, b = (G.nodes[u]["x"], G.nodes[u]["y"]), (G.nodes[v]["x"], G.nodes[v]["y"])
+        for p, length in zip(e.get("doors_xy", ()), e.get("doors_length_m", ())):
+            assert length >= math.dist(a, p) + math.dist(p, b) - 1e-6
+        if "doors" in e:
+            assert e["length_m"] == min(e["doors_length_m"])

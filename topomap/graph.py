@@ -13,8 +13,10 @@ Writers return bytes (the caller writes files atomically):
 * :func:`to_geojson` — a FeatureCollection in the shape of the Nav2 route-graph GeoJSON
   (``nav2_route`` ``GeoJsonGraphFileLoader``): nodes are ``Point`` features with
   ``properties`` ``id``, ``frame``, ``metadata``; edges are ``MultiLineString`` features
-  with ``id``, ``startid``, ``endid``, ``metadata``. Nav2 edges are directed, so each
-  undirected connection is written twice (u→v and v→u). Ids are unique across nodes and
+  with ``id``, ``startid``, ``endid``, ``cost`` (the edge's ``length_m``), ``overridable``
+  (false, so that the route server plans on that path length rather than on the straight line
+  between the nodes that its DistanceScorer would put in its place) and ``metadata``. Nav2 edges
+  are directed, so each undirected connection is written twice (u→v and v→u), same cost. Ids are unique across nodes and
   edges: nodes keep their region id (1..n), edges are numbered from ``max(node id) + 1``.
   The region outline goes into ``metadata.region`` as ``x_values``/``y_values`` (the
   loader accepts arrays of scalars only, not arrays of pairs).
@@ -241,6 +243,217 @@ def interior_points(ids, mean_r, mean_c) -> np.ndarray:
                             np.ascontiguousarray(mean_c, dtype=np.float64), n)
 
 
+# 16-neighbourhood of the path search: (drow, dcol, length in cells). Knight moves cut the
+# 8-neighbourhood's worst overestimate of a straight distance from 8.2 % to 2.8 %.
+_S2, _S5 = float(np.sqrt(2.0)), float(np.sqrt(5.0))
+_MOVES = np.array([(0, 1, 1.0), (1, 0, 1.0), (0, -1, 1.0), (-1, 0, 1.0),
+                   (1, 1, _S2), (1, -1, _S2), (-1, 1, _S2), (-1, -1, _S2),
+                   (1, 2, _S5), (2, 1, _S5), (-1, 2, _S5), (-2, 1, _S5),
+                   (1, -2, _S5), (2, -1, _S5), (-1, -2, _S5), (-2, -1, _S5)])
+
+
+_NB = 8  # circular buckets of width 1 cell: keys in reach span at most 1 + √5 < 4 buckets
+
+
+@njit(cache=True)
+def _search_one(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves, t, out):  # pragma: no cover
+    """Task ``t`` of :func:`_path_lengths`: writes its targets' lengths into ``out``."""
+    n_moves = moves.shape[0]
+    r0, r1, c0, c1 = box[t, 0], box[t, 1], box[t, 2], box[t, 3]
+    h = r1 - r0
+    w = c1 - c0
+    # The box padded by 2 cells of "not allowed", flattened: no bounds checks per step.
+    W2 = w + 4
+    size = (h + 4) * W2
+    off = np.empty(n_moves, np.int64)
+    cost = moves[:, 2].copy()
+    mid1 = np.zeros(n_moves, np.int64)
+    mid2 = np.zeros(n_moves, np.int64)
+    for m in range(n_moves):
+        dr = int(moves[m, 0])
+        dc = int(moves[m, 1])
+        off[m] = dr * W2 + dc
+        if abs(dr) + abs(dc) == 3:  # knight step: the two cells its segment crosses
+            if abs(dc) == 2:
+                s_ = 1 if dc > 0 else -1
+                mid1[m] = s_
+                mid2[m] = dr * W2 + s_
+            else:
+                s_ = 1 if dr > 0 else -1
+                mid1[m] = s_ * W2
+                mid2[m] = s_ * W2 + dc
+    own = allow_ids[allow_ptr[t]]
+    ok = np.zeros(size, np.bool_)
+    for r in range(h):
+        for c in range(w):
+            i = ids[r0 + r, c0 + c]
+            if i == own:
+                ok[(r + 2) * W2 + c + 2] = True
+            elif i > 0 and is_extra[i]:
+                for k in range(allow_ptr[t] + 1, allow_ptr[t + 1]):
+                    if allow_ids[k] == i:
+                        ok[(r + 2) * W2 + c + 2] = True
+                        break
+    mark = np.zeros(size, np.int32)
+    left = 0
+    for k in range(tgt_ptr[t], tgt_ptr[t + 1]):
+        tr = tgt[k, 0] - r0
+        tc = tgt[k, 1] - c0
+        if 0 <= tr < h and 0 <= tc < w and ok[(tr + 2) * W2 + tc + 2]:
+            mark[(tr + 2) * W2 + tc + 2] += 1
+            left += 1
+    dist = np.full(size, np.inf)
+    done = np.zeros(size, np.bool_)
+    s0 = (src[t, 0] - r0 + 2) * W2 + src[t, 1] - c0 + 2
+    # Dijkstra with a bucket queue of width 1 (the shortest step): two cells in one bucket
+    # cannot improve each other, so each bucket is settled in any order, in O(1) per push.
+    head = np.full(_NB, -1, np.int64)
+    nxt = np.empty(1024, np.int64)
+    val = np.empty(1024, np.int64)
+    free_p = -1  # head of the list of slots given back by pops
+    n = 0
+    queued = 0
+    cur = 0
+    if left > 0 and ok[s0]:
+        dist[s0] = 0.0
+        val[0] = s0
+        nxt[0] = -1
+        head[0] = 0
+        n = 1
+        queued = 1
+    while queued > 0 and left > 0:
+        b = cur % _NB
+        if head[b] < 0:
+            cur += 1
+            continue
+        p = head[b]
+        head[b] = nxt[p]
+        nxt[p] = free_p  # the slot goes back to the pool
+        free_p = p
+        queued -= 1
+        v = val[p]
+        if done[v]:  # a stale entry: the cell was settled from an earlier bucket
+            continue
+        done[v] = True
+        left -= mark[v]
+        d = dist[v]
+        for m in range(n_moves):
+            x = v + off[m]
+            if not ok[x] or done[x] or not ok[v + mid1[m]] or not ok[v + mid2[m]]:
+                continue
+            nd = d + cost[m]
+            if nd < dist[x]:
+                dist[x] = nd
+                # push x on bucket int(nd): a slot from the free list, else a new one
+                q = free_p
+                if q >= 0:
+                    free_p = nxt[q]
+                else:
+                    if n == val.shape[0]:
+                        nn = np.empty(2 * n, np.int64)
+                        nv = np.empty(2 * n, np.int64)
+                        nn[:n] = nxt
+                        nv[:n] = val
+                        nxt = nn
+                        val = nv
+                    q = n
+                    n += 1
+                bb = int(nd) % _NB
+                val[q] = x
+                nxt[q] = head[bb]
+                head[bb] = q
+                queued += 1
+    for k in range(tgt_ptr[t], tgt_ptr[t + 1]):
+        tr = tgt[k, 0] - r0
+        tc = tgt[k, 1] - c0
+        if 0 <= tr < h and 0 <= tc < w:
+            out[k] = dist[(tr + 2) * W2 + tc + 2]
+
+
+@njit(cache=True, parallel=True)
+def _path_lengths(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves):  # pragma: no cover
+    """Shortest path lengths (cells) from each task's source cell to its target cells.
+
+    Task t searches the cells of the regions ``allow_ids[allow_ptr[t]:allow_ptr[t+1]]`` (the
+    first is its own region; ids marked in ``is_extra`` are only looked up in that list) within
+    its box ``box[t] = r0, r1, c0, c1``, on the 16-neighbourhood ``moves``: a step to a 4- or
+    8-neighbour needs both end cells allowed, a knight step also the two cells its segment
+    crosses. Dijkstra (bucket queue), stopping once every target is settled; unreachable
+    targets get inf.
+    """
+    out = np.full(tgt.shape[0], np.inf)
+    for t in prange(src.shape[0]):
+        _search_one(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves, t, out)
+    return out
+
+
+def _edge_lengths(G: nx.Graph, regions: Regions, inner: np.ndarray, box: np.ndarray,
+                  resolution: float) -> None:
+    """Set ``length_m`` on every edge of ``G`` (and ``doors_length_m`` on door edges).
+
+    The length of edge (u, v) is that of the shortest path from u's point (its ``x, y`` cell) to
+    v's point that passes through the door's point (a door edge; the shortest over its doors) or
+    between the two cells that meet at the contact point (other edges), each half within its own
+    region and the doors it reaches, on the 16-neighbourhood of cells (see :func:`_path_lengths`).
+    """
+    ids = np.ascontiguousarray(regions.ids, dtype=np.int32)
+    n = regions.n
+    pair_index = {(int(a), int(b)): j for j, (a, b) in enumerate(regions.pairs.tolist())}
+    is_extra = np.zeros(n + 1, np.bool_)
+    nodes = sorted(v for v in G.nodes if G.degree[v] > 0)
+    src, boxes, allow_ptr, allow_ids, tgt_ptr, tgt = [], [], [0], [], [0], []
+    slot = {}  # (node, edge key, k) -> index in tgt
+    for u in nodes:
+        doors = sorted({int(d) for v in G.adj[u] for d in G.edges[u, v].get("doors", ())})
+        for d in doors:
+            is_extra[d] = True
+        own = [u] + doors
+        b = box[[x - 1 for x in own]]
+        boxes.append((b[:, 0].min(), b[:, 1].max(), b[:, 2].min(), b[:, 3].max()))
+        src.append(inner[u - 1])
+        allow_ids += own
+        allow_ptr.append(len(allow_ids))
+        for v in sorted(G.adj[u]):
+            e = G.edges[u, v]
+            if "doors" in e:
+                for k, d in enumerate(e["doors"]):
+                    slot[(u, v, k)] = len(tgt)
+                    tgt.append(inner[d - 1])
+            else:
+                a, _, _ = _contact_cells(ids, regions.contact_rc[pair_index[(min(u, v), max(u, v))]], u, v)
+                slot[(u, v, 0)] = len(tgt)
+                tgt.append(a)
+        tgt_ptr.append(len(tgt))
+    if not nodes:
+        return
+    dist = _path_lengths(ids, is_extra, np.array(src, np.int64).reshape(-1, 2),
+                         np.array(boxes, np.int64).reshape(-1, 4), np.array(allow_ptr, np.int64),
+                         np.array(allow_ids, np.int64), np.array(tgt_ptr, np.int64),
+                         np.array(tgt, np.int64).reshape(-1, 2), _MOVES)
+    res = float(resolution)
+    for u, v in G.edges:
+        e = G.edges[u, v]
+        if "doors" in e:
+            each = [float(dist[slot[(u, v, k)]] + dist[slot[(v, u, k)]]) * res
+                    for k in range(len(e["doors"]))]
+            e["doors_length_m"] = [_rv(x) for x in each]
+            e["length_m"] = _rv(min(each))
+        else:
+            _, _, step = _contact_cells(ids, regions.contact_rc[pair_index[(min(u, v), max(u, v))]], u, v)
+            e["length_m"] = _rv((float(dist[slot[(u, v, 0)]] + dist[slot[(v, u, 0)]]) + step) * res)
+
+
+def _contact_cells(ids, rc, u, v):
+    """The cells a (of region u) and b (of v) that meet at contact point ``rc`` (row, col; halves
+    between cells), and the distance between their centres (1 or √2 cells)."""
+    rows = sorted({int(np.floor(rc[0])), int(np.ceil(rc[0]))})
+    cols = sorted({int(np.floor(rc[1])), int(np.ceil(rc[1]))})
+    cells = [(r, c) for r in rows for c in cols]
+    a = next(x for x in cells if ids[x] == u)
+    b = next(x for x in cells if ids[x] == v)
+    return a, b, float(np.hypot(a[0] - b[0], a[1] - b[1]))
+
+
 def _approximate_polygons(rings: list, tolerance: float) -> list:
     """``skimage.measure.approximate_polygon(ring, tolerance)`` of every ring, same points.
 
@@ -349,7 +562,10 @@ def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
         borders, i.e. the passage width), ``door_x``, ``door_y`` (the door node's ``x``, ``y``: a
         cell of the door) and ``doors`` (all door
         ids joining the pair, with ``doors_xy`` [[x, y], ...] and ``doors_width_m`` of each, in the
-        same order); ``border_m`` is 0 when the pair only meets through doors.
+        same order); ``border_m`` is 0 when the pair only meets through doors. Every edge has
+        ``length_m``, the path from node point to node point through the door (door edges: the
+        shortest over its doors, each in ``doors_length_m``) or across the contact, see
+        :func:`_edge_lengths`.
         Graph attributes: ``classes``, ``resolution_m``, ``doors_as_edges``, then
         ``graph_attrs``.
 
@@ -424,6 +640,7 @@ def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
                        x=_rc(px[j]), y=_rc(py[j]))
     if doors_as_edges and door_class in classes:
         _doors_to_edges(G, door_class)
+    _edge_lengths(G, regions, inner, box, res)
     return G
 
 
@@ -576,10 +793,16 @@ def to_geojson(G: nx.Graph, *, frame="map") -> bytes:
             elif "x" in e and "y" in e:
                 pts.append([_rc(e["x"]), _rc(e["y"])])
             pts.append([_rc(H.nodes[t]["x"]), _rc(H.nodes[t]["y"])])
+            props = {"id": next_id, "startid": s, "endid": t, "metadata": meta}
+            if "length_m" in e:
+                # The route server plans on this cost as given: with overridable true (its
+                # default) its DistanceScorer would replace it by the straight node-to-node line.
+                props["cost"] = _rv(e["length_m"])
+                props["overridable"] = False
             features.append({
                 "type": "Feature",
                 "geometry": {"type": "MultiLineString", "coordinates": [pts]},
-                "properties": {"id": next_id, "startid": s, "endid": t, "metadata": meta},
+                "properties": props,
             })
             next_id += 1
     fc = {"type": "FeatureCollection", "name": "graph",
