@@ -5,6 +5,10 @@
 map:
   max_cells: 50000000        # largest map accepted (width × height cells)
   unknown_blocks_beams: true # unknown cells stop simulated beams, like walls
+  robot_radius_m: 0.2        # places (graph nodes) are the free space a robot disc of this
+                             # radius reaches: specks and ray leaks into unknown space are not
+                             # (topomap/hygiene.py; 0 with min_place_area_m2 0: every free cell)
+  min_place_area_m2: 1.0     # a reachable component whose disc footprint is smaller is no place
 
 scan:
   n_beams: 360               # beams per 360° scan, beam k at 2πk/n counter-clockwise from +x

@@ -995,12 +995,15 @@ def test_max_cells_checked_before_decoding(tmp_path):
 
 # --------------------------------------------------------------------------- edge maps that are fine
 def test_one_free_cell_map_builds(tiny, tmp_path, capsys):
-    """A 1 × 1 free map is odd but valid: build writes a graph with one room."""
+    """A 1 × 1 free map is odd but valid: no robot fits in it, so build writes a graph with no
+    node; with the map hygiene off (radius and area 0) the cell is one room."""
     save_map(np.array([[FREE]], dtype=np.uint8), tmp_path / "dot.pgm", resolution=0.1)
     out = tmp_path / "dot.json"
     assert main(["build", str(tmp_path / "dot.yaml"), "-o", str(out), "--model", str(tiny.model), "-q"]) == 0
-    doc = json.loads(out.read_text())
-    assert len(doc["nodes"]) == 1
+    assert json.loads(out.read_text())["nodes"] == []
+    assert main(["build", str(tmp_path / "dot.yaml"), "-o", str(out), "--model", str(tiny.model), "-q",
+                 "--overwrite", "--set", "map.robot_radius_m=0", "--set", "map.min_place_area_m2=0"]) == 0
+    assert len(json.loads(out.read_text())["nodes"]) == 1
 
 
 # --------------------------------------------------------------------------- batches

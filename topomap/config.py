@@ -24,6 +24,8 @@ class MapSettings:
 
     max_cells: int = 50_000_000  # largest map accepted, in cells (width × height)
     unknown_blocks_beams: bool = True  # unknown cells stop simulated beams like walls
+    robot_radius_m: float = 0.2  # places are the free space a disc of this radius reaches (m)
+    min_place_area_m2: float = 1.0  # a reachable component smaller than this is no place (m²)
 
 
 @dataclass(frozen=True)
@@ -181,6 +183,8 @@ _POSITIVE = {
     ("track", "max_pose_gap_s"),
 }
 _NON_NEGATIVE = {
+    ("map", "robot_radius_m"),
+    ("map", "min_place_area_m2"),
     ("training", "noise_std_m"),
     ("training", "dropout_prob"),
     ("training", "short_return_prob"),

@@ -54,7 +54,9 @@ class BuildResult:
     ``relaxed_labels``, ``labels`` (after correction) ``(H, W) int16`` with −1 off free
     cells; ``regions`` the final regions; ``graph`` the networkx graph; ``segments (H, W)
     int32`` the node id of every free cell (0 elsewhere; with doors as edges, the cells of a
-    doorway that became an edge go to the nearest region it joins); ``seconds`` per stage.
+    doorway that became an edge go to the nearest region it joins); ``seconds`` per stage;
+    ``places`` which free cells are places (:class:`topomap.hygiene.Places`): the others
+    (specks, ray leaks) are −1 in the label rasters and 0 in ``segments``, like walls.
     """
 
     z: np.ndarray
@@ -67,6 +69,7 @@ class BuildResult:
     segments: np.ndarray
     relax_iterations: int
     seconds: dict[str, float] = field(default_factory=dict)
+    places: object = None
 
 
 def iter_feature_blocks(blocking: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, resolution: float,
@@ -109,12 +112,18 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
     """
     from topomap.doors import detect_doors
     from topomap.graph import build_graph
+    from topomap.hygiene import find_places, place_grid
     from topomap.regions import correct_labels, find_regions
     from topomap.relaxation import compatibilities, relax_field
 
     model.check_settings(config, where=model_name)
     tell = progress or (lambda _stage, _frac: None)
     seconds = {}
+    t = time.perf_counter()
+    places = find_places(grid.state, resolution=grid.resolution, robot_radius_m=config.map.robot_radius_m,
+                         min_area_m2=config.map.min_place_area_m2)
+    grid = place_grid(grid, places)  # from here on, free cells that are no place are unknown
+    seconds["places"] = time.perf_counter() - t
     free = grid.free
     t = time.perf_counter()
     z = classify_cells(grid, model, config, progress=lambda f: tell("classify", f))
@@ -164,7 +173,7 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
     segments = node_segments(regions.ids, graph)
     seconds["graph"] = time.perf_counter() - t
     tell("graph", 1.0)
-    return BuildResult(z, raw, relaxed, labels, conf, regions, graph, segments, iterations, seconds)
+    return BuildResult(z, raw, relaxed, labels, conf, regions, graph, segments, iterations, seconds, places=places)
 
 
 def node_segments(ids: np.ndarray, graph) -> np.ndarray:

@@ -28,6 +28,8 @@ DEFAULT_PALETTE = ((66, 133, 244), (234, 67, 53), (52, 168, 83), (251, 188, 5),
                    (171, 71, 188), (0, 172, 193), (255, 112, 67), (158, 157, 36))
 
 _PNG_COMPRESS_LEVEL = 6
+# Free cells that are no place (specks, ray leaks; topomap.hygiene): lavender, untinted.
+EXCLUDED_RGB = (200, 170, 225)
 
 
 def png_bytes(img: Image.Image) -> bytes:
@@ -119,7 +121,7 @@ def overlay_scale(shape, *, target_px=1000, max_scale=8) -> int:
     return int(max(1, min(max_scale, math.ceil(target_px / max(longest, 1)))))
 
 
-def _overlay_base(state, lab, ids, tints, alpha, s) -> np.ndarray:
+def _overlay_base(state, lab, ids, tints, alpha, s, excluded=None) -> np.ndarray:
     """(H s, W s, 3) uint8: the map in grey, free cells tinted by class, region borders dark.
 
     Every cell's colour depends only on its state and label, so it is one look-up in a small
@@ -138,6 +140,8 @@ def _overlay_base(state, lab, ids, tints, alpha, s) -> np.ndarray:
     table = np.rint(table).astype(np.uint8)
     code = np.clip(state, 0, 2).astype(np.intp) * (n + 1) + (lab.astype(np.intp) + 1)
     img = table.reshape(-1, 3)[code]
+    if excluded is not None:
+        img[excluded] = EXCLUDED_RGB
     dv = (ids[1:, :] != ids[:-1, :]) & (ids[1:, :] > 0) & (ids[:-1, :] > 0)
     dh = (ids[:, 1:] != ids[:, :-1]) & (ids[:, 1:] > 0) & (ids[:, :-1] > 0)
     if s > 1:
@@ -152,7 +156,7 @@ def _overlay_base(state, lab, ids, tints, alpha, s) -> np.ndarray:
 def render_overlay(state, labels, regions, G, *, colours: Sequence, to_cell: Callable,
                    classes: Sequence[str] | None = None, door_class="doorway",
                    legend=True, alpha=0.45, target_px=1000,
-                   max_scale=8) -> Image.Image:
+                   max_scale=8, excluded=None) -> Image.Image:
     """The map with coloured regions and the topological graph drawn on top.
 
     Parameters
@@ -185,6 +189,9 @@ def render_overlay(state, labels, regions, G, *, colours: Sequence, to_cell: Cal
     target_px, max_scale : int
         Small maps are upscaled by an integer factor so the longer side reaches about
         ``target_px`` pixels, at most ``max_scale`` times.
+    excluded : (H, W) array_like of bool, optional
+        Free cells that are no place (``BuildResult.places.excluded``), painted lavender
+        (:data:`EXCLUDED_RGB`) so what the map hygiene left out stays visible.
 
     Returns
     -------
@@ -203,7 +210,12 @@ def render_overlay(state, labels, regions, G, *, colours: Sequence, to_cell: Cal
     H, W = lab.shape
     s = overlay_scale(lab.shape, target_px=target_px, max_scale=max_scale)
 
-    img = _overlay_base(st, lab, ids, tints, float(alpha), s)
+    exc = None
+    if excluded is not None:
+        exc = np.asarray(excluded, dtype=bool)
+        if exc.shape != lab.shape:
+            raise LabelError(f"overlay: excluded {exc.shape} and labels {lab.shape} must have the same shape")
+    img = _overlay_base(st, lab, ids, tints, float(alpha), s, exc)
 
     out = Image.fromarray(img, mode="RGB")
     draw = ImageDraw.Draw(out)

@@ -186,7 +186,8 @@ def _build_and_write(job: Job, shared: Shared, reporter: Reporter):
         blobs.append((pics["segments"], render.png_bytes(render.render_segments(result.segments))))
     if pics.get("overlay"):
         img = render.render_overlay(grid.state, result.labels, result.regions, G, colours=colours,
-                                    to_cell=grid.world_to_cell_float, classes=model.classes)
+                                    to_cell=grid.world_to_cell_float, classes=model.classes,
+                                    excluded=result.places.excluded)
         blobs.append((pics["overlay"], render.png_bytes(img)))
     for path, data in blobs:
         atomic_write(path, data, overwrite=shared.overwrite)

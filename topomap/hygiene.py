@@ -1,0 +1,410 @@
+"""Map hygiene: which free cells of a map are *places* (DESIGN §9b).
+
+Raw SLAM maps hold free cells that no robot can be in: isolated specks of free pixels in
+unknown or occupied space, and fans of laser rays that leaked through windows and gaps into
+unknown space. Left in, each speck becomes a graph node and a connected home falls apart
+into a hundred components. This stage decides, before anything else looks at the map,
+which free cells are places; the rest of the pipeline treats every other free cell as
+unknown.
+
+**Where it runs: between ``grid`` and ``raycast``.** Deciding on the map alone is simplest:
+the decision needs only the cell states, and once it is made every later stage is
+unchanged. Specks and leaks are never cast, classified, relaxed or turned into regions (a
+build gets faster, not slower, on maps with big leaks), beams stop at a leaked window as
+they would at the closed window the training buildings have, and the number of graph
+components equals the number of place components by construction (regions never leave a
+place component, and correction only relabels inside one). Running after ``regions``
+instead would mean cleaning up regions that leaks had already distorted.
+
+Definitions (``r`` = ``robot_radius_m``, all distances between cell centres):
+
+* A **centre** is a free cell where the robot's disc fits: every occupied, unknown or
+  off-map cell is at least ``r + resolution / 2`` away (the disc does not overlap any
+  non-free cell, exactly for neighbours along the axes). An opening of clear width ``w``
+  has a centre when ``w >= 2 r`` (an odd number of cells wide) or ``w >= 2 r +
+  resolution`` (even), so 0.6-0.8 m doors stay passable with r = 0.2 m at 0.025-0.1 m.
+* A **reachable component** is an 8-connected component of centres (the robot can drive
+  between its cells). Its **footprint** is the set of free cells within ``r`` of one of
+  its centres, the space the robot's body sweeps. It counts when its footprint covers at
+  least ``min_area_m2`` (default 1 m²): a robot cannot be "in" a smaller place.
+* The **places** of a counted component: its footprint; every free cell within ``2 r`` of
+  its centres (corners, and cells beside walls, chairs and pillars that the disc cannot
+  centre on but a room's floor includes); and every *pocket* touching them, a connected
+  piece of the remaining free cells that touches no unknown and no off-map cell (a closet
+  behind a narrow opening, the floor between chairs: walled in, so really part of the
+  building). The places grow out of the centres through free cells only (breadth first,
+  8-connected), so a speck behind a thin wall is never taken, and where two components'
+  places meet, the cells of the later one that touch the earlier one are left out, so the
+  components stay apart (the robot cannot pass between them).
+* An **enclosed space**, a whole free component that touches no unknown and no off-map
+  cell, is a place when it covers at least the disc's area (pi r²), even where the disc
+  does not fit: no laser sees into a closed space, so it is no SLAM artefact but a
+  closed room, closet or shaft of a plan; smaller ones are the free pixels that SLAM noise
+  leaves inside thick walls (on the 13 shared SLAM maps none is larger than 0.1 m²).
+* Everything else that is free is **not a place**: specks, thin ray fans, and the parts of
+  leaks that are bordered by unknown space beyond ``2 r`` from where the robot can be.
+
+``robot_radius_m = 0`` makes every free cell a centre; with ``min_area_m2 = 0`` as well
+every free cell is a place (the stage is off).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from topomap.errors import ConfigError, MapError
+from topomap.grid import FREE, UNKNOWN, Grid
+
+__all__ = ["Places", "find_places", "place_grid", "sq_distance"]
+
+_OFF_MAP = 3  # a state value beyond the map's edge (Grid states are 0, 1, 2)
+
+
+def _dilate8(mask: np.ndarray) -> np.ndarray:
+    """Cells of ``mask`` and their 8-neighbours (3 x 3 binary dilation)."""
+    out = mask.copy()
+    rows = mask.copy()
+    rows[1:] |= mask[:-1]
+    rows[:-1] |= mask[1:]
+    out |= rows
+    out[:, 1:] |= rows[:, :-1]
+    out[:, :-1] |= rows[:, 1:]
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class Places:
+    """Which free cells are places.
+
+    Attributes
+    ----------
+    mask : (H, W) ndarray of bool
+        The place cells (a subset of the free cells).
+    component : (H, W) ndarray of int32
+        Reachable component of each place cell, 1..n in raster order of first cells; 0
+        elsewhere. Different components are never 8-adjacent.
+    n_components : int
+        Number of counted reachable components (footprint >= ``min_area_m2``).
+    excluded : (H, W) ndarray of bool
+        Free cells that are not places.
+    """
+
+    mask: np.ndarray
+    component: np.ndarray
+    n_components: int
+    excluded: np.ndarray
+
+    @property
+    def n_excluded(self) -> int:
+        """Number of free cells that are not places."""
+        return int(np.count_nonzero(self.excluded))
+
+
+@njit(cache=True)
+def _grow(owner, allowed):  # pragma: no cover - compiled
+    """Breadth-first growth of the labels in ``owner`` (> 0) into ``allowed`` cells with
+    owner 0, 8-connected; a cell takes the label of the first wave that reaches it (sources
+    are queued in raster order). ``owner`` is updated in place."""
+    H, W = owner.shape
+    queue = np.empty(H * W, dtype=np.int64)
+    head = 0
+    tail = 0
+    for r in range(H):
+        for c in range(W):
+            if owner[r, c] > 0:
+                queue[tail] = r * W + c
+                tail += 1
+    while head < tail:
+        i = queue[head]
+        head += 1
+        r = i // W
+        c = i - r * W
+        o = owner[r, c]
+        for dr in (-1, 0, 1):
+            rr = r + dr
+            if rr < 0 or rr >= H:
+                continue
+            for dc in (-1, 0, 1):
+                cc = c + dc
+                if cc < 0 or cc >= W or (dr == 0 and dc == 0):
+                    continue
+                if allowed[rr, cc] and owner[rr, cc] == 0:
+                    owner[rr, cc] = o
+                    queue[tail] = rr * W + cc
+                    tail += 1
+
+
+_INF = 1 << 40
+
+
+@njit(cache=True, parallel=True)
+def _sq_distance(feature, out):  # pragma: no cover - compiled
+    """Exact squared Euclidean distance (in cells², between cell centres) from every cell to
+    the nearest ``feature`` cell, written to ``out`` (int64; a large value when there is
+    none). Felzenszwalb and Huttenlocher's two passes: distances along each column, then the
+    lower envelope of parabolas along each row; linear in the cells."""
+    H, W = feature.shape
+    big = _INF
+    for c in prange(W):  # vertical distance to the nearest feature in the column
+        d = big
+        for r in range(H):
+            if feature[r, c]:
+                d = 0
+            elif d < big:
+                d += 1
+            out[r, c] = d
+        d = big
+        for r in range(H - 1, -1, -1):
+            if feature[r, c]:
+                d = 0
+            elif d < big:
+                d += 1
+            if d < out[r, c]:
+                out[r, c] = d
+    for r in prange(H):
+        f = np.empty(W, dtype=np.int64)
+        v = np.empty(W, dtype=np.int64)
+        z = np.empty(W + 1, dtype=np.float64)
+        for c in range(W):
+            g = out[r, c]
+            f[c] = g * g if g < big else big
+        k = -1
+        for q in range(W):
+            if f[q] >= big:
+                continue
+            if k < 0:
+                k = 0
+                v[0] = q
+                z[0] = -np.inf
+                z[1] = np.inf
+                continue
+            while True:
+                p = v[k]
+                s = ((f[q] + q * q) - (f[p] + p * p)) / (2.0 * (q - p))
+                if s <= z[k]:
+                    k -= 1
+                    if k < 0:
+                        break
+                else:
+                    break
+            k += 1
+            v[k] = q
+            z[k] = s if k > 0 else -np.inf
+            z[k + 1] = np.inf
+        if k < 0:
+            for c in range(W):
+                out[r, c] = big
+            continue
+        j = 0
+        for q in range(W):
+            while z[j + 1] < q:
+                j += 1
+            p = v[j]
+            out[r, q] = (q - p) * (q - p) + f[p]
+
+
+def sq_distance(feature) -> np.ndarray:
+    """``(H, W) int64``: squared distance (cells²) from each cell centre to the nearest
+    ``feature`` cell centre; ``2**40`` or more where there is no feature cell at all."""
+    feat = np.ascontiguousarray(feature, dtype=np.bool_)
+    out = np.empty(feat.shape, dtype=np.int64)
+    if feat.size:
+        _sq_distance(feat, out)
+    return out
+
+
+@njit(cache=True)
+def _seam(owner):  # pragma: no cover - compiled
+    """Copy of ``owner`` without the cells that are 8-adjacent to a cell of a smaller
+    positive label: afterwards no two different labels touch."""
+    H, W = owner.shape
+    out = owner.copy()
+    for r in range(H):
+        for c in range(W):
+            o = owner[r, c]
+            if o <= 0:
+                continue
+            drop = False
+            for dr in (-1, 0, 1):
+                rr = r + dr
+                if rr < 0 or rr >= H:
+                    continue
+                for dc in (-1, 0, 1):
+                    cc = c + dc
+                    if cc < 0 or cc >= W:
+                        continue
+                    p = owner[rr, cc]
+                    if 0 < p < o:
+                        drop = True
+            if drop:
+                out[r, c] = 0
+    return out
+
+
+@njit(cache=True)
+def _boxes(ids, n):  # pragma: no cover - compiled
+    """Bounding box ``[r0, r1, c0, c1)`` of each id 1..n, as rows of an (n + 1, 4) array."""
+    H, W = ids.shape
+    box = np.empty((n + 1, 4), dtype=np.int64)
+    box[:, 0] = H
+    box[:, 1] = 0
+    box[:, 2] = W
+    box[:, 3] = 0
+    for r in range(H):
+        for c in range(W):
+            k = ids[r, c]
+            if k > 0:
+                box[k, 0] = min(box[k, 0], r)
+                box[k, 1] = max(box[k, 1], r + 1)
+                box[k, 2] = min(box[k, 2], c)
+                box[k, 3] = max(box[k, 3], c + 1)
+    return box
+
+
+def _footprint_cells(comp, n, free, footprint, r_cells, min_cells) -> np.ndarray:
+    """``(n + 1,) float64``: cells in each component's footprint (free cells within
+    ``r_cells`` of one of its centres), exact for every component below ``min_cells``.
+    Footprints of different components may overlap (where the disc almost passes between
+    them); each counts all of its own cells."""
+    # Share the footprint out first (each cell to the first component reaching it): exact
+    # for a component whose footprint overlaps no other one, never more than exact, so a
+    # component that reaches the threshold this way needs no more work.
+    owner = comp.astype(np.int32)
+    _grow(owner, footprint)
+    cells = np.bincount(owner[footprint], minlength=n + 1).astype(np.float64)
+    small = np.flatnonzero(cells < min_cells)
+    small = small[small > 0]
+    if small.size:
+        box = _boxes(comp, n)
+        R = int(math.ceil(r_cells)) + 1
+        H, W = comp.shape
+        for k in small.tolist():
+            r0, r1 = max(0, box[k, 0] - R), min(H, box[k, 1] + R)
+            c0, c1 = max(0, box[k, 2] - R), min(W, box[k, 3] + R)
+            d = sq_distance(comp[r0:r1, c0:c1] == k)
+            cells[k] = np.count_nonzero(free[r0:r1, c0:c1] & (d <= r_cells * r_cells + 1e-9))
+    return cells
+
+
+def _check(resolution, robot_radius_m, min_area_m2) -> None:
+    if not (isinstance(resolution, (int, float)) and math.isfinite(resolution) and resolution > 0):
+        raise MapError(f"resolution must be > 0 metres per cell, found {resolution!r}")
+    if not math.isfinite(robot_radius_m) or robot_radius_m < 0:
+        raise ConfigError(f"map.robot_radius_m must be >= 0, found {robot_radius_m!r}")
+    if not math.isfinite(min_area_m2) or min_area_m2 < 0:
+        raise ConfigError(f"map.min_place_area_m2 must be >= 0, found {min_area_m2!r}")
+
+
+def find_places(state, *, resolution: float, robot_radius_m: float = 0.2, min_area_m2: float = 1.0) -> Places:
+    """The free cells that are places for a robot of radius ``robot_radius_m``.
+
+    Parameters
+    ----------
+    state : (H, W) array_like of uint8
+        Cell states ``FREE`` (0), ``OCCUPIED`` (1), ``UNKNOWN`` (2), as :class:`Grid.state`.
+    resolution : float
+        Metres per cell.
+    robot_radius_m : float
+        Radius of the robot's disc (m), >= 0.
+    min_area_m2 : float
+        A reachable component counts when its footprint covers at least this much (m²).
+
+    Returns
+    -------
+    Places
+        See the module docstring for the definitions.
+
+    Notes
+    -----
+    Two exact Euclidean distance transforms (:func:`sq_distance`), connected-component
+    labellings (:func:`topomap.regions.label_mask`) and a breadth-first growth, all on the bounding box
+    of the free cells: linear in the cells of that box.
+    """
+    from topomap.regions import label_mask  # numba; a build does not import scipy.ndimage
+
+    st = np.asarray(state)
+    if st.ndim != 2:
+        raise MapError(f"state must be a 2-D array of cell states, found shape {st.shape}")
+    res = float(resolution)
+    r = float(robot_radius_m)
+    _check(res, r, float(min_area_m2))
+    H, W = st.shape
+    free_all = st == FREE
+    mask = np.zeros((H, W), dtype=bool)
+    component = np.zeros((H, W), dtype=np.int32)
+    if not free_all.any():
+        return Places(mask, component, 0, free_all & ~mask)
+
+    # Work on the free cells' bounding box and the ring of cells around it, with off-map
+    # cells beyond the map's edge: they are not free (the disc never leaves the map) and
+    # count as unknown.
+    rows = np.flatnonzero(free_all.any(axis=1))
+    cols = np.flatnonzero(free_all.any(axis=0))
+    r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    pad = 1
+    box = np.pad(st, pad, constant_values=_OFF_MAP)[r0:r1 + 2 * pad, c0:c1 + 2 * pad]
+    free = box == FREE
+    open_side = (box == UNKNOWN) | (box == _OFF_MAP)
+
+    r_cells = r / res
+    # The disc fits where no non-free cell is nearer than r + res / 2 (squared, in cells²).
+    centre = sq_distance(~free) >= (r_cells + 0.5) ** 2
+    comp, n = label_mask(centre)
+    to_centre = sq_distance(centre)
+    footprint = free & (to_centre <= r_cells**2 + 1e-9)
+    reach = free & (to_centre <= (2.0 * r_cells) ** 2 + 1e-9)
+
+    # Pockets: pieces of the other free cells that touch no unknown / off-map cell.
+    rest = free & ~reach
+    pieces, n_pieces = label_mask(rest)
+    near_open = _dilate8(open_side)
+    if n_pieces:
+        bad = np.zeros(n_pieces + 1, dtype=bool)
+        bad[np.unique(pieces[near_open & rest])] = True
+        bad[0] = True
+        allowed = reach | ~bad[pieces]
+    else:
+        allowed = reach
+
+    min_cells = (float(min_area_m2) - 1e-9) / (res * res)
+    keep = _footprint_cells(comp, n, free, footprint, r_cells, min_cells) >= min_cells
+    keep[0] = False
+
+    owner = np.where(keep[comp], comp, 0).astype(np.int32)
+    _grow(owner, allowed)
+    owner = _seam(owner)
+    # What the seam cut off from its component's centres is no place.
+    final, n_final = label_mask(owner > 0)
+    has_centre = np.zeros(n_final + 1, dtype=bool)
+    has_centre[final[centre & (owner > 0)]] = True
+    has_centre[0] = False
+    placed = has_centre[final]
+    # Enclosed spaces: whole free components that touch no unknown and no off-map cell and
+    # cover at least the disc's area are places too, whether or not the disc fits.
+    whole, n_whole = label_mask(free)
+    shut = np.ones(n_whole + 1, dtype=bool)
+    shut[whole[near_open & free]] = False
+    shut[whole[placed]] = False
+    shut &= np.bincount(whole.ravel(), minlength=n_whole + 1) >= math.pi * r_cells * r_cells
+    shut[0] = False
+    placed |= shut[whole]
+    # Number the components 1..n in raster order of their first cells.
+    ids, n_ids = label_mask(placed)
+    component[r0:r1, c0:c1] = ids[pad:-pad, pad:-pad]
+    mask = component > 0
+    return Places(mask, component, int(n_ids), free_all & ~mask)
+
+
+def place_grid(grid: Grid, places: Places) -> Grid:
+    """``grid`` with every free cell that is no place made unknown (a new Grid, same meta):
+    the map the later stages see."""
+    if places.mask.shape != grid.shape:
+        raise MapError(f"{grid.meta.source}: places {places.mask.shape} do not match the map {grid.shape}")
+    if not places.excluded.any():
+        return grid
+    state = np.where(places.excluded, np.uint8(UNKNOWN), grid.state).astype(np.uint8)
+    return Grid(state, grid.meta)
