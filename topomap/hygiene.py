@@ -59,7 +59,7 @@ from numba import njit, prange
 from topomap.errors import ConfigError, MapError
 from topomap.grid import FREE, UNKNOWN, Grid
 
-__all__ = ["Places", "find_places", "place_grid", "sq_distance"]
+__all__ = ["Places", "find_places", "place_grid", "sq_distance", "label8"]
 
 _OFF_MAP = 3  # a state value beyond the map's edge (Grid states are 0, 1, 2)
 
@@ -149,22 +149,24 @@ def _sq_distance(feature, out):  # pragma: no cover - compiled
     lower envelope of parabolas along each row; linear in the cells."""
     H, W = feature.shape
     big = _INF
-    for c in prange(W):  # vertical distance to the nearest feature in the column
-        d = big
-        for r in range(H):
-            if feature[r, c]:
-                d = 0
-            elif d < big:
-                d += 1
-            out[r, c] = d
-        d = big
-        for r in range(H - 1, -1, -1):
-            if feature[r, c]:
-                d = 0
-            elif d < big:
-                d += 1
-            if d < out[r, c]:
-                out[r, c] = d
+    chunk = 256  # columns per task: the vertical passes walk rows in memory order
+    for j in prange((W + chunk - 1) // chunk):  # vertical distance to the nearest feature
+        a = j * chunk
+        b = min(W, a + chunk)
+        for c in range(a, b):
+            out[0, c] = 0 if feature[0, c] else big
+        for r in range(1, H):
+            for c in range(a, b):
+                if feature[r, c]:
+                    out[r, c] = 0
+                else:
+                    d = out[r - 1, c]
+                    out[r, c] = d + 1 if d < big else big
+        for r in range(H - 2, -1, -1):
+            for c in range(a, b):
+                d = out[r + 1, c] + 1
+                if d < out[r, c]:
+                    out[r, c] = d
     for r in prange(H):
         f = np.empty(W, dtype=np.int64)
         v = np.empty(W, dtype=np.int64)
@@ -215,6 +217,99 @@ def sq_distance(feature) -> np.ndarray:
     if feat.size:
         _sq_distance(feat, out)
     return out
+
+
+@njit(cache=True)
+def _label8(mask):  # pragma: no cover - compiled
+    """8-connected components of ``mask`` by flood fill: ``(ids (H, W) int32, n)``, ids 1..n
+    in raster order of first cells (the numbering of ``scipy.ndimage.label``). Touches only
+    the mask's cells besides one scan, unlike a union-find over every cell."""
+    H, W = mask.shape
+    ids = np.zeros((H, W), dtype=np.int32)
+    queue = np.empty(max(1, np.count_nonzero(mask)), dtype=np.int64)
+    n = 0
+    for r0 in range(H):
+        for c0 in range(W):
+            if not mask[r0, c0] or ids[r0, c0] != 0:
+                continue
+            n += 1
+            ids[r0, c0] = n
+            head = 0
+            tail = 1
+            queue[0] = r0 * W + c0
+            while head < tail:
+                i = queue[head]
+                head += 1
+                r = i // W
+                c = i - r * W
+                for dr in (-1, 0, 1):
+                    rr = r + dr
+                    if rr < 0 or rr >= H:
+                        continue
+                    for dc in (-1, 0, 1):
+                        cc = c + dc
+                        if cc < 0 or cc >= W:
+                            continue
+                        if mask[rr, cc] and ids[rr, cc] == 0:
+                            ids[rr, cc] = n
+                            queue[tail] = rr * W + cc
+                            tail += 1
+    return ids, n
+
+
+def label8(mask) -> tuple[np.ndarray, int]:
+    """8-connected components of a bool mask: ``(ids (H, W) int32, n)``, numbered 1..n in
+    raster order of their first cells like ``scipy.ndimage.label`` with a 3 x 3 structure."""
+    ids, n = _label8(np.ascontiguousarray(mask, dtype=np.bool_))
+    return ids, int(n)
+
+
+@njit(cache=True)
+def _union_cells(comp, k, free, r0, r1, c0, c1, rr2):  # pragma: no cover - compiled
+    """Free cells of the box within sqrt(rr2) of a cell of component ``k`` (brute force: the
+    component is small)."""
+    n = 0
+    for r in range(r0, r1):
+        for c in range(c0, c1):
+            if comp[r, c] == k:
+                n += 1
+    pr = np.empty(n, dtype=np.int64)
+    pc = np.empty(n, dtype=np.int64)
+    n = 0
+    for r in range(r0, r1):
+        for c in range(c0, c1):
+            if comp[r, c] == k:
+                pr[n] = r
+                pc[n] = c
+                n += 1
+    count = 0
+    for r in range(r0, r1):
+        for c in range(c0, c1):
+            if not free[r, c]:
+                continue
+            for i in range(n):
+                if (pr[i] - r) ** 2 + (pc[i] - c) ** 2 <= rr2:
+                    count += 1
+                    break
+    return count
+
+
+@njit(cache=True)
+def _renumber(owner, n):  # pragma: no cover - compiled
+    """Labels 1..n renumbered 1..m in raster order of their first cells (m labels occur)."""
+    H, W = owner.shape
+    new = np.zeros(n + 1, dtype=np.int32)
+    out = np.zeros((H, W), dtype=np.int32)
+    m = 0
+    for r in range(H):
+        for c in range(W):
+            o = owner[r, c]
+            if o > 0:
+                if new[o] == 0:
+                    m += 1
+                    new[o] = m
+                out[r, c] = new[o]
+    return out, m
 
 
 @njit(cache=True)
@@ -285,8 +380,7 @@ def _footprint_cells(comp, n, free, footprint, r_cells, min_cells) -> np.ndarray
         for k in small.tolist():
             r0, r1 = max(0, box[k, 0] - R), min(H, box[k, 1] + R)
             c0, c1 = max(0, box[k, 2] - R), min(W, box[k, 3] + R)
-            d = sq_distance(comp[r0:r1, c0:c1] == k)
-            cells[k] = np.count_nonzero(free[r0:r1, c0:c1] & (d <= r_cells * r_cells + 1e-9))
+            cells[k] = _union_cells(comp, k, free, r0, r1, c0, c1, r_cells * r_cells + 1e-9)
     return cells
 
 
@@ -321,11 +415,9 @@ def find_places(state, *, resolution: float, robot_radius_m: float = 0.2, min_ar
     Notes
     -----
     Two exact Euclidean distance transforms (:func:`sq_distance`), connected-component
-    labellings (:func:`topomap.regions.label_mask`) and a breadth-first growth, all on the bounding box
+    labellings (:func:`label8`) and breadth-first growth, all on the bounding box
     of the free cells: linear in the cells of that box.
     """
-    from topomap.regions import label_mask  # numba; a build does not import scipy.ndimage
-
     st = np.asarray(state)
     if st.ndim != 2:
         raise MapError(f"state must be a 2-D array of cell states, found shape {st.shape}")
@@ -353,14 +445,14 @@ def find_places(state, *, resolution: float, robot_radius_m: float = 0.2, min_ar
     r_cells = r / res
     # The disc fits where no non-free cell is nearer than r + res / 2 (squared, in cells²).
     centre = sq_distance(~free) >= (r_cells + 0.5) ** 2
-    comp, n = label_mask(centre)
+    comp, n = label8(centre)
     to_centre = sq_distance(centre)
     footprint = free & (to_centre <= r_cells**2 + 1e-9)
     reach = free & (to_centre <= (2.0 * r_cells) ** 2 + 1e-9)
 
     # Pockets: pieces of the other free cells that touch no unknown / off-map cell.
     rest = free & ~reach
-    pieces, n_pieces = label_mask(rest)
+    pieces, n_pieces = label8(rest)
     near_open = _dilate8(open_side)
     if n_pieces:
         bad = np.zeros(n_pieces + 1, dtype=bool)
@@ -376,24 +468,30 @@ def find_places(state, *, resolution: float, robot_radius_m: float = 0.2, min_ar
 
     owner = np.where(keep[comp], comp, 0).astype(np.int32)
     _grow(owner, allowed)
-    owner = _seam(owner)
-    # What the seam cut off from its component's centres is no place.
-    final, n_final = label_mask(owner > 0)
-    has_centre = np.zeros(n_final + 1, dtype=bool)
-    has_centre[final[centre & (owner > 0)]] = True
-    has_centre[0] = False
-    placed = has_centre[final]
+    seamed = _seam(owner)
+    if np.array_equal(seamed, owner):
+        n_owner = n  # every owner's cells are connected (grown from connected centres)
+    else:
+        # What the seam cut off from its component's centres is no place; the rest of an
+        # owner may be in several pieces now, each its own component.
+        pieces, n_owner = label8(seamed > 0)
+        has_centre = np.zeros(n_owner + 1, dtype=bool)
+        has_centre[pieces[centre & (seamed > 0)]] = True
+        has_centre[0] = False
+        owner = np.where(has_centre[pieces], pieces, 0).astype(np.int32)
     # Enclosed spaces: whole free components that touch no unknown and no off-map cell and
     # cover at least the disc's area are places too, whether or not the disc fits.
-    whole, n_whole = label_mask(free)
-    shut = np.ones(n_whole + 1, dtype=bool)
-    shut[whole[near_open & free]] = False
-    shut[whole[placed]] = False
-    shut &= np.bincount(whole.ravel(), minlength=n_whole + 1) >= math.pi * r_cells * r_cells
-    shut[0] = False
-    placed |= shut[whole]
+    others = free & (owner == 0)
+    spaces, n_spaces = label8(others)
+    if n_spaces:
+        shut = np.ones(n_spaces + 1, dtype=bool)
+        shut[spaces[(near_open | _dilate8(owner > 0)) & others]] = False  # open, or part of a place
+        shut &= np.bincount(spaces.ravel(), minlength=n_spaces + 1) >= math.pi * r_cells * r_cells
+        shut[0] = False
+        owner = np.where(shut[spaces], spaces + n_owner, owner).astype(np.int32)
+        n_owner += n_spaces
     # Number the components 1..n in raster order of their first cells.
-    ids, n_ids = label_mask(placed)
+    ids, n_ids = _renumber(owner, n_owner)
     component[r0:r1, c0:c1] = ids[pad:-pad, pad:-pad]
     mask = component > 0
     return Places(mask, component, int(n_ids), free_all & ~mask)
