@@ -47,6 +47,16 @@ training:
   hmm_runs: 1000             # simulated moves per map for the Move transition matrix
   hmm_step_min_m: 0.2        # length of a simulated move (m)
   hmm_step_max_m: 0.5
+  # Move transitions by distance: simulated straight runs per map in each band of lengths
+  hmm_distance_edges_m: [0.05, 0.15, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0]   # band edges (m)
+  hmm_distance_runs: 500
+  # evidence weight beta(d) of P(z | l) = exp(-beta KL): one random walk per map with steps in
+  # each band (edges, m); per band the candidate with the best mean change of the per-map rate
+  # by the HMM, a loss counting hmm_loss_weight times a gain
+  hmm_walk_step_edges_m: [0.05, 0.2, 0.5, 1.5]
+  hmm_walk_poses: 300         # poses of each walk
+  hmm_loss_weight: 3.0
+  hmm_kl_weights: [0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0]
 
 relaxation:
   iterations: 50             # at most this many updates
@@ -74,6 +84,9 @@ doors:                       # geometric doors between spaces the classifier joi
 
 hmm:
   stay_below_m: 0.05         # a step shorter than this is the action Stay
+  lag_m: 1.0                 # a pose's label also uses the observations up to this far further
+                             # along the path (m; fixed-lag smoothing, about one doorway deep);
+                             # 0: the paper's filter, observations up to the pose only
 
 track:                       # recorded scans: CARMEN logs and ROS bags
   max_pose_gap_s: 0.5        # a scan takes the pose interpolated between the poses around it when both

@@ -60,3 +60,48 @@ def naive_log_forward(lik, moved, move, stay):
     m = la.max(axis=1, keepdims=True)
     p = np.exp(la - m)
     return p / p.sum(axis=1, keepdims=True)
+
+
+def naive_smooth_by_paths(lik, trans, end):
+    """P(l_t | z_0 … z_end[t]) by summing the joint probability of every label path l_0 … l_end[t].
+
+    ``trans[s]`` is the transition into pose s (``trans[0]`` unused), uniform P(l_0). Exponential
+    in T: only for tiny T.
+    """
+    T, K = lik.shape
+    out = np.zeros((T, K))
+    for t in range(T):
+        e = end[t]
+        for path in itertools.product(range(K), repeat=e + 1):
+            p = 1.0 / K
+            for s, l in enumerate(path):
+                if s > 0:
+                    p *= trans[s][path[s - 1]][l]
+                p *= lik[s][l]
+            out[t, path[t]] += p
+        out[t] /= out[t].sum()
+    return out
+
+
+def naive_chain(first, mats):
+    """Row vector ``first`` times each matrix in turn, with plain loops."""
+    v = list(first)
+    for M in mats:
+        K = len(v)
+        v = [sum(v[a] * M[a][b] for a in range(K)) for b in range(K)]
+    return np.array(v)
+
+
+def naive_lag_ends(xy, lag_m):
+    """end[t] = the last pose whose path distance from pose t is at most lag_m (plain loops)."""
+    T = len(xy)
+    out = []
+    for t in range(T):
+        e, walked = t, 0.0
+        for u in range(t + 1, T):
+            walked += math.hypot(xy[u][0] - xy[u - 1][0], xy[u][1] - xy[u - 1][1])
+            if walked > lag_m + 1e-9:
+                break
+            e = u
+        out.append(e)
+    return np.array(out)

@@ -82,6 +82,14 @@ class TrainingSettings:
     hmm_runs: int = 1000  # simulated moves per map for the Move transition matrix
     hmm_step_min_m: float = 0.2
     hmm_step_max_m: float = 0.5
+    # Move by distance: simulated runs per map in each band of run lengths (edges, metres)
+    hmm_distance_edges_m: tuple[float, ...] = (0.05, 0.15, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)
+    hmm_distance_runs: int = 500
+    # Evidence weight β(d): random walks per map with steps in each band (edges, metres)
+    hmm_walk_step_edges_m: tuple[float, ...] = (0.05, 0.2, 0.5, 1.5)
+    hmm_walk_poses: int = 300  # poses of each walk
+    hmm_loss_weight: float = 3.0  # choosing β, a map's loss of rate counts this many times a gain
+    hmm_kl_weights: tuple[float, ...] = (0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0)  # candidates for β
 
 
 @dataclass(frozen=True)
@@ -122,6 +130,7 @@ class HmmSettings:
     """Trajectory filtering (DESIGN §9)."""
 
     stay_below_m: float = 0.05  # a step shorter than this is the action Stay
+    lag_m: float = 1.0  # a pose's label also uses the observations this far further on (m; 0: filter)
 
 
 @dataclass(frozen=True)
@@ -181,6 +190,11 @@ _POSITIVE = {
     ("training", "short_return_mean_m"),
     ("sensor", "fov_deg"),
     ("track", "max_pose_gap_s"),
+    ("training", "hmm_distance_edges_m"),
+    ("training", "hmm_distance_runs"),
+    ("training", "hmm_walk_step_edges_m"),
+    ("training", "hmm_walk_poses"),
+    ("training", "hmm_loss_weight"),
 }
 _NON_NEGATIVE = {
     ("map", "robot_radius_m"),
@@ -196,6 +210,8 @@ _NON_NEGATIVE = {
     ("regions", "max_door_area_m2"),
     ("regions", "max_enclosed_area_m2"),
     ("hmm", "stay_below_m"),
+    ("hmm", "lag_m"),
+    ("training", "hmm_kl_weights"),
     ("doors", "min_width_m"),
     ("doors", "max_depth_m"),
     ("doors", "open_margin_m"),
@@ -299,6 +315,10 @@ def merge(config: Config, data: Any, *, where: str) -> Config:
                 f"{where}: sensor.fov_deg {new.sensor.fov_deg:g} must be a whole number (>= 7) of beam steps "
                 f"of 360/scan.n_beams = {360.0 / new.scan.n_beams:g}°"
             )
+    for key in ("hmm_distance_edges_m", "hmm_walk_step_edges_m"):
+        edges = getattr(t, key)
+        if len(edges) < 2 or any(b <= a for a, b in zip(edges, edges[1:])):
+            raise ConfigError(f"{where}: training.{key} must be at least two increasing lengths")
     if new.doors.min_width_m > new.doors.max_width_m:
         raise ConfigError(f"{where}: doors.min_width_m must be <= doors.max_width_m")
     return new

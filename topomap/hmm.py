@@ -2,9 +2,13 @@
 
 * Observation model P(z | l) = exp(−KL(z ‖ z̄(l))) (eq. 1.6), z̄(l) the mean classifier
   histogram of class l.
-* Transition models for the two actions Move and Stay: Move learned from simulated 20–50 cm
-  runs in a labelled map, Stay the (smoothed) identity.
-* The forward filter of eq. (1.3) with a uniform Bel(l₀).
+  A weight β (``kl_weight``) sharpens or flattens it, exp(−β·KL); β = 1 is the paper's.
+* Transition models for the two actions Move and Stay. Move depends on the distance d travelled
+  between two observations (:class:`MoveByDistance`): one matrix per band of run lengths,
+  learned from simulated straight runs of those lengths in labelled maps (the paper learns one
+  matrix from 20–50 cm runs), interpolated in d and chained for longer steps. Stay (a step
+  shorter than ``stay_below_m``: standing or turning in place) is the smoothed identity.
+* The forward filter of eq. (1.3) with a uniform Bel(l₀), one transition matrix per step.
 * Inputs: pose CSV files (``x,y[,theta]``, metres and degrees, map frame) and random
   trajectories through free space. Recorded scans (CARMEN logs, ROS bags) are read by
   :mod:`topomap.logs` and :mod:`topomap.bags`.
@@ -20,9 +24,11 @@ from __future__ import annotations
 import csv
 import io
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 from topomap.errors import LabelError, TrajectoryError
 from topomap.logs import LaserReading, parse_carmen, resample_scan  # noqa: F401  (moved to topomap.logs)
@@ -30,11 +36,19 @@ from topomap.logs import LaserReading, parse_carmen, resample_scan  # noqa: F401
 __all__ = [
     "observation_likelihood",
     "move_transition_counts",
+    "move_counts_by_distance",
     "transitions_from_counts",
     "learn_move_transitions",
+    "MoveByDistance",
     "stay_transitions",
+    "step_transitions",
     "forward_filter",
     "filter_likelihoods",
+    "filter_steps",
+    "EvidenceWeights",
+    "lag_ends",
+    "smooth_steps",
+    "filter_trajectory",
     "actions_from_poses",
     "read_poses_csv",
     "write_poses_csv",
@@ -49,8 +63,8 @@ _KL_EPS = 1e-6
 # --------------------------------------------------------------------------- observation
 
 
-def observation_likelihood(z, zbar, *, eps=_KL_EPS):
-    """P(z | l) = exp(−KL(z ‖ z̄(l))) for every observation and class (eq. 1.6).
+def observation_likelihood(z, zbar, *, eps=_KL_EPS, weight=1.0):
+    """P(z | l) = exp(−β·KL(z ‖ z̄(l))) for every observation and class (eq. 1.6; β = 1 there).
 
     Parameters
     ----------
@@ -61,6 +75,10 @@ def observation_likelihood(z, zbar, *, eps=_KL_EPS):
     eps : float, keyword-only
         Both distributions are clipped to at least ``eps`` (then renormalised) before the
         logarithm, so a zero bin of z̄ does not give an infinite divergence.
+    weight : float or (N,) array_like, keyword-only
+        β ≥ 0 (one for all or one per observation), how much one observation counts (a temperature 1/β): β < 1 trusts a single
+        classification less, as when consecutive scans are nearly the same and their errors
+        come together.
 
     Returns
     -------
@@ -82,7 +100,10 @@ def observation_likelihood(z, zbar, *, eps=_KL_EPS):
     neg_entropy = np.sum(zc * np.log(zc), axis=1, keepdims=True)
     cross = zc @ np.log(zb).T
     kl = np.maximum(neg_entropy - cross, 0.0)
-    out = np.exp(-kl)
+    w = np.asarray(weight, dtype=np.float64)
+    if not (np.all(w >= 0) and np.all(np.isfinite(w))) or w.ndim > 1 or w.ndim == 1 and w.shape != (len(z2),):
+        raise ValueError(f"weight must be a number >= 0 or one per observation, got {weight}")
+    out = np.exp(-(w[:, None] if w.ndim == 1 else w) * kl)
     return out[0] if single else out
 
 
@@ -272,6 +293,115 @@ def learn_move_transitions(
     return transitions_from_counts(counts, smoothing=smoothing)
 
 
+def move_counts_by_distance(labels, *, resolution, n_classes, edges_m, n_runs=1000, rng):
+    """:func:`move_transition_counts` for each band of run lengths.
+
+    Parameters
+    ----------
+    labels : (H, W) array_like of int
+        Class per cell, −1 = not free.
+    resolution : float, keyword-only
+        Metres per cell.
+    n_classes : int, keyword-only
+    edges_m : (B + 1,) sequence of float, keyword-only
+        Increasing band edges in metres; band b holds runs of a length uniform in
+        [edges_m[b], edges_m[b + 1]].
+    n_runs : int, keyword-only
+        Accepted runs per band.
+    rng : numpy.random.Generator or int, keyword-only
+
+    Returns
+    -------
+    (B, K, K) ndarray of int64
+        ``counts[b, a, e]`` = runs of band b from class a ending in class e.
+    """
+    edges = _check_edges(edges_m)
+    rng = np.random.default_rng(rng)
+    return np.stack([
+        move_transition_counts(labels, resolution=resolution, n_classes=n_classes, n_runs=n_runs,
+                               step_min_m=lo, step_max_m=hi, rng=rng)
+        for lo, hi in zip(edges[:-1], edges[1:])
+    ])
+
+
+def _check_edges(edges_m):
+    edges = np.asarray(edges_m, dtype=np.float64)
+    if edges.ndim != 1 or edges.size < 2 or not np.all(np.isfinite(edges)) or edges[0] <= 0 \
+            or np.any(np.diff(edges) <= 0):
+        raise ValueError(f"run-length band edges must be >= 2 increasing numbers > 0 m, got {edges_m}")
+    return edges
+
+
+@dataclass(frozen=True, eq=False)
+class MoveByDistance:
+    """P(l_t | l_{t−1}, Move of d metres) for any distance d.
+
+    Attributes
+    ----------
+    distances_m : (B,) ndarray of float64
+        Strictly increasing run lengths (> 0 m) at which a matrix was learned: the mean
+        length of each band of simulated runs.
+    matrices : (B, K, K) ndarray of float64
+        Row-stochastic; ``matrices[b, a, e]`` = P(e | a, Move of distances_m[b]).
+
+    :meth:`matrix` interpolates linearly in d between the learned lengths, from the identity
+    at d = 0 up to the first one; beyond the last length L it chains whole steps of L and the
+    rest, M(L)ⁿ · M(d − nL), as a robot that moved further than any simulated run would have
+    made several of them. Every result is row-stochastic.
+    """
+
+    distances_m: np.ndarray
+    matrices: np.ndarray
+
+    def __post_init__(self):
+        d = np.array(self.distances_m, dtype=np.float64).reshape(-1)
+        m = np.array(self.matrices, dtype=np.float64)
+        if d.size < 1 or not np.all(np.isfinite(d)) or d[0] <= 0 or np.any(np.diff(d) <= 0):
+            raise ValueError(f"distances_m must be increasing numbers > 0, got {self.distances_m}")
+        if m.ndim != 3 or m.shape[0] != d.size or m.shape[1] != m.shape[2]:
+            raise ValueError(f"matrices must be ({d.size}, K, K), got {m.shape}")
+        if not np.all(np.isfinite(m)) or (m < 0).any() or not np.allclose(m.sum(axis=2), 1.0, atol=1e-6):
+            raise ValueError("matrices must be row-stochastic")
+        d.setflags(write=False)
+        m.setflags(write=False)
+        object.__setattr__(self, "distances_m", d)
+        object.__setattr__(self, "matrices", m)
+
+    @classmethod
+    def from_counts(cls, edges_m, counts, *, smoothing=1.0):
+        """From :func:`move_counts_by_distance` counts (pooled over maps): each band normalised
+        with :func:`transitions_from_counts`, placed at the band's mean length."""
+        edges = _check_edges(edges_m)
+        counts = np.asarray(counts)
+        if counts.ndim != 3 or counts.shape[0] != edges.size - 1:
+            raise ValueError(f"counts must be ({edges.size - 1}, K, K), got {counts.shape}")
+        mats = np.stack([transitions_from_counts(c, smoothing=smoothing) for c in counts])
+        return cls(0.5 * (edges[:-1] + edges[1:]), mats)
+
+    @property
+    def n_classes(self) -> int:
+        return int(self.matrices.shape[1])
+
+    def matrix(self, distance_m):
+        """(K, K) P(l_t | l_{t−1}, Move of ``distance_m`` metres); see the class docstring."""
+        d = float(distance_m)
+        if not (d >= 0 and math.isfinite(d)):
+            raise ValueError(f"distance must be a finite number >= 0 m, got {distance_m}")
+        D, M = self.distances_m, self.matrices
+        if d > D[-1]:
+            n = int(d // D[-1])
+            return np.linalg.matrix_power(M[-1], n) @ self.matrix(d - n * D[-1])
+        if d <= D[0]:
+            w = d / D[0]
+            return (1.0 - w) * np.eye(self.n_classes) + w * M[0]
+        b = int(np.searchsorted(D, d))  # D[b - 1] < d <= D[b]
+        w = (d - D[b - 1]) / (D[b] - D[b - 1])
+        return (1.0 - w) * M[b - 1] + w * M[b]
+
+    def to_dict(self) -> dict:
+        return {"distances_m": self.distances_m.tolist(), "matrices": self.matrices.tolist()}
+
+
 def stay_transitions(n_classes, *, smoothing=0.01):
     """P(l_t | l_{t−1}, Stay): the identity, lightly smoothed.
 
@@ -343,17 +473,247 @@ def filter_likelihoods(lik, moved, *, move, stay):
     for name, m in (("move", move), ("stay", stay)):
         if m.shape != (K, K):
             raise ValueError(f"{name} must be ({K}, {K}), got {m.shape}")
+    trans = np.empty((T, K, K))
+    trans[:] = stay
+    trans[moved] = move
+    return filter_steps(lik, trans)
+
+
+def step_transitions(xy, *, move, stay, stay_below_m=0.05):
+    """The transition matrix of every step of a trajectory.
+
+    Parameters
+    ----------
+    xy : (T, 2) array_like of float
+        Positions in metres.
+    move : MoveByDistance or (K, K) array_like
+        The Move model; a plain matrix (models before distance-dependent transitions) serves
+        every step length alike.
+    stay : (K, K) array_like
+        The Stay matrix, for steps shorter than ``stay_below_m`` (standing, turning in place).
+    stay_below_m : float, keyword-only
+
+    Returns
+    -------
+    (T, K, K) ndarray of float64
+        ``trans[t]`` = P(l_t | l_{t−1}, u_{t−1}); ``trans[0]`` is the identity (unused).
+    """
+    xy = np.asarray(xy, dtype=np.float64)
+    if xy.ndim != 2 or xy.shape[1] != 2:
+        raise ValueError(f"xy must be (T, 2), got {xy.shape}")
+    stay = np.asarray(stay, dtype=np.float64)
+    K = stay.shape[0]
+    T = len(xy)
+    trans = np.empty((T, K, K))
+    if T:
+        trans[0] = np.eye(K)
+    d = np.hypot(*(np.diff(xy, axis=0).T)) if T > 1 else np.zeros(0)
+    fixed = None if isinstance(move, MoveByDistance) else np.asarray(move, dtype=np.float64)
+    if fixed is not None and fixed.shape != (K, K) or fixed is None and move.n_classes != K:
+        raise ValueError(f"move and stay must both be for {K} classes")
+    for t in range(1, T):
+        if d[t - 1] < stay_below_m:
+            trans[t] = stay
+        else:
+            trans[t] = fixed if fixed is not None else move.matrix(d[t - 1])
+    return trans
+
+
+def filter_steps(lik, trans):
+    """The forward recursion (eq. 1.3) with one transition matrix per step, uniform Bel(l₀).
+
+    Parameters
+    ----------
+    lik : (T, K) array_like of float
+        P(z_t | l) per pose and class (any positive scale).
+    trans : (T, K, K) array_like of float
+        ``trans[t]`` = P(l_t | l_{t−1}, u_{t−1}), row-stochastic; ``trans[0]`` is ignored.
+
+    Returns
+    -------
+    (T, K) ndarray of float64
+        Bel(l_t); rows sum to 1.
+    """
+    lik = np.asarray(lik, dtype=np.float64)
+    trans = np.asarray(trans, dtype=np.float64)
+    if lik.ndim != 2:
+        raise ValueError(f"lik must be (T, K), got {lik.shape}")
+    T, K = lik.shape
+    if trans.shape != (T, K, K):
+        raise ValueError(f"trans must be ({T}, {K}, {K}), got {trans.shape}")
     bel = np.empty((T, K))
     prior = np.full(K, 1.0 / K)
     for t in range(T):
         if t > 0:
-            prior = bel[t - 1] @ (move if moved[t] else stay)
+            prior = bel[t - 1] @ trans[t]
         b = lik[t] * prior
         s = b.sum()
         # Only reachable with a degenerate transition matrix; keep the prediction.
         bel[t] = b / s if s > 0 else prior / prior.sum()
     return bel
 
+
+
+@dataclass(frozen=True, eq=False)
+class EvidenceWeights:
+    """β(d): how much an observation counts, by the distance d from the previous pose.
+
+    Scans a few centimetres apart are nearly the same and so are their classification errors;
+    the filter would count one piece of evidence many times. β(d) (learned on simulated walks
+    with those spacings in the training maps) is interpolated linearly between the learned
+    spacings and constant beyond them.
+
+    Attributes
+    ----------
+    distances_m : (B,) ndarray of float64
+        Strictly increasing step lengths (> 0 m).
+    weights : (B,) ndarray of float64
+        β ≥ 0 at each of them.
+    """
+
+    distances_m: np.ndarray
+    weights: np.ndarray
+
+    def __post_init__(self):
+        d = np.array(self.distances_m, dtype=np.float64).reshape(-1)
+        w = np.array(self.weights, dtype=np.float64).reshape(-1)
+        if d.size < 1 or not np.all(np.isfinite(d)) or d[0] <= 0 or np.any(np.diff(d) <= 0):
+            raise ValueError(f"distances_m must be increasing numbers > 0, got {self.distances_m}")
+        if w.shape != d.shape or not np.all(np.isfinite(w)) or (w < 0).any():
+            raise ValueError(f"weights must be {d.size} finite numbers >= 0, got {self.weights}")
+        d.setflags(write=False)
+        w.setflags(write=False)
+        object.__setattr__(self, "distances_m", d)
+        object.__setattr__(self, "weights", w)
+
+    def at(self, distance_m):
+        """β at the given step length(s) in metres (array in, array out)."""
+        return np.interp(np.asarray(distance_m, dtype=np.float64), self.distances_m, self.weights)
+
+    def to_dict(self) -> dict:
+        return {"distances_m": self.distances_m.tolist(), "weights": self.weights.tolist()}
+
+
+def lag_ends(xy, lag_m):
+    """For each pose t, the last pose at most ``lag_m`` metres further along the path.
+
+    Returns
+    -------
+    (T,) ndarray of int64
+        ``end[t] >= t``; the path length is the sum of the step lengths.
+    """
+    xy = np.asarray(xy, dtype=np.float64)
+    if not (lag_m >= 0 and math.isfinite(lag_m)):
+        raise ValueError(f"lag must be a finite number >= 0 m, got {lag_m}")
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*(np.diff(xy, axis=0).T)))]) if len(xy) else np.zeros(0)
+    return np.maximum(np.searchsorted(s, s + lag_m + 1e-9, side="right") - 1, np.arange(len(s)))
+
+
+@njit(cache=True)
+def _fixed_lag(alpha, lik, trans, end, out):  # pragma: no cover - compiled
+    T, K = alpha.shape
+    b = np.empty(K)
+    tmp = np.empty(K)
+    for t in range(T):
+        for k in range(K):
+            b[k] = 1.0
+        for u in range(end[t], t, -1):
+            # b <- trans[u] @ (lik[u] * b), normalised (a backward message)
+            for k in range(K):
+                tmp[k] = lik[u, k] * b[k]
+            tot = 0.0
+            for a in range(K):
+                v = 0.0
+                for k in range(K):
+                    v += trans[u, a, k] * tmp[k]
+                b[a] = v
+                tot += v
+            if tot > 0:
+                for a in range(K):
+                    b[a] /= tot
+        tot = 0.0
+        for k in range(K):
+            out[t, k] = alpha[t, k] * b[k]
+            tot += out[t, k]
+        if tot > 0:
+            for k in range(K):
+                out[t, k] /= tot
+        else:
+            for k in range(K):
+                out[t, k] = alpha[t, k]
+
+
+def smooth_steps(lik, trans, end):
+    """Fixed-lag smoothing: P(l_t | z_0 … z_end[t]) for every pose t (forward-backward).
+
+    Parameters
+    ----------
+    lik, trans
+        As in :func:`filter_steps`.
+    end : (T,) array_like of int
+        ``t <= end[t] < T``: the last observation the belief at t may use; ``end[t] = t`` is
+        the filter itself (see :func:`lag_ends`).
+
+    Returns
+    -------
+    (T, K) ndarray of float64
+        Rows sum to 1.
+    """
+    alpha = filter_steps(lik, trans)
+    T = alpha.shape[0]
+    end = np.ascontiguousarray(end, dtype=np.int64)
+    if end.shape != (T,) or (T and ((end < np.arange(T)).any() or (end >= T).any())):
+        raise ValueError(f"end must be ({T},) with t <= end[t] < {T}")
+    if T == 0 or np.all(end == np.arange(T)):
+        return alpha
+    out = np.empty_like(alpha)
+    _fixed_lag(alpha, np.ascontiguousarray(lik, dtype=np.float64),
+               np.ascontiguousarray(trans, dtype=np.float64), end, out)
+    return out
+
+
+def filter_trajectory(z_seq, xy, *, zbar, move, stay, stay_below_m=0.05, kl_weight=1.0, lag_m=0.0):
+    """Bel(l_t) along a trajectory of poses: observation model, per-step transitions, filter.
+
+    Parameters
+    ----------
+    z_seq : (T, K) array_like of float
+        Classifier histograms at the poses.
+    xy : (T, 2) array_like of float
+        The poses' positions in metres (the step lengths choose the transitions).
+    zbar : (K, K) array_like
+        Mean histogram per class.
+    move : MoveByDistance or (K, K) array_like
+    stay : (K, K) array_like
+    stay_below_m : float, keyword-only
+        See :func:`step_transitions`.
+    kl_weight : float or EvidenceWeights, keyword-only
+        β of :func:`observation_likelihood`, one for all poses or by the step length (the
+        first pose counts as a step of infinite length: its evidence is new).
+    lag_m : float, keyword-only
+        0: the paper's filter, Bel(l_t) from z_0 … z_t. > 0: the label of a pose also uses
+        the observations up to ``lag_m`` metres further along the path (fixed-lag
+        smoothing): a pose is labelled once the robot has driven that far past it, and a
+        class change is not recognised late.
+
+    Returns
+    -------
+    (T, K) ndarray of float64
+    """
+    z_seq = np.asarray(z_seq, dtype=np.float64)
+    xy = np.asarray(xy, dtype=np.float64)
+    if z_seq.ndim != 2 or xy.ndim != 2 or len(z_seq) != len(xy):
+        raise ValueError(f"z_seq must be (T, K) with T = len(xy), got {z_seq.shape} and {xy.shape}")
+    T = len(z_seq)
+    K = np.shape(zbar)[0]
+    if isinstance(kl_weight, EvidenceWeights):
+        d = np.concatenate([[np.inf], np.hypot(*(np.diff(xy, axis=0).T))]) if T else np.zeros(0)
+        weight = kl_weight.at(d)
+    else:
+        weight = kl_weight
+    lik = observation_likelihood(z_seq, zbar, weight=weight) if T else np.zeros((0, K))
+    trans = step_transitions(xy, move=move, stay=stay, stay_below_m=stay_below_m)
+    return smooth_steps(lik, trans, lag_ends(xy, lag_m))
 
 def actions_from_poses(xy, *, stay_below_m=0.05):
     """Move/Stay per step from consecutive positions.

@@ -9,10 +9,15 @@ Layout (schema version 1)::
                                                    # files = the 360° sensor of settings.scan
      "decision_list": {...},                       # boosting.DecisionList.to_dict()
      "label_statistics": {"labels": [..., "wall"], "p": [L], "p_cond": [[L×L]]},
-     "hmm": {"zbar": [[K×K]], "move": [[K×K]], "stay": [[K×K]]},
+     "hmm": {"zbar": [[K×K]], "move": [[K×K]], "stay": [[K×K]],
+             "move_by_distance": {"distances_m": [B], "matrices": [[[B×K×K]]]},   # optional
+             "kl_weight": {"distances_m": [W], "weights": [W]}},                  # optional
      "provenance": {...}}                          # maps, counts, rates, version, seed
 
 Loading validates every field and raises ModelError with the file and the problem.
+``hmm.move_by_distance`` and ``hmm.kl_weight`` (the distance-dependent Move transitions and the
+evidence weight β(d), hmm.MoveByDistance / hmm.EvidenceWeights) are optional: a model written
+without them filters with the single ``move`` matrix for every step and β = 1, as before.
 Never pickle.
 """
 
@@ -40,7 +45,9 @@ class Model:
     ``classes`` are in canonical order (the legend's); ``decision_list`` holds its own
     decision order. ``p_label (L,)`` and ``p_cond (L, L)`` (``p_cond[l, l']`` =
     p(l | l')) are over classes + wall; ``zbar (K, K)`` row l = mean histogram of class l;
-    ``move`` and ``stay`` are row-stochastic (K, K) transition matrices.
+    ``move`` and ``stay`` are row-stochastic (K, K) transition matrices; ``move_by_distance``
+    (hmm.MoveByDistance) and ``kl_weight`` (hmm.EvidenceWeights), when present, make the
+    filter depend on the distance between poses (:meth:`hmm_belief`).
     """
 
     classes: tuple[str, ...]
@@ -55,6 +62,8 @@ class Model:
     stay: np.ndarray
     provenance: dict[str, Any] = field(default_factory=dict)
     sensor: Any = None  # topomap.sensor.Sensor; None = the 360° sensor of ``scan``
+    move_by_distance: Any = None  # topomap.hmm.MoveByDistance or None
+    kl_weight: Any = None  # topomap.hmm.EvidenceWeights or None
 
     def __post_init__(self) -> None:
         if self.sensor is None:
@@ -72,7 +81,24 @@ class Model:
         """Class histograms z (N, K) in canonical class order (eq. 1.5)."""
         return self.decision_list.histogram(X, classes=self.classes)
 
+    def hmm_belief(self, z: np.ndarray, xy: np.ndarray, settings) -> np.ndarray:
+        """Bel(l_t) (T, K) of histograms ``z`` at positions ``xy`` (metres) with this model's
+        HMM statistics and the ``hmm:`` settings (stay_below_m, lag_m); hmm.filter_trajectory."""
+        from topomap.hmm import filter_trajectory
+
+        return filter_trajectory(
+            z, xy, zbar=self.zbar, stay=self.stay,
+            move=self.move if self.move_by_distance is None else self.move_by_distance,
+            kl_weight=1.0 if self.kl_weight is None else self.kl_weight,
+            stay_below_m=settings.stay_below_m, lag_m=settings.lag_m,
+        )
+
     def to_dict(self) -> dict[str, Any]:
+        hmm = {"zbar": _floats(self.zbar), "move": _floats(self.move), "stay": _floats(self.stay)}
+        if self.move_by_distance is not None:
+            hmm["move_by_distance"] = self.move_by_distance.to_dict()
+        if self.kl_weight is not None:
+            hmm["kl_weight"] = self.kl_weight.to_dict()
         return {
             "format": FORMAT,
             "schema_version": SCHEMA_VERSION,
@@ -89,7 +115,7 @@ class Model:
                 "p": _floats(self.p_label),
                 "p_cond": _floats(self.p_cond),
             },
-            "hmm": {"zbar": _floats(self.zbar), "move": _floats(self.move), "stay": _floats(self.stay)},
+            "hmm": hmm,
             "provenance": self.provenance,
         }
 
@@ -228,6 +254,8 @@ def model_from_dict(d: Any, *, where: str) -> Model:
     zbar = _matrix(hmm.get("zbar"), (k, k), where, "hmm.zbar", stochastic=True)
     move = _matrix(hmm.get("move"), (k, k), where, "hmm.move", stochastic=True)
     stay = _matrix(hmm.get("stay"), (k, k), where, "hmm.stay", stochastic=True)
+    move_by_distance = _move_by_distance(hmm.get("move_by_distance"), k, where)
+    kl_weight = _kl_weight(hmm.get("kl_weight"), where)
     provenance = d.get("provenance", {})
     if not isinstance(provenance, dict):
         raise ModelError(f"{where}: provenance must be an object")
@@ -244,7 +272,47 @@ def model_from_dict(d: Any, *, where: str) -> Model:
         stay=stay,
         provenance=provenance,
         sensor=sensor,
+        move_by_distance=move_by_distance,
+        kl_weight=kl_weight,
     )
+
+
+def _distances(d: dict, where: str, name: str) -> np.ndarray:
+    dist = d.get("distances_m")
+    if not isinstance(dist, list) or not dist:
+        raise ModelError(f"{where}: {name}.distances_m must be a non-empty list")
+    a = _matrix(dist, (len(dist),), where, f"{name}.distances_m")
+    if a[0] <= 0 or np.any(np.diff(a) <= 0):
+        raise ModelError(f"{where}: {name}.distances_m must increase and be > 0")
+    return a
+
+
+def _move_by_distance(d: Any, k: int, where: str):
+    """hmm.move_by_distance (optional): distances_m (B,) and matrices (B, K, K)."""
+    from topomap.hmm import MoveByDistance
+
+    if d is None:
+        return None
+    name = "hmm.move_by_distance"
+    if not isinstance(d, dict):
+        raise ModelError(f"{where}: {name} must be an object")
+    dist = _distances(d, where, name)
+    mats = _matrix(d.get("matrices"), (len(dist), k, k), where, f"{name}.matrices", stochastic=True)
+    return MoveByDistance(dist, mats)
+
+
+def _kl_weight(d: Any, where: str):
+    """hmm.kl_weight (optional): distances_m (W,) and weights (W,) >= 0."""
+    from topomap.hmm import EvidenceWeights
+
+    if d is None:
+        return None
+    name = "hmm.kl_weight"
+    if not isinstance(d, dict):
+        raise ModelError(f"{where}: {name} must be an object")
+    dist = _distances(d, where, name)
+    w = _matrix(d.get("weights"), (len(dist),), where, f"{name}.weights")
+    return EvidenceWeights(dist, w)
 
 
 def load_model(path: str | Path | None = None) -> Model:

@@ -254,6 +254,10 @@ def train_model(maps: list[LabelledMap], legend: Legend, config: Config, *,
     p_label, p_cond = statistics_from_counts(cell_counts, pair_counts)
     move = transitions_from_counts(move_counts)
     stay = stay_transitions(k)
+    say(f"HMM: Move transitions by distance and evidence weights from walks in {len(maps)} maps")
+    move_by_distance = learn_move_by_distance(maps, k, config, rng)
+    kl_weight, hmm_report = learn_evidence_weights(maps, dl, classes, spec, zbar, move_by_distance or move,
+                                                   stay, config, rng)
     t3 = time.perf_counter()
     train_rate = float(np.mean(np.argmax(z, axis=1) == y))
     provenance = {
@@ -267,6 +271,7 @@ def train_model(maps: list[LabelledMap], legend: Legend, config: Config, *,
         "seed": tc.seed,
         "settings": config.to_dict(),
         "boosting_report": report,
+        "hmm_walks": hmm_report,
         "training_rate": train_rate,
     }
     seconds = {"scans_and_features": round(t1 - t0, 2), "boosting": round(t2 - t1, 2),
@@ -284,5 +289,149 @@ def train_model(maps: list[LabelledMap], legend: Legend, config: Config, *,
         move=move,
         stay=stay,
         provenance=provenance,
+        move_by_distance=move_by_distance,
+        kl_weight=kl_weight,
     )
     return model, {**provenance, "seconds": seconds}
+
+
+def learn_move_by_distance(maps: list[LabelledMap], n_classes: int, config: Config, rng: np.random.Generator):
+    """hmm.MoveByDistance from straight runs in every band of ``training.hmm_distance_edges_m``,
+    ``training.hmm_distance_runs`` per map and band, pooled over the maps. A map too small for
+    a band's runs adds nothing to it; a band no map could hold is left out (None if all are)."""
+    from topomap.hmm import MoveByDistance, move_transition_counts, transitions_from_counts
+
+    tc = config.training
+    edges = np.asarray(tc.hmm_distance_edges_m, dtype=np.float64)
+    counts = np.zeros((len(edges) - 1, n_classes, n_classes))
+    for m in maps:
+        for b, (lo, hi) in enumerate(zip(edges[:-1], edges[1:])):
+            try:
+                counts[b] += move_transition_counts(m.labels, resolution=m.resolution, n_classes=n_classes,
+                                                    n_runs=tc.hmm_distance_runs, step_min_m=lo, step_max_m=hi,
+                                                    rng=rng, max_tries_per_run=20)
+            except LabelError:
+                continue  # runs of this length do not fit in the map
+    keep = counts.sum(axis=(1, 2)) > 0
+    if not keep.any():
+        return None
+    mids = 0.5 * (edges[:-1] + edges[1:])
+    return MoveByDistance(mids[keep], np.stack([transitions_from_counts(c) for c in counts[keep]]))
+
+
+def _walk_cells(m: LabelledMap, *, length_m: float, step_min_m: float, step_max_m: float, rng):
+    """A random walk in a labelled map: positions (T, 2) in metres and the cells (rows, cols)."""
+    from topomap.hmm import random_trajectory
+
+    res = m.resolution
+    H = m.labels.shape[0]
+    xy = random_trajectory(m.free, resolution=res, to_world=lambda r, c: (c * res, (H - 1 - r) * res),
+                           length_m=length_m, step_min_m=step_min_m, step_max_m=step_max_m, rng=rng)
+    rows = np.rint(H - 1 - xy[:, 1] / res).astype(np.int64)
+    cols = np.rint(xy[:, 0] / res).astype(np.int64)
+    return xy, rows, cols
+
+
+def trajectory_scans(free: np.ndarray, rows: np.ndarray, cols: np.ndarray, xy: np.ndarray, *, resolution: float,
+                     sensor, rng: np.random.Generator | None = None) -> np.ndarray:
+    """Scans (T, sensor.n_beams) that ``sensor`` takes along a trajectory through free cells.
+
+    A partial sensor faces the direction of travel (towards the next pose; the last pose keeps
+    the previous heading), as a front laser on a robot that drives forwards; with ``rng`` the
+    sensor's realism (noise, dropouts, short returns) is applied, without it the scans are exact.
+    """
+    from topomap.raycast import cast_scans
+
+    ranges = cast_scans(~free, rows, cols, resolution=resolution, n_beams=sensor.n_cast, max_range=sensor.max_range_m)
+    if not sensor.full:
+        heading = np.zeros(len(xy))
+        if len(xy) > 1:
+            d = np.diff(xy, axis=0)
+            heading[:-1] = np.arctan2(d[:, 1], d[:, 0])
+            heading[-1] = heading[-2]
+        beam = np.rint(np.degrees(heading) / sensor.step_deg).astype(np.int64) % sensor.n_cast
+        ranges = sensor.sector(ranges, beam)
+    if rng is not None and sensor.realistic:
+        ranges = sensor.degrade(ranges, rng)
+    return ranges
+
+
+def learn_evidence_weights(maps: list[LabelledMap], dl, classes, spec, zbar, move, stay, config: Config,
+                           rng: np.random.Generator):
+    """hmm.EvidenceWeights: β per band of step lengths, learned on simulated walks.
+
+    For each band of ``training.hmm_walk_step_edges_m``, one random walk of about
+    ``training.hmm_walk_poses`` poses per map with steps uniform in the band; scans simulated at
+    the poses by the configured sensor facing the direction of travel, with its realism
+    (:func:`trajectory_scans`), classified by ``dl``; β is the candidate of
+    ``training.hmm_kl_weights`` with the best mean per-map change of the rate by the HMM (the
+    ``hmm:`` settings' stay_below_m and lag_m), a loss counting ``training.hmm_loss_weight``
+    times a gain (filtering must not make any map worse), placed at the band's mean step. Returns
+    ``(EvidenceWeights or None, report)``; the report holds the rates per band and candidate.
+    """
+    from topomap.errors import TrajectoryError
+    from topomap.features import compute_features
+    from topomap.hmm import EvidenceWeights, filter_trajectory
+    from topomap.sensor import sensor_from_config
+
+    tc = config.training
+    sensor = sensor_from_config(config)
+    edges = np.asarray(tc.hmm_walk_step_edges_m, dtype=np.float64)
+    candidates = tuple(float(b) for b in tc.hmm_kl_weights)
+    dists, weights, report = [], [], []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        walks = []
+        length_m = tc.hmm_walk_poses * 0.5 * (lo + hi)
+        for m in maps:
+            try:
+                xy, rows, cols = _walk_cells(m, length_m=length_m, step_min_m=lo, step_max_m=hi, rng=rng)
+            except (TrajectoryError, ValueError):
+                continue  # no room for such a walk
+            scans = trajectory_scans(m.free, rows, cols, xy, resolution=m.resolution, sensor=sensor, rng=rng)
+            walks.append((xy, dl.histogram(compute_features(scans, spec=spec), classes=classes), m.labels[rows, cols]))
+        if not walks:
+            continue
+        raw = np.array([np.mean(np.argmax(z, axis=1) == t) for _xy, z, t in walks])
+        rates = np.array([[np.mean(np.argmax(filter_trajectory(
+            z, xy, zbar=zbar, move=move, stay=stay, stay_below_m=config.hmm.stay_below_m, kl_weight=beta,
+            lag_m=config.hmm.lag_m), axis=1) == t) for xy, z, t in walks] for beta in candidates])
+        gain = rates - raw[None, :]
+        score = np.where(gain >= 0, gain, tc.hmm_loss_weight * gain).mean(axis=1)
+        best = int(np.argmax(score))
+        dists.append(0.5 * (lo + hi))
+        weights.append(candidates[best])
+        report.append({"step_m": [float(lo), float(hi)], "walks": len(walks),
+                       "poses": int(sum(len(t) for _xy, _z, t in walks)), "raw_rate": float(raw.mean()),
+                       "hmm_rates": {f"{b:g}": float(r) for b, r in zip(candidates, rates.mean(axis=1))},
+                       "worst_map_gain": {f"{b:g}": float(g) for b, g in zip(candidates, gain.min(axis=1))},
+                       "kl_weight": candidates[best]})
+    return (EvidenceWeights(dists, weights) if dists else None), report
+
+
+def refit_hmm(model, maps: list[LabelledMap], config: Config, *, decision_list=None, seed: int | None = None):
+    """The model with its classifier-dependent HMM statistics learned again on ``maps``.
+
+    z̄(l) (``training.hmm_observations`` scans per class, simulated in the maps) and the
+    evidence weights β(d) depend on the classifier; the Move transitions do not and are kept.
+    ``decision_list`` replaces the model's classifier first (e.g. one with fewer weak
+    classifiers, benchmarks/hmm.py's Figure 1.11). Returns a new Model.
+    """
+    import dataclasses
+
+    dl = model.decision_list if decision_list is None else decision_list
+    k = len(model.classes)
+    rng = np.random.default_rng(config.training.seed if seed is None else seed)
+    picks = stratified_samples(maps, k, config.training.hmm_observations * k, rng, sampling="equal")
+    zs, ys = [], []
+    for m, (rows, cols, cls) in zip(maps, picks):
+        if len(rows):
+            X = map_features(m.free, rows, cols, resolution=m.resolution, config=config, spec=model.features, rng=rng)
+            zs.append(dl.histogram(X, classes=model.classes))
+            ys.append(cls)
+    z, y = np.concatenate(zs), np.concatenate(ys)
+    zbar = np.stack([z[y == c].mean(axis=0) for c in range(k)])
+    zbar /= zbar.sum(axis=1, keepdims=True)
+    move = model.move if model.move_by_distance is None else model.move_by_distance
+    kl_weight, _report = learn_evidence_weights(maps, dl, model.classes, model.features, zbar, move, model.stay,
+                                                config, rng)
+    return dataclasses.replace(model, decision_list=dl, zbar=zbar, kl_weight=kl_weight)

@@ -48,7 +48,7 @@ def track(
     from topomap.config import load_config
     from topomap.errors import LabelError, UsageError
     from topomap.features import compute_features
-    from topomap.hmm import actions_from_poses, forward_filter, read_poses_csv
+    from topomap.hmm import read_poses_csv
     from topomap.logs import read_recording, recording_kind, resample_scans
     from topomap.io import atomic_write, check_writable
     from topomap.model import load_model
@@ -85,8 +85,7 @@ def track(
         ranges = cast_scans(grid.blocking(unknown_blocks=cfg.map.unknown_blocks_beams), rows, cols,
                             resolution=grid.resolution, n_beams=n_beams, max_range=cfg.scan.max_range_m)
     z = mdl.histogram(compute_features(ranges, spec=mdl.features))
-    moved = actions_from_poses(xy, stay_below_m=cfg.hmm.stay_below_m)
-    belief = forward_filter(z, moved, zbar=mdl.zbar, move=mdl.move, stay=mdl.stay)
+    belief = mdl.hmm_belief(z, xy, cfg.hmm)
     raw = np.argmax(z, axis=1)
     filt = np.argmax(belief, axis=1)
     classes = mdl.classes
