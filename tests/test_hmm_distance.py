@@ -86,9 +86,12 @@ def test_move_by_distance_interpolates_and_chains():
                      ((0.5 - rest) * mats[0] + (rest - 0.2) * mats[1]) / 0.3 if rest <= 0.5 else
                      ((1.0 - rest) * mats[1] + (rest - 0.5) * mats[2]) / 0.5)
         np.testing.assert_allclose(mv.matrix(d), ref, atol=1e-12)
-    for d in np.linspace(0, 7, 29):
+    ds = np.concatenate([np.linspace(0, 7, 29), [0.2, 0.5, 1.0, 1e-9]])
+    for d in ds:
         m = mv.matrix(d)
         assert np.all(m >= 0) and np.allclose(m.sum(axis=1), 1.0)
+    # the vectorised form is the same as one matrix at a time
+    np.testing.assert_allclose(mv.matrices_at(ds), np.stack([mv.matrix(d) for d in ds]), atol=1e-14)
     with pytest.raises(ValueError, match="distance"):
         mv.matrix(-0.1)
     with pytest.raises(ValueError, match="increasing"):
@@ -280,3 +283,32 @@ def test_hmm_settings_are_validated():
     with pytest.raises(ConfigError, match="hmm_kl_weights must be >= 0"):
         load_config(None, ["training.hmm_kl_weights=[-1]"])
     assert math.isclose(load_config(None, ()).hmm.lag_m, 1.0)
+
+
+def test_refit_hmm_learns_the_classifier_dependent_statistics(tiny_model_path, building_dir):
+    """A weaker classifier (one weak classifier per binary classifier) gets its own z̄ and β(d);
+    the Move transitions, which depend on the maps only, are kept."""
+    import dataclasses
+
+    from topomap.boosting import BinaryBoost
+    from topomap.config import load_config
+    from topomap.legend import load_legend
+    from topomap.model import load_model
+    from topomap.training import read_labelled_map, refit_hmm
+
+    m = load_model(tiny_model_path)
+    legend = load_legend(None)
+    maps = [read_labelled_map(p, legend) for p in sorted(building_dir.glob("*_labels.png"))]
+    config = load_config(None, ["training.hmm_walk_poses=40", "training.hmm_observations=20"])
+    cut = dataclasses.replace(m.decision_list, boosts=tuple(
+        BinaryBoost(b.feature[:1], b.kind[:1], b.polarity[:1], b.theta1[:1], b.theta2[:1], b.alpha[:1])
+        for b in m.decision_list.boosts))
+    weak = refit_hmm(m, maps, config, decision_list=cut)
+    assert all(b.n_weak == 1 for b in weak.decision_list.boosts)
+    assert weak.move_by_distance is m.move_by_distance
+    np.testing.assert_allclose(weak.zbar.sum(axis=1), 1.0)
+    assert not np.allclose(weak.zbar, m.zbar)
+    assert weak.kl_weight is not None and set(weak.kl_weight.weights) <= set(config.training.hmm_kl_weights)
+    z = weak.histogram(np.zeros((5, len(m.features.names)), dtype=np.float32))
+    xy = np.cumsum(np.full((5, 2), 0.3), axis=0)
+    assert np.allclose(weak.hmm_belief(z, xy, config.hmm).sum(axis=1), 1.0)

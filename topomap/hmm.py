@@ -398,6 +398,23 @@ class MoveByDistance:
         w = (d - D[b - 1]) / (D[b] - D[b - 1])
         return (1.0 - w) * M[b - 1] + w * M[b]
 
+    def matrices_at(self, distances_m):
+        """(N, K, K): :meth:`matrix` of each distance, vectorised up to the last learned length."""
+        d = np.asarray(distances_m, dtype=np.float64).reshape(-1)
+        if not (np.all(d >= 0) and np.all(np.isfinite(d))):
+            raise ValueError("distances must be finite numbers >= 0 m")
+        D, M = self.distances_m, self.matrices
+        # knots: the identity at 0, then the learned lengths
+        knots = np.concatenate([[0.0], D])
+        mats = np.concatenate([np.eye(self.n_classes)[None], M])
+        dc = np.minimum(d, D[-1])
+        b = np.clip(np.searchsorted(knots, dc, side="left"), 1, len(knots) - 1)  # knots[b-1] < dc <= knots[b]
+        w = ((dc - knots[b - 1]) / (knots[b] - knots[b - 1]))[:, None, None]
+        out = (1.0 - w) * mats[b - 1] + w * mats[b]
+        for i in np.flatnonzero(d > D[-1]):
+            out[i] = self.matrix(d[i])
+        return out
+
     def to_dict(self) -> dict:
         return {"distances_m": self.distances_m.tolist(), "matrices": self.matrices.tolist()}
 
@@ -511,11 +528,12 @@ def step_transitions(xy, *, move, stay, stay_below_m=0.05):
     fixed = None if isinstance(move, MoveByDistance) else np.asarray(move, dtype=np.float64)
     if fixed is not None and fixed.shape != (K, K) or fixed is None and move.n_classes != K:
         raise ValueError(f"move and stay must both be for {K} classes")
-    for t in range(1, T):
-        if d[t - 1] < stay_below_m:
-            trans[t] = stay
+    if T > 1:
+        if fixed is not None:
+            trans[1:] = fixed
         else:
-            trans[t] = fixed if fixed is not None else move.matrix(d[t - 1])
+            trans[1:] = move.matrices_at(d)
+        trans[1:][d < stay_below_m] = stay
     return trans
 
 
