@@ -69,6 +69,10 @@ regions:
                              # and do the same (topomap's addition to the paper; 0: no bound)
   max_enclosed_area_m2: 5.0  # a region up to this size whose only neighbour is one room or
                              # corridor region (no door of its own) joins it (addition; 0: off)
+  join_enclosed_corridors: true  # a corridor region whose only neighbours besides doorways are
+                             # one larger room, sharing more border with it than with its
+                             # doorways, joins the room: a corridor is a passage between
+                             # places, not a patch inside one room (addition)
 
 doors:                       # geometric doors between spaces the classifier joined (addition)
   enabled: true

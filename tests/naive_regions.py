@@ -103,7 +103,7 @@ def naive_raster_ids(labels):
 
 def naive_correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
                          min_door_area_m2=0.1, max_door_area_m2=None, max_enclosed_area_m2=0.0,
-                         door_class="doorway", max_passes=100):
+                         join_enclosed_corridors=False, door_class="doorway", max_passes=100):
     """Region correction recomputing the regions from the repainted raster every pass, with
     the candidate rules, visiting order and neighbour choice of correct_labels spelt out."""
     from topomap.regions import find_regions
@@ -133,6 +133,13 @@ def naive_correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
             if max_enclosed_area_m2 > 0 and not is_door and n_nb == 1:
                 bad |= reg.label[best(i) - 1] != door and area <= max_enclosed_area_m2
             bad |= is_door and n_nb < 2
+            if join_enclosed_corridors and classes[reg.label[i - 1]] == "corridor":
+                others = [t for t in nbs[i] if reg.label[t[0] - 1] != door]
+                door_border = sum(t[1] for t in nbs[i] if reg.label[t[0] - 1] == door)
+                if len(others) == 1:
+                    j, bo, _ = others[0]
+                    bad |= (classes[reg.label[j - 1]] == "room" and reg.n_cells[j - 1] > reg.n_cells[i - 1]
+                            and bo > door_border)
             if bad and n_nb > 0:
                 cand.append(i)
         if not cand:

@@ -171,6 +171,41 @@ def test_enclosed_pocket_joins_its_only_neighbour():
     assert np.array_equal(out[10:20, 10:20], lab[10:20, 10:20])
 
 
+def test_corridor_piece_by_a_rooms_door_joins_the_room():
+    # A room (left) and a corridor (right) with a doorway between them; a 2 m² corridor
+    # piece inside the room just behind the doorway: it only leads into the room.
+    lab = np.full((40, 61), -1)
+    lab[:, 0:40] = ROOM
+    lab[:, 41:61] = CORR
+    lab[15:25, 40] = DOOR          # the doorway in the wall (column 40)
+    lab[12:28, 28:40] = CORR       # the piece inside the room: 16 x 12 cells
+    out = correct(lab, join_enclosed_corridors=True, min_door_area_m2=0.05)
+    assert np.all(out[:, 0:40] == ROOM)            # the piece joined the room ...
+    assert np.all(out[15:25, 40] == DOOR)          # ... the door stays ...
+    assert np.all(out[:, 41:61] == CORR)           # ... and the real corridor too
+    assert np.array_equal(correct(lab, min_door_area_m2=0.05), lab)  # rule off: unchanged
+
+
+def test_corridor_that_is_a_passage_stays():
+    # A corridor between two rooms (open to both, no doorways) is a passage: stays.
+    lab = np.full((20, 60), ROOM)
+    lab[:, 25:35] = CORR
+    assert np.array_equal(correct(lab, join_enclosed_corridors=True), lab)
+    # A corridor with one room at its end but more doorway border than room border stays.
+    lab = np.full((30, 60), -1)
+    lab[:, 0:30] = ROOM
+    lab[10:14, 30:60] = CORR       # 4 cells wide, touches the room along 4 cells
+    for c in (35, 42, 49, 56):
+        lab[14, c:c + 3] = DOOR    # four doors of 3 cells below it, into little rooms
+        lab[15:20, c - 1:c + 4] = ROOM
+    out = correct(lab, join_enclosed_corridors=True, min_door_area_m2=0.01, min_room_area_m2=0.1)
+    assert np.all(out[10:14, 30:60] == CORR)
+    # ... and a corridor piece larger than the room it opens on stays too
+    lab = np.full((20, 60), CORR)
+    lab[:, 0:10] = ROOM
+    assert np.array_equal(correct(lab, join_enclosed_corridors=True), lab)
+
+
 def test_small_region_takes_label_of_longest_border():
     lab = np.full((10, 10), -1)
     lab[:, :5] = CORR
@@ -289,6 +324,7 @@ def test_correction_matches_recomputing_regions_every_pass(seed):
                   min_door_area_m2=float(rng.uniform(0, 0.05)),
                   max_door_area_m2=(None, 0.08)[case % 3 == 0],
                   max_enclosed_area_m2=(0.0, 0.2)[case % 4 == 1],
+                  join_enclosed_corridors=bool(case % 5 < 3),
                   max_passes=(100, 1, 2)[case % 3])
         expect = naive_correct_labels(lab, classes=CLASSES, resolution=RES, **kw)
         out = correct(lab, **kw)

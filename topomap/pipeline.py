@@ -147,6 +147,7 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
             x, classes=model.classes, resolution=grid.resolution,
             min_room_area_m2=rc.min_room_area_m2, min_door_area_m2=rc.min_door_area_m2,
             max_door_area_m2=rc.max_door_area_m2 or None, max_enclosed_area_m2=rc.max_enclosed_area_m2,
+            join_enclosed_corridors=rc.join_enclosed_corridors,
         ).astype(np.int16)
 
     labels = correct(relaxed)

@@ -385,9 +385,39 @@ def _paint(ids, current, label):  # pragma: no cover - compiled
     return out
 
 
+def _enclosed_corridors(reg, door: int, room: int, corridor: int) -> np.ndarray:
+    """Rule 5 of :func:`correct_labels`: (n,) bool, corridor regions whose neighbours other
+    than doorways are one larger room region with which they share more border than with
+    all their doorways together (so that room is also their best neighbour)."""
+    out = np.zeros(reg.n, bool)
+    if reg.pairs.shape[0] == 0:
+        return out
+    a = reg.pairs[:, 0].astype(np.int64)
+    b = reg.pairs[:, 1].astype(np.int64)
+    src = np.concatenate([a, b])
+    dst = np.concatenate([b, a])
+    border = np.concatenate([reg.border, reg.border]).astype(np.float64)
+    to_door = reg.label[dst - 1] == door
+    m = reg.n + 1
+    n_other = np.bincount(src[~to_door], minlength=m)
+    other_border = np.bincount(src[~to_door], weights=border[~to_door], minlength=m)
+    door_border = np.bincount(src[to_door], weights=border[to_door], minlength=m)
+    other = np.zeros(m, np.int64)  # the non-door neighbour, where there is exactly one
+    np.maximum.at(other, src[~to_door], dst[~to_door])
+    nb = other[1:]
+    ok = (reg.label == corridor) & (n_other[1:] == 1) & (nb > 0)
+    nbi = np.where(ok, nb - 1, 0)
+    ok &= reg.label[nbi] == room
+    ok &= reg.n_cells[nbi] > reg.n_cells
+    ok &= other_border[1:] > door_border[1:]
+    out[ok] = True
+    return out
+
+
 def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
                    min_door_area_m2=0.1, max_door_area_m2=None, max_enclosed_area_m2=0.0,
-                   door_class="doorway", max_passes=100) -> np.ndarray:
+                   join_enclosed_corridors=False, door_class="doorway", room_class="room",
+                   corridor_class="corridor", max_passes=100) -> np.ndarray:
     """Region correction (paper §1.4.2), repeated until nothing changes.
 
     In each pass the regions are recomputed from the current labels, then:
@@ -400,7 +430,13 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
        ``max_door_area_m2``: no door opening is that big, it is clutter between furniture;
     4. (topomap's addition, off with 0) so does a non-door region of at most
        ``max_enclosed_area_m2`` whose only neighbour is one non-door region: a pocket of
-       another class inside a room or corridor, with no door of its own.
+       another class inside a room or corridor, with no door of its own;
+    5. (topomap's addition, off with False) so does a ``corridor_class`` region whose only
+       neighbours apart from doorways are one ``room_class`` region that is larger than it,
+       when it shares more border with that room than with all its doorways together: a
+       corridor is a passage between places, and such a piece (the nook by a room's door,
+       the aisle between a hall's chairs) only leads into that one room. It joins the room
+       even when its doorways lead elsewhere: they stay doors of the room.
 
     Same-label neighbours merge because the next pass recomputes the regions. Regions
     without any neighbour keep their label.
@@ -427,8 +463,14 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
         Doorway regions smaller than this (m²) are absorbed (paper: 0.1 m²).
     max_door_area_m2 : float or None
         Doorway regions larger than this (m²) are absorbed (None: no upper bound).
+    max_enclosed_area_m2 : float
+        Rule 4's bound (m²; 0: off).
+    join_enclosed_corridors : bool
+        Rule 5.
     door_class : str
         Name of the doorway class; if absent from ``classes``, rule 2 never applies.
+    room_class, corridor_class : str
+        Names of the room and corridor classes (rule 5; it never applies when one is absent).
     max_passes : int
         Upper bound on the number of passes.
 
@@ -460,6 +502,9 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
         raise LabelError(f"labels: class index {int(lab.max())} outside the "
                          f"{len(classes)} classes {classes}")
     door = classes.index(door_class) if door_class in classes else -1
+    room = classes.index(room_class) if room_class in classes else -1
+    corridor = classes.index(corridor_class) if corridor_class in classes else -1
+    join_corridors = bool(join_enclosed_corridors) and room >= 0 and corridor >= 0
     cell_area = float(resolution) ** 2
 
     # Regions are found once; later passes update the region graph (_relabelled_graph),
@@ -493,6 +538,8 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
             nb_is_door[has] = reg.label[best0[1:][has] - 1] == door
             small |= (~is_door) & (n_nb == 1) & ~nb_is_door & (area <= max_enclosed_area_m2)
         bad = (small | (is_door & (n_nb < 2))) & (n_nb > 0)
+        if join_corridors:
+            bad |= _enclosed_corridors(reg, door, room, corridor)
         cand = np.flatnonzero(bad) + 1
         if cand.size == 0:
             return paint()
