@@ -61,6 +61,18 @@ def score_map(image: Path, gt: Path, model, config, folder: Path):
     return score, seconds, result
 
 
+def nodes_on_own_segment(result) -> tuple[int, int]:
+    """(nodes whose x, y falls on a free cell of their own segment, nodes); the map frame is
+    the benchmark's (0.05 m, origin 0, yaw 0)."""
+    H, W = result.segments.shape
+    ok = 0
+    for n, d in result.graph.nodes(data=True):
+        r = int(np.floor(H - d["y"] / 0.05))
+        c = int(np.floor(d["x"] / 0.05))
+        ok += bool(0 <= r < H and 0 <= c < W and result.segments[r, c] == n)
+    return ok, result.graph.number_of_nodes()
+
+
 def labelled_rates(model, config):
     """Per-cell rates on the labelled maps: raw, after relaxation, after correction."""
     from topomap.evaluate import label_rates
@@ -101,12 +113,14 @@ def main() -> None:
     print(f"{'map':24s} {'plain R':>8s} {'P':>6s} {'s':>6s} {'furn R':>8s} {'P':>6s} {'s':>6s} {'segs':>5s} {'rooms':>5s}"
           f" | {'MCC':>6s} {'IoU r':>6s} {'IoU s':>6s} {'fMCC':>6s} {'IoU r':>6s} {'IoU s':>6s}")
     plain, furn, times, extra = [], [], [], []
+    on_region = np.zeros(2, int)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         for name in names:
             gt = MAPS / f"{name}_gt_segmentation.png"
-            a, ta, _ = score_map(MAPS / f"{name}.png", gt, model, config, folder)
-            b, tb, _ = score_map(furnished_image(name), gt, model, config, folder)
+            a, ta, ra = score_map(MAPS / f"{name}.png", gt, model, config, folder)
+            b, tb, rb = score_map(furnished_image(name), gt, model, config, folder)
+            on_region += np.add(nodes_on_own_segment(ra), nodes_on_own_segment(rb))
             plain.append((a.recall, a.precision))
             furn.append((b.recall, b.precision))
             times += [ta, tb]
@@ -120,6 +134,7 @@ def main() -> None:
           f"{np.mean(times):.2f} s per map (median {np.median(times):.2f}, max {np.max(times):.2f})")
     print(f"{'topomap (mean)':24s} plain MCC {em[0]:.3f}, best-match IoU rooms {em[1]:.1f} / segments {em[2]:.1f}; "
           f"furnished MCC {em[3]:.3f}, IoU {em[4]:.1f} / {em[5]:.1f}")
+    print(f"# nodes whose x, y lies on a free cell of their own segment: {on_region[0]} of {on_region[1]}")
     print("# peers (all 20 buildings; ours: the 12 shared ones); MCC and IoU are not known for them")
     for name, pr, pp, fr, fp, t in PEERS:
         print(f"{name:24s} {pr:8.1f} {pp:6.1f} {'':6s} {fr:8.1f} {fp:6.1f}   {t} per map")

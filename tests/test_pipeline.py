@@ -248,6 +248,12 @@ def test_segments_are_node_ids_also_with_doors_as_edges(tiny_model_path, buildin
     assert gone.any()
     assert np.all(r.labels[gone] == door)
     assert np.all(r.regions.label[seg[gone] - 1] != door)
+    # Every node lies on a free cell of its own segment, in both graphs; every edge has a length.
+    for res in (plain, r):
+        for n, d in res.graph.nodes(data=True):
+            row, col = grid.world_to_cell(d["x"], d["y"])
+            assert grid.free[row, col] and res.segments[row, col] == n
+        assert all(e["length_m"] > 0 for *_, e in res.graph.edges(data=True))
 
 
 def test_node_segments_nearest_rule():
