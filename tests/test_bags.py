@@ -105,13 +105,25 @@ def test_topic_choice_and_its_errors(tmp_path):
     log = read_bag(p, scan_topic="/rear_scan", pose_topic="/amcl_pose")
     assert log.layout.n_beams == 8 and len(log) == 2
     odom = read_bag(p, scan_topic="/rear_scan", pose_topic="/odom")
-    assert any("frame odom, not map" in n for n in odom.notes)
+    assert any("frame odom, not map, and /tf does not connect them" in n for n in odom.notes)
     with pytest.raises(LogError, match=r"two\.bag: no topic /scan in the bag \(LaserScan topics: /front_scan, /rear_scan\)"):
         read_bag(p, scan_topic="/scan")
     with pytest.raises(LogError, match=r"topic /odom is nav_msgs/msg/Odometry, not sensor_msgs/msg/LaserScan"):
         read_bag(p, scan_topic="/odom")
     with pytest.raises(LogError, match=r"no topic /tf in the bag"):
         read_bag(p, scan_topic="/rear_scan", pose_topic="/tf")
+
+
+def test_odometry_in_the_odom_frame_is_carried_into_the_map_by_tf(tmp_path):
+    b = Bag("sqlite3")
+    for i in range(5):
+        t = 1.0 + 0.1 * i
+        b.tf(t, "map", "odom", 2.0, 1.0, math.pi / 2)
+        b.pose(t, 0.1 * i, 0.0, 0.0, topic="/odom", kind="Odometry", frame="odom")
+    b.scan(1.2, np.ones(4))
+    log = read_bag(b.write(tmp_path / "odom"))
+    assert log.pose_source == "/odom" and not any("not map" in n for n in log.notes)
+    np.testing.assert_allclose(log.robot_poses[0], [2.0, 1.2, math.pi / 2], atol=1e-9)
 
 
 def test_bag_without_poses_or_scans(tmp_path):

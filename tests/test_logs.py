@@ -156,6 +156,12 @@ def test_robotlaser_is_preferred_and_carries_its_layout(tmp_path):
     (r,) = parse_carmen(p)
     assert isinstance(r, LaserReading) and r.kind == "ROBOTLASER1" and r.line_no == 6
     assert r.pose == (3.0, 4.0, 1.57) and r.ranges.shape == (361,) and r.timestamp == 99.25
+    # a ScanLog is a sequence of LaserReading
+    both = read_carmen(p, laser="FLASER")
+    assert [r.kind for r in both] == ["FLASER"] and both[0].line_no == 4 and both[-1].line_no == 4
+    assert len(both[:0]) == 0 and both[0:1].ids.tolist() == [4]
+    with pytest.raises(IndexError):
+        both[1]
     with pytest.raises(LogError, match=r"run\.clf: no RAWLASER1 line in the log \(it has: ROBOTLASER1, FLASER\)"):
         read_carmen(p, laser="RAWLASER1")
 

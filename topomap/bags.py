@@ -9,7 +9,8 @@ a CARMEN log gives, so ``topomap track`` treats both alike.
   have the same layout.
 * **Poses**: ``geometry_msgs/PoseWithCovarianceStamped`` (``/amcl_pose``), ``PoseStamped``,
   ``nav_msgs/Odometry``, or ``/tf`` (with ``/tf_static``) chained from the map frame
-  (``track.map_frame``) to the scan's ``header.frame_id``. A pose topic gives the robot's pose;
+  (``track.map_frame``) to the scan's ``header.frame_id``. A pose topic gives the robot's pose
+  (in another frame than the map's, e.g. ``odom``, it is carried into the map frame by ``/tf``);
   the laser's offset from the robot is the static part of the ``/tf`` tree above the laser frame
   (``base_link → laser`` in ``/tf_static``), none when the bag has no ``/tf_static``.
 * **Pairing**: each scan takes the pose at its header stamp: interpolated between the poses
@@ -316,8 +317,16 @@ def _read(reader, path, scan_topic, pose_topic, max_pose_gap_s, map_frame):
             i = int(np.argmax(bad))
             too_far(i, gap[i], f"pose on {pose_topic}")
         other = sorted(pose_frames - {map_frame})
-        if other:
-            notes.append(f"poses on {pose_topic} are in frame {', '.join(other)}, not {map_frame}")
+        chain = tree.chain(map_frame, other[0]) if len(other) == 1 else None
+        if chain is not None:  # e.g. /odom in 'odom', and /tf has map → odom: poses into the map frame
+            frame_pose, failure = tree.lookup(chain, times, max_pose_gap_s)
+            if failure is not None:
+                i, parent, child, gap = failure
+                too_far(i, gap, f"/tf {parent} → {child}")
+            robot = _compose(frame_pose, robot)
+        elif other:
+            notes.append(f"poses on {pose_topic} are in frame {', '.join(other)}, not {map_frame}, "
+                         f"and /tf does not connect them")
         offset, _base = tree.static_offset(laser_frame) if laser_frame in tree.parent else (np.zeros(3), None)
         if laser_frame not in tree.parent:
             notes.append(f"no /tf_static for the laser frame '{laser_frame}': the laser taken at the robot's pose")

@@ -3,8 +3,9 @@
 Every reader returns a :class:`ScanLog`: one beam layout (:class:`LaserLayout`) and, per scan,
 the ranges, the laser's pose in the map frame, the robot's pose, a timestamp and the line or
 message it came from. Arrays, not one object per scan, so that a 5000-scan log costs
-milliseconds to hand around; :meth:`ScanLog.reading` gives the old per-scan record
-(:class:`LaserReading`) where that is handier.
+milliseconds to hand around; a ScanLog is also a sequence of the old per-scan record
+(:class:`LaserReading`: ``len(log)``, ``log[i]``, ``log[a:b]``, ``for r in log``) where that is
+handier.
 
 Conventions, the same for every source:
 
@@ -49,6 +50,7 @@ Choose another with ``laser=``. Gzip-compressed logs (``.gz``) are read transpar
 
 from __future__ import annotations
 
+import dataclasses
 import gzip
 import io
 import math
@@ -214,6 +216,24 @@ class ScanLog:
 
     def __len__(self):
         return int(self.ranges.shape[0])
+
+    def __getitem__(self, key):
+        """``log[i]``: scan i as a :class:`LaserReading`; ``log[a:b]`` (or an index array): a ScanLog of those scans.
+
+        With ``len`` and iteration this makes a ScanLog a sequence of LaserReading, so code
+        written for the list :func:`parse_carmen` returns takes a ScanLog as it is.
+        """
+        if isinstance(key, (int, np.integer)):
+            i = int(key)
+            if not -len(self) <= i < len(self):
+                raise IndexError(f"scan {i} out of range for {len(self)} scans")
+            return self.reading(i % len(self))
+        return dataclasses.replace(
+            self, ranges=self.ranges[key], poses=self.poses[key], robot_poses=self.robot_poses[key],
+            timestamps=self.timestamps[key], ids=self.ids[key])
+
+    def __iter__(self):
+        return (self.reading(i) for i in range(len(self)))
 
     def where(self, i):
         """``file:line`` or ``file: message k on /scan`` of scan ``i``, for messages."""
