@@ -458,7 +458,9 @@ def _model_case(name, fragment, edit, *, command="build", out="new", xfail=None)
             return ["build", room, "-o", "{out}", "--model", m], m
         poses = d / "poses.csv"
         poses.write_text("x,y\n1.0,3.0\n1.2,3.2\n")
-        return ["track", room, poses, "--model", m, "-o", "{out}"], m
+        # track takes its sensor from the model; settings that say otherwise are refused
+        extra = ["--set", "scan.n_beams=360"] if command == "track" else []
+        return ["track", room, poses, "--model", m, "-o", "{out}", *extra], m
 
 
 def _edit(fn):

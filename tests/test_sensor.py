@@ -296,3 +296,137 @@ def test_training_a_180_model(tiny_180_model, building_dir):
     grid = load_map(building_dir / "synth_000.yaml")
     with pytest.raises(ModelError, match="made for a 180° front laser.*describe a 360° scanner"):
         build(grid, m, load_config(), model_name="m180.json")
+
+
+# ------------------------------------------------------------------ recorded scans and track
+
+
+def _scan_log(ranges, start, step, poses, max_range=80.0):
+    from topomap.logs import LaserLayout, ScanLog
+
+    ranges = np.asarray(ranges, dtype=np.float32)
+    n = len(ranges)
+    poses = np.asarray(poses, dtype=np.float64)
+    return ScanLog(source="test", kind="FLASER", layout=LaserLayout(ranges.shape[1], start, step, max_range),
+                   ranges=ranges, poses=poses, robot_poses=poses, timestamps=np.arange(n, dtype=float),
+                   ids=np.arange(1, n + 1))
+
+
+def test_read_scans_layouts():
+    deg = math.pi / 180
+    s = Sensor(fov_deg=180.0)
+    log180 = np.linspace(1.0, 29.0, 180)  # FLASER 180: -90 ... +89 at 1°
+    out, cov = s.read_scans(log180[None], start_rad=-90 * deg, step_rad=deg, no_return_m=80.0)
+    assert cov.all() and out[0, :180].tolist() == log180.tolist() and out[0, 180] == log180[-1]
+    log361 = np.linspace(1.0, 29.0, 361)  # 0.5° from -90 to +90: every other beam
+    out, cov = s.read_scans(log361[None], start_rad=-90 * deg, step_rad=0.5 * deg, no_return_m=80.0)
+    assert cov.all() and out[0].tolist() == log361[::2].tolist()
+    # "no return" and beyond the model's range read as its max range
+    weird = log180.copy()
+    weird[[3, 4, 5, 6]] = [81.9, np.nan, 0.0, 45.0]
+    out, _ = s.read_scans(weird[None], start_rad=-90 * deg, step_rad=deg, no_return_m=80.0)
+    assert out[0, 3:7].tolist() == [30.0] * 4
+    # a 180° log covers half of a 360° sensor; a 360° log all of it
+    full = Sensor()
+    _, cov = full.read_scans(log361[None], start_rad=-90 * deg, step_rad=0.5 * deg, no_return_m=80.0)
+    assert 0.49 < cov.mean() < 0.52
+    _, cov = full.read_scans(np.ones((1, 720)), start_rad=-math.pi, step_rad=0.5 * deg, no_return_m=80.0)
+    assert cov.all()
+
+
+def _room_grid(tmp_path):
+    from topomap.grid import load_map
+
+    img = np.zeros((60, 80), dtype=np.uint8)
+    img[5:55, 5:75] = 254
+    img[20:40, 30:32] = 0  # a wall piece inside
+    from PIL import Image
+
+    Image.fromarray(img).save(tmp_path / "room.pgm")
+    (tmp_path / "room.yaml").write_text("image: room.pgm\nresolution: 0.1\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+                                        "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    return load_map(tmp_path / "room.yaml")
+
+
+def test_complete_from_map_gives_the_full_scan(tmp_path):
+    """A front half cast in the map, completed from the same map, is the 360° cast exactly."""
+    from topomap.raycast import cast_scans
+    from topomap.sensor import recorded_scans
+
+    grid = _room_grid(tmp_path)
+    rows = np.array([10, 30, 45])
+    cols = np.array([10, 50, 20])
+    x, y = grid.cell_to_world(rows, cols)
+    heads = np.radians([0.0, 37.0, 271.0])
+    front = Sensor(fov_deg=180.0).cast(grid.blocking(), rows, cols, heads, resolution=grid.resolution)
+    log = _scan_log(front, -math.pi / 2, math.radians(1.0), np.c_[x, y, heads])
+    full = Sensor()
+    done, cov = recorded_scans(log, full, grid=grid, complete=True)
+    assert 0.49 < cov < 0.52
+    want = cast_scans(grid.blocking(), rows, cols, resolution=grid.resolution, n_beams=360, max_range=30.0)
+    for i, h in enumerate([0, 37, 271]):
+        # beam k at heading + k°; the recorded half went through float32
+        got, ref = done[i], np.roll(want[i], -h)
+        seen = np.r_[0:91, 270:360]
+        assert np.array_equal(np.delete(got, seen), np.delete(ref, seen))
+        np.testing.assert_allclose(got[seen], ref[seen], rtol=1e-6)
+
+
+def _write_flaser(path, ranges, poses):
+    lines = []
+    for r, (x, y, th) in zip(ranges, poses):
+        lines.append(f"FLASER {len(r)} " + " ".join(f"{v:.4f}" for v in r)
+                     + f" {x:.4f} {y:.4f} {th:.6f} {x:.4f} {y:.4f} {th:.6f} 1.0 host 1.0")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_track_log_sensor_choice(tmp_path, tiny_model_path, tiny_180_model):
+    from topomap.cli import main
+
+    grid = _room_grid(tmp_path)
+    rows, cols = np.array([10, 12, 30, 45]), np.array([10, 20, 50, 20])
+    x, y = grid.cell_to_world(rows, cols)
+    heads = np.radians([0.0, 90.0, 180.0, 45.0])
+    scans = Sensor(fov_deg=180.0).cast(grid.blocking(), rows, cols, heads, resolution=grid.resolution)
+    log = tmp_path / "run.clf"
+    _write_flaser(log, scans[:, :180], list(zip(x, y, heads)))  # FLASER 180: -90 ... +89
+    m = str(tmp_path / "room.yaml")
+    out = tmp_path / "out.csv"
+    # the 360° model refuses the 180° log, naming both
+    r = CliRunnerLike(main, ["track", m, str(log), "--model", str(tiny_model_path), "-o", str(out)])
+    assert r.code == 1 and "179° laser, 180 beams at 1°" in r.err and "made for a 360° scanner" in r.err
+    assert not out.exists()
+    assert CliRunnerLike(main, ["track", m, str(log), "--model", str(tiny_model_path), "--complete-from-map",
+                                "-o", str(out), "-q"]).code == 0
+    assert out.read_text().count("\n") == 5
+    # the 180° model reads it; labels are those of the sensor's own scans
+    out2 = tmp_path / "out180.csv"
+    assert CliRunnerLike(main, ["track", m, str(log), "--model", str(tiny_180_model), "-o", str(out2), "-q"]).code == 0
+    from topomap.model import load_model
+
+    mdl = load_model(tiny_180_model)
+    rounded = np.round(scans, 4)
+    rounded[:, 180] = rounded[:, 179]
+    z = mdl.histogram(compute_features(rounded, spec=mdl.features))
+    raw = [line.split(",")[2] for line in out2.read_text().splitlines()[1:]]
+    assert raw == [mdl.classes[i] for i in np.argmax(z, axis=1)]
+    # poses CSV with the 180° model: cast along theta
+    csv = tmp_path / "poses.csv"
+    csv.write_text("x,y,theta\n" + "".join(f"{a},{b},{math.degrees(t)}\n" for a, b, t in zip(x, y, heads)))
+    out3 = tmp_path / "out3.csv"
+    assert CliRunnerLike(main, ["track", m, str(csv), "--model", str(tiny_180_model), "-o", str(out3), "-q"]).code == 0
+    z = mdl.histogram(compute_features(scans, spec=mdl.features))
+    assert [ln.split(",")[2] for ln in out3.read_text().splitlines()[1:]] == [mdl.classes[i] for i in np.argmax(z, 1)]
+
+
+class CliRunnerLike:
+    """Run the CLI in-process; exit code and stderr."""
+
+    def __init__(self, main, args):
+        import contextlib
+        import io
+
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err):
+            self.code = main(args)
+        self.err = err.getvalue()

@@ -315,6 +315,23 @@ def _kl_weight(d: Any, where: str):
     return EvidenceWeights(dist, w)
 
 
+#: The models shipped in the package (``topomap/data/``), by the sensor they serve.
+SHIPPED_MODELS = {"360": "default_model.json", "180": "default_model_180.json"}
+
+
+def load_shipped_model(name: str) -> Model:
+    """One of :data:`SHIPPED_MODELS` (``"360"``: the default model, ``"180"``: the 180° front laser)."""
+    if name == "360":
+        return load_model(None)
+    res = resources.files("topomap").joinpath(f"data/{SHIPPED_MODELS[name]}")
+    where = f"shipped {name}° model"
+    try:
+        text = res.read_text(encoding="utf-8")
+    except (OSError, FileNotFoundError):
+        raise ModelError(f"the {where} is missing from the package; run `make model-{name}`") from None
+    return model_from_dict(json.loads(text), where=where)
+
+
 def load_model(path: str | Path | None = None) -> Model:
     """Read and validate a model file; ``None`` loads the default model shipped with topomap."""
     if path is None:

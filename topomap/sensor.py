@@ -40,7 +40,7 @@ import numpy as np
 
 from topomap.errors import ConfigError, ModelError
 
-__all__ = ["Sensor", "sensor_from_config"]
+__all__ = ["Sensor", "recorded_scans", "sensor_from_config"]
 
 #: Angles closer than this (degrees) are the same angle.
 _ANGLE_EPS = 1e-6
@@ -265,6 +265,79 @@ class Sensor:
             r = self.sector(r, rng.integers(0, self.n_cast, size=r.shape[0]))
         return self.degrade(r, rng) if self.realistic else np.array(r)
 
+    def cast(self, blocking: np.ndarray, rows: np.ndarray, cols: np.ndarray, heading_rad: np.ndarray, *,
+             resolution: float) -> np.ndarray:
+        """Exact scans of this sensor cast in a map from cell centres at the given headings.
+
+        The heading is rounded to the nearest multiple of ``step_deg`` (the scan is an exact
+        sector of the simulated 360° scan, :meth:`sector`). ``rows, cols`` must be free cells.
+
+        Returns
+        -------
+        (N, n_beams) ndarray of float64
+            Metres, beam k along ``heading + angles_deg()[k]``.
+        """
+        from topomap.raycast import cast_scans
+
+        full = cast_scans(blocking, rows, cols, resolution=resolution, n_beams=self.n_cast,
+                          max_range=self.max_range_m)
+        step = math.radians(self.step_deg)
+        h = np.rint(np.asarray(heading_rad, dtype=np.float64) / step).astype(np.int64) % self.n_cast
+        return self.sector(full, h)
+
+    def read_scans(self, ranges: np.ndarray, *, start_rad: float, step_rad: float,
+                   no_return_m: float, with_exact: bool = False):
+        """Recorded scans of one beam layout onto this sensor's beams.
+
+        Each of this sensor's beams takes the recorded beam nearest in direction, if one lies
+        within ``max(step_deg, the recorded step)`` of it (so a 180-beam 1° log from −90° to
+        +89° serves a 181-beam 180° sensor: its +90° beam reads the +89° one; a 0.5° log is
+        taken every other beam). Readings that are not finite, ≤ 0 or ≥ ``no_return_m`` (the
+        laser's "no return") read as this sensor's ``max_range_m``, longer ones are cut there.
+
+        Parameters
+        ----------
+        ranges : (N, n) array_like
+            Metres; beam i at ``start_rad + i · step_rad`` counter-clockwise from the laser's
+            heading.
+        start_rad, step_rad : float
+            The recorded layout (``step_rad`` > 0).
+        no_return_m : float
+            The laser's maximum range: readings at or above it are "no return".
+
+        Returns
+        -------
+        scans : (N, n_beams) ndarray of float64
+            This sensor's beams; beams without a recorded one hold ``max_range_m`` (they
+            must be filled, e.g. by :meth:`cast`, or refused: see ``covered``).
+        covered : (n_beams,) ndarray of bool
+            Which of this sensor's beams have a recorded beam.
+        exact : (n_beams,) ndarray of bool
+            Only with ``with_exact``: the beams whose recorded beam lies within half that
+            tolerance (the others are better cast in a map, when there is one).
+        """
+        r = np.atleast_2d(np.asarray(ranges, dtype=np.float64))
+        n = r.shape[1]
+        if not (step_rad > 0 and n >= 1):
+            raise ValueError("read_scans: need at least one beam and a positive step")
+        r = np.where(np.isfinite(r) & (r > 0) & (r < no_return_m), r, self.max_range_m)
+        np.minimum(r, self.max_range_m, out=r)
+        two_pi = 2.0 * math.pi
+        want = np.radians(self.angles_deg())
+        rel = np.mod(want - start_rad, two_pi)  # [0, 2π) from the first recorded beam
+        idx = np.rint(rel / step_rad).astype(np.int64)
+        # just below 2π is just before the first beam; past the last beam wraps for 360° logs
+        idx = np.where(idx >= n, np.where(two_pi - rel < rel - (n - 1) * step_rad, 0, n - 1), idx)
+        gap = np.abs(rel - idx * step_rad)
+        gap = np.minimum(gap, two_pi - gap)
+        tol = max(math.radians(self.step_deg), step_rad)
+        covered = gap <= tol + 1e-9
+        out = np.full((r.shape[0], self.n_beams), self.max_range_m)
+        out[:, covered] = r[:, idx[covered]]
+        if with_exact:
+            return out, covered, gap <= 0.5 * tol + 1e-9
+        return out, covered
+
     # ------------------------------------------------------------------ file
 
     def to_dict(self) -> dict[str, Any]:
@@ -313,3 +386,67 @@ def sensor_from_config(cfg: Any) -> Sensor:
         short_return_prob=t.short_return_prob,
         short_return_mean_m=t.short_return_mean_m,
     )
+
+
+def _nearest_free(free: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each cell, or the nearest free cell where it is not free (a pose on a wall pixel)."""
+    ok = free[rows, cols]
+    if ok.all():
+        return rows, cols
+    from scipy.ndimage import distance_transform_edt
+
+    _, (ir, ic) = distance_transform_edt(~free, return_indices=True)
+    r = np.where(ok, rows, ir[rows, cols])
+    c = np.where(ok, cols, ic[rows, cols])
+    return r, c
+
+
+def recorded_scans(log, sensor: Sensor, *, grid=None, complete: bool = False,
+                   unknown_blocks: bool = True) -> tuple[np.ndarray, float]:
+    """Recorded laser scans onto a model's sensor, optionally completed from the map.
+
+    Parameters
+    ----------
+    log : topomap.logs.ScanLog
+        Scans of one laser layout (``log.layout``: start angle and step in radians,
+        counter-clockwise from the laser's heading, its maximum range), ``log.ranges``
+        (metres, no return = inf) and laser poses ``log.poses`` (x, y in metres, heading in
+        radians, map frame): a CARMEN log or a ROS bag.
+    sensor : Sensor
+        The model's sensor.
+    grid : topomap.grid.Grid, optional
+        The map the poses are in; needed with ``complete``.
+    complete : bool
+        Fill the model's beams the laser did not record (no recorded beam within half a
+        step) by ray casting in ``grid`` from the pose (the nearest free cell when the pose is
+        not on one) along the heading.
+    unknown_blocks : bool
+        Unknown cells stop the cast beams (``map.unknown_blocks_beams``).
+
+    Returns
+    -------
+    scans : (N, sensor.n_beams) ndarray of float64
+    covered : float
+        Share of the sensor's beams that the laser recorded (1.0 when every beam was). Below 1
+        without ``complete`` the caller must refuse: the missing beams hold ``max_range_m``
+        and no feature may see that.
+    """
+    lay = log.layout
+    out, covered, exact = sensor.read_scans(log.ranges, start_rad=lay.start_angle, step_rad=lay.angular_resolution,
+                                            no_return_m=lay.max_range, with_exact=True)
+    missing = ~exact if complete else ~covered
+    if complete and missing.any() and len(log):
+        if grid is None:
+            raise ValueError("recorded_scans: complete needs the map")
+        pose = np.asarray(log.poses, dtype=np.float64)
+        rows, cols = grid.world_to_cell(pose[:, 0], pose[:, 1])
+        inside = grid.contains(rows, cols)
+        rows = np.clip(rows, 0, grid.free.shape[0] - 1)
+        cols = np.clip(cols, 0, grid.free.shape[1] - 1)
+        rows, cols = _nearest_free(grid.free, rows, cols)
+        yaw = float(grid.origin[2])  # headings in the map frame; beams are cast in the grid
+        cast = sensor.cast(grid.blocking(unknown_blocks=unknown_blocks), rows, cols, pose[:, 2] - yaw,
+                           resolution=grid.resolution)
+        fill = inside[:, None] & missing[None, :]  # poses off the map keep max range there
+        out[fill] = cast[fill]
+    return out, float(covered.mean())

@@ -21,6 +21,56 @@ from topomap.cli.options import (
 )
 
 
+def _laser_text(log) -> str:
+    import math
+
+    lay = log.layout
+    return (f"{math.degrees((lay.n_beams - 1) * lay.angular_resolution):.4g}° laser, {lay.n_beams} beams at "
+            f"{math.degrees(lay.angular_resolution):.4g}°")
+
+
+def _covers(log, sensor) -> bool:
+    """True when the log's laser records every beam of ``sensor`` (within one step)."""
+    import numpy as np
+
+    lay = log.layout
+    _, covered = sensor.read_scans(np.zeros((1, lay.n_beams)), start_rad=lay.start_angle,
+                                   step_rad=lay.angular_resolution, no_return_m=np.inf)
+    return bool(covered.all())
+
+
+def _pick_model(model, log, complete, reporter):
+    """(model, name for messages): --model, or the shipped model that serves the log's laser."""
+    from topomap.model import load_model, load_shipped_model
+
+    if model is not None:
+        return load_model(model), str(model)
+    first = load_model(None)
+    if log is None or complete or _covers(log, first.sensor):
+        return first, "default model"
+    m180 = load_shipped_model("180")
+    if _covers(log, m180.sensor):
+        reporter.info(f"{log.source}: a {_laser_text(log)}; using the shipped 180° front-laser model")
+        return m180, "shipped 180° model"
+    from topomap.errors import ModelError
+
+    raise ModelError(
+        f"{log.source}: no shipped model serves a {_laser_text(log)} (they are made for a "
+        f"{first.sensor.describe()} and a {m180.sensor.describe()}); give --complete-from-map or --model"
+    )
+
+
+def _travel_headings(xy):
+    """Radians: the direction to the next pose (the previous one's at the end; 0 if no move)."""
+    import numpy as np
+
+    d = np.diff(xy, axis=0)
+    if len(d) == 0:
+        return np.zeros(len(xy))
+    d = np.vstack([d, d[-1:]])
+    return np.arctan2(d[:, 1], d[:, 0])
+
+
 @app.command()
 def track(
     map_path: Annotated[Path, typer.Argument(metavar="MAP", help="Map image or its YAML.")],
@@ -39,51 +89,76 @@ def track(
     pose_topic: Annotated[Optional[str], typer.Option(
         "--pose-topic", help="ROS bag: PoseWithCovarianceStamped, PoseStamped or Odometry topic, or /tf "
         "(default: the only pose topic, else /tf).")] = None,
+    complete_from_map: Annotated[bool, typer.Option(
+        "--complete-from-map",
+        help="Fill the directions the laser did not see by ray casting in MAP from each pose "
+             "(for a robot localised in MAP); the 360° model then applies.")] = False,
     quiet: QuietOpt = False,
     overwrite: OverwriteOpt = False,
 ) -> None:
-    """Label each pose with the classifier and filter the labels with the HMM."""
+    """Label each pose with the classifier and filter the labels with the HMM.
+
+    Recorded scans are read onto the beams of the model's sensor. Without --model the shipped
+    model that serves the recording's laser is used (360° scans: the default model; a 180° front
+    laser: the 180° model; with --complete-from-map: the default model)."""
     import numpy as np
 
     from topomap.config import load_config
     from topomap.errors import LabelError, UsageError
     from topomap.features import compute_features
     from topomap.hmm import read_poses_csv
-    from topomap.logs import read_recording, recording_kind, resample_scans
+    from topomap.logs import read_recording, recording_kind
     from topomap.io import atomic_write, check_writable
-    from topomap.model import load_model
-    from topomap.raycast import cast_scans
 
     reporter = Reporter(quiet=quiet)
     if out is not None:
         check_writable(out, overwrite=overwrite)
-    cfg = load_config(config, set_ or ())
-    mdl = load_model(model)
-    mdl.check_settings(cfg, where=str(model or "default model"))
-    grid = load_grid(map_path, resolution=resolution, config=cfg, reporter=reporter)
-    free = grid.free
-    n_beams = cfg.scan.n_beams
+    cfg0 = load_config(config, set_ or ())  # settings errors first, before any work
     kind = recording_kind(poses)
     if kind != "bag" and (scan_topic is not None or pose_topic is not None):
         raise UsageError(f"{poses}: --scan-topic and --pose-topic are for ROS bags, this is not one")
+    log = None
     if kind != "csv":
         log = read_recording(poses, scan_topic=scan_topic, pose_topic=pose_topic,
-                             max_pose_gap_s=cfg.track.max_pose_gap_s, map_frame=cfg.track.map_frame)
+                             max_pose_gap_s=cfg0.track.max_pose_gap_s, map_frame=cfg0.track.map_frame)
         for note in log.notes:
             reporter.warn(f"{poses}: {note}")
-        scans, covered = resample_scans(log, n_beams)
-        # No return and the unseen sector: the model's range cap (what a simulated beam that
-        # hits nothing gets).
-        ranges = np.minimum(scans, cfg.scan.max_range_m)
-        if not covered.all():
-            reporter.warn(f"{poses}: the scans ({log.layout.describe()}) cover {100 * covered.mean():.0f} % "
-                          "of the 360° the model expects; the rest is taken as max range")
+    mdl, where = _pick_model(model, log, complete_from_map, reporter)
+    # The model's sensor is the default; settings given explicitly must agree with it.
+    sensor = mdl.sensor
+    cfg = load_config(config, [f"scan.n_beams={sensor.n_cast}", f"scan.max_range_m={sensor.max_range_m!r}",
+                               f"sensor.fov_deg={sensor.fov_deg!r}", f"sensor.beam_order={sensor.beam_order}",
+                               *(set_ or ())])
+    mdl.check_settings(cfg, where=where)
+    grid = load_grid(map_path, resolution=resolution, config=cfg, reporter=reporter)
+    free = grid.free
+    blocking = grid.blocking(unknown_blocks=cfg.map.unknown_blocks_beams)
+    if log is not None:
+        from topomap.sensor import recorded_scans
+
+        ranges, covered = recorded_scans(log, sensor, grid=grid, complete=complete_from_map,
+                                         unknown_blocks=cfg.map.unknown_blocks_beams)
+        if covered < 1.0 and not complete_from_map:
+            from topomap.errors import ModelError
+
+            raise ModelError(
+                f"{poses}: recorded with a {_laser_text(log)}, which covers {100 * covered:.0f} % of the beams "
+                f"of {where} (made for a {sensor.describe()}); give --complete-from-map to cast the rest in "
+                "MAP, or a model made for that laser"
+            )
         xy = log.poses[:, :2].copy()
     else:
-        xy, _theta = read_poses_csv(poses, free=free, to_cell=grid.world_to_cell)
+        xy, theta = read_poses_csv(poses, free=free, to_cell=grid.world_to_cell)
         rows, cols = grid.world_to_cell(xy[:, 0], xy[:, 1])
-        ranges = cast_scans(grid.blocking(unknown_blocks=cfg.map.unknown_blocks_beams), rows, cols,
-                            resolution=grid.resolution, n_beams=n_beams, max_range=cfg.scan.max_range_m)
+        if sensor.full:
+            from topomap.raycast import cast_scans
+
+            ranges = cast_scans(blocking, rows, cols, resolution=grid.resolution, n_beams=sensor.n_beams,
+                                max_range=sensor.max_range_m)
+        else:  # a front laser looks along theta, or along the direction of travel without one
+            if theta is None:
+                theta = _travel_headings(xy)
+            ranges = sensor.cast(blocking, rows, cols, theta - grid.origin[2], resolution=grid.resolution)
     z = mdl.histogram(compute_features(ranges, spec=mdl.features))
     belief = mdl.hmm_belief(z, xy, cfg.hmm)
     raw = np.argmax(z, axis=1)
