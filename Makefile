@@ -8,7 +8,7 @@ DEMO    := demo
 MAP     := maps/synth_000.yaml
 TRAIN   := build/train/.done
 
-.PHONY: demo test test-nojit bench model maps clean
+.PHONY: demo test test-nojit bench model model-180 maps clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -63,6 +63,17 @@ model: $(STAMP)
 	$(BIN)/topomap train build/train/*_labels.png -o topomap/data/default_model.json --overwrite \
 		--set training.n_samples=150000 --set training.noise_std_m=0.03 \
 		--set training.sampling=equal --set boosting.order_rate=samples
+
+# The shipped 180° front-laser model (topomap track picks it for a 180° log with
+# --no-complete-from-map): the same synthetic buildings, scans of a 180° front laser at 1°
+# (181 beams) at random headings, with the realism of a SICK LMS-class laser in an office:
+# 3 cm range noise, 2 % dropouts, 5 % short returns (people, clutter; mean 1.5 m).
+model-180: $(STAMP) $(TRAIN)
+	$(BIN)/topomap train build/train/*_labels.png -o topomap/data/default_model_180.json --overwrite \
+		--set training.n_samples=150000 --set training.noise_std_m=0.03 \
+		--set training.sampling=equal --set boosting.order_rate=samples \
+		--set sensor.fov_deg=180 --set training.dropout_prob=0.02 \
+		--set training.short_return_prob=0.05 --set training.short_return_mean_m=1.5
 
 # The example maps in maps/ (small: 0.1 m, at most ~25 m across).
 maps: $(STAMP)

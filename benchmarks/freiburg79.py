@@ -96,7 +96,6 @@ def main(argv: list[str] | None = None) -> None:
     from topomap.config import load_config
     from topomap.features import compute_features
     from topomap.grid import load_map
-    from topomap.hmm import actions_from_poses, forward_filter
     from topomap.logs import resample_scans
     from topomap.model import load_model
     from topomap.sensor import recorded_scans
@@ -131,13 +130,12 @@ def main(argv: list[str] | None = None) -> None:
     print(f"# Freiburg 079: {len(log)} scans, {have.sum()} with truth, {doorway[have].sum()} doorway poses; "
           f"truth shares " + ", ".join(f"{c} {100 * s:.1f} %" for c, s in zip(m360.classes, shares)))
     print(f"# always 'corridor': {100 * shares[m360.classes.index('corridor')]:.1f} %; {load()}")
-    moved = actions_from_poses(xy, stay_below_m=cfg.hmm.stay_below_m)
     blocking = grid.blocking(unknown_blocks=cfg.map.unknown_blocks_beams)
 
     def run(name, model, scans):
         z = model.histogram(compute_features(scans, spec=model.features))
         raw = np.argmax(z, axis=1)
-        filt = np.argmax(forward_filter(z, moved, zbar=model.zbar, move=model.move, stay=model.stay), axis=1)
+        filt = np.argmax(model.hmm_belief(z, xy, cfg.hmm), axis=1)  # the filter of topomap track
         r_all, r_nod = rates(raw, truth, doorway)
         h_all, h_nod = rates(filt, truth, doorway)
         pred_sh = np.bincount(raw[have], minlength=k) / have.sum()

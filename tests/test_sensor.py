@@ -393,16 +393,28 @@ def test_track_log_sensor_choice(tmp_path, tiny_model_path, tiny_180_model):
     m = str(tmp_path / "room.yaml")
     out = tmp_path / "out.csv"
     # the 360° model refuses the 180° log, naming both
-    r = CliRunnerLike(main, ["track", m, str(log), "--model", str(tiny_model_path), "-o", str(out)])
+    r = CliRunnerLike(main, ["track", m, str(log), "--model", str(tiny_model_path), "--no-complete-from-map",
+                             "-o", str(out)])
     assert r.code == 1 and "179° laser, 180 beams at 1°" in r.err and "made for a 360° scanner" in r.err
     assert not out.exists()
-    assert CliRunnerLike(main, ["track", m, str(log), "--model", str(tiny_model_path), "--complete-from-map",
-                                "-o", str(out), "-q"]).code == 0
-    assert out.read_text().count("\n") == 5
+    # by default the unseen half is cast in the map: the labels of the full 360° scans
+    assert CliRunnerLike(main, ["track", m, str(log), "--model", str(tiny_model_path), "-o", str(out), "-q"]).code == 0
+    from topomap.model import load_model
+    from topomap.raycast import cast_scans
+
+    m360 = load_model(tiny_model_path)
+    full = cast_scans(grid.blocking(), rows, cols, resolution=grid.resolution, n_beams=360, max_range=30.0)
+    z = m360.histogram(compute_features(full, spec=m360.features))
+    got = [ln.split(",")[2] for ln in out.read_text().splitlines()[1:]]
+    assert len(got) == 4 and np.mean([a == m360.classes[b] for a, b in zip(got, np.argmax(z, 1))]) >= 0.75
+    # without completion and without --model: the shipped 180° model
+    out4 = tmp_path / "out_shipped.csv"
+    r = CliRunnerLike(main, ["track", m, str(log), "--no-complete-from-map", "-o", str(out4)])
+    assert r.code == 0 and "shipped 180° front-laser model" in r.err
     # the 180° model reads it; labels are those of the sensor's own scans
     out2 = tmp_path / "out180.csv"
-    assert CliRunnerLike(main, ["track", m, str(log), "--model", str(tiny_180_model), "-o", str(out2), "-q"]).code == 0
-    from topomap.model import load_model
+    assert CliRunnerLike(main, ["track", m, str(log), "--model", str(tiny_180_model), "--no-complete-from-map",
+                                "-o", str(out2), "-q"]).code == 0
 
     mdl = load_model(tiny_180_model)
     rounded = np.round(scans, 4)

@@ -56,7 +56,7 @@ def _pick_model(model, log, complete, reporter):
 
     raise ModelError(
         f"{log.source}: no shipped model serves a {_laser_text(log)} (they are made for a "
-        f"{first.sensor.describe()} and a {m180.sensor.describe()}); give --complete-from-map or --model"
+        f"{first.sensor.describe()} and a {m180.sensor.describe()}); drop --no-complete-from-map or give --model"
     )
 
 
@@ -90,17 +90,20 @@ def track(
         "--pose-topic", help="ROS bag: PoseWithCovarianceStamped, PoseStamped or Odometry topic, or /tf "
         "(default: the only pose topic, else /tf).")] = None,
     complete_from_map: Annotated[bool, typer.Option(
-        "--complete-from-map",
-        help="Fill the directions the laser did not see by ray casting in MAP from each pose "
-             "(for a robot localised in MAP); the 360° model then applies.")] = False,
+        "--complete-from-map/--no-complete-from-map",
+        help="Fill the directions a partial laser did not see by ray casting in MAP from each pose "
+             "(the poses are in MAP's frame), so that the 360° model applies (default: it scored higher "
+             "on the real Freiburg 079 log). --no-complete-from-map: use the recorded beams only, with a "
+             "model made for that laser (the shipped 180° model for a 180° front laser).")] = True,
     quiet: QuietOpt = False,
     overwrite: OverwriteOpt = False,
 ) -> None:
     """Label each pose with the classifier and filter the labels with the HMM.
 
-    Recorded scans are read onto the beams of the model's sensor. Without --model the shipped
-    model that serves the recording's laser is used (360° scans: the default model; a 180° front
-    laser: the 180° model; with --complete-from-map: the default model)."""
+    Recorded scans are read onto the beams of the model's sensor; beams the laser did not
+    record are cast in MAP (--complete-from-map, the default). Without --model the default
+    model is used, or with --no-complete-from-map the shipped model that serves the
+    recording's laser (360° scans: the default model; a 180° front laser: the 180° model)."""
     import numpy as np
 
     from topomap.config import load_config
@@ -143,8 +146,8 @@ def track(
 
             raise ModelError(
                 f"{poses}: recorded with a {_laser_text(log)}, which covers {100 * covered:.0f} % of the beams "
-                f"of {where} (made for a {sensor.describe()}); give --complete-from-map to cast the rest in "
-                "MAP, or a model made for that laser"
+                f"of {where} (made for a {sensor.describe()}); drop --no-complete-from-map to cast the rest "
+                "in MAP, or give a model made for that laser"
             )
         xy = log.poses[:, :2].copy()
     else:
