@@ -3,6 +3,7 @@ kernel against float(), pose pairing against a loop, resampling, and malformed l
 
 import gzip
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,9 @@ from topomap.logs import (
 LOGS = Path(__file__).resolve().parents[2] / "shared" / "data" / "logs"
 DEG = math.pi / 180
 needs_logs = pytest.mark.skipif(not LOGS.is_dir(), reason="../shared/data/logs not present")
+# With numba off (make test-nojit) the number kernel runs as Python: minutes for the big logs.
+NOJIT = os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0")
+big_log = pytest.mark.skipif(NOJIT, reason="a 9 MB log through the kernel as Python takes minutes")
 
 
 def _flaser(n=181, x=1.0, y=2.0, th=0.5, ox=1.1, oy=2.1, oth=0.49, ts=1234.5, r=None):
@@ -252,9 +256,9 @@ def test_empty_missing_and_binary_logs(tmp_path):
 
 @needs_logs
 @pytest.mark.parametrize("name, kind, n, res_deg, count", [
-    ("freiburg-079-in-map.clf.gz", "FLASER", 360, 0.5, 4791),
+    pytest.param("freiburg-079-in-map.clf.gz", "FLASER", 360, 0.5, 4791, marks=big_log),
     ("aces-corrected.log.gz", "FLASER", 180, 1.0, 440),
-    ("csail-newcarmen.log.gz", "ROBOTLASER1", 361, 0.5, 1988),
+    pytest.param("csail-newcarmen.log.gz", "ROBOTLASER1", 361, 0.5, 1988, marks=big_log),
 ])
 def test_shared_logs_equal_the_plain_python_reading(name, kind, n, res_deg, count):
     log = read_carmen(LOGS / name)
@@ -275,6 +279,7 @@ def test_shared_logs_equal_the_plain_python_reading(name, kind, n, res_deg, coun
 
 
 @needs_logs
+@big_log
 def test_shared_logs_every_line_type():
     # Freiburg 079 in the map frame: PARAM gives 0.5° and 80.99 m, and the laser 4 cm behind the robot
     log = read_carmen(LOGS / "freiburg-079-in-map.clf.gz")

@@ -379,7 +379,7 @@ def _parse_token(buf, i, j):
     digits = 0
     while k < j and 48 <= buf[k] <= 57:
         if nd < 18:
-            mant = mant * 10 + (buf[k] - 48)
+            mant = mant * 10 + (np.int64(buf[k]) - 48)
             if mant:
                 nd += 1
         else:
@@ -390,7 +390,7 @@ def _parse_token(buf, i, j):
         k += 1
         while k < j and 48 <= buf[k] <= 57:
             if nd < 18:
-                mant = mant * 10 + (buf[k] - 48)
+                mant = mant * 10 + (np.int64(buf[k]) - 48)
                 exp10 -= 1
                 if mant:
                     nd += 1
@@ -409,7 +409,7 @@ def _parse_token(buf, i, j):
         e = 0
         while k < j and 48 <= buf[k] <= 57:
             if e < 100000:
-                e = e * 10 + (buf[k] - 48)
+                e = e * 10 + (np.int64(buf[k]) - 48)
             k += 1
         exp10 += -e if eneg else e
     if k != j:
