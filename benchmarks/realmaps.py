@@ -14,8 +14,9 @@ edges, as a new user would, and report
 * ``excl``: free area that is no place (m²); ``s``/``cpu``: wall and CPU seconds of the build
   (load, hygiene, scans, graph; not the picture);
 
-and writes the overlay of every map to ``--out`` (default ``build/realmaps/``): regions
-tinted by class, the graph on top, free cells that are no place in lavender.
+and writes the overlay of every map to ``--out`` (default ``build/realmaps/``), cut to the
+map's known cells: regions tinted by class, the graph on top, free cells that are no place in
+lavender.
 
     python benchmarks/realmaps.py [--model M] [--maps a,b] [--out DIR] [--set K=V]...
 """
@@ -65,6 +66,21 @@ def reachable_components(free: np.ndarray, *, resolution: float, robot_radius_m:
         near = ndimage.distance_transform_edt(lab[box] != k) <= r + 1e-9
         count += np.count_nonzero(f[box] & near) * resolution**2 >= min_area_m2 - 1e-9
     return int(count)
+
+
+def crop_to_map(img, state, margin: int = 20):
+    """The overlay cut to the known (free or occupied) cells and ``margin`` cells around them:
+    SLAM maps are mostly unknown space (the legend in the corner goes with it)."""
+    from topomap.grid import UNKNOWN
+
+    known = np.asarray(state) != UNKNOWN
+    if not known.any():
+        return img
+    s = img.size[0] // known.shape[1]
+    rows, cols = np.flatnonzero(known.any(axis=1)), np.flatnonzero(known.any(axis=0))
+    r0, r1 = max(0, rows[0] - margin), min(known.shape[0], rows[-1] + 1 + margin)
+    c0, c1 = max(0, cols[0] - margin), min(known.shape[1], cols[-1] + 1 + margin)
+    return img.crop((c0 * s, r0 * s, c1 * s, r1 * s))
 
 
 def main() -> None:
@@ -130,7 +146,7 @@ def main() -> None:
         img = render.render_overlay(grid.state, result.labels, result.regions, G, colours=legend.paint,
                                     to_cell=grid.world_to_cell_float, classes=model.classes,
                                     **({"excluded": places.excluded} if places is not None else {}))
-        img.save(out / f"{path.stem}.png")
+        crop_to_map(img, grid.state).save(out / f"{path.stem}.png")
     share = 100.0 * tot["small"] / max(tot["nodes"], 1)
     print(f"# all maps: {tot['nodes']} nodes, {tot['small']} ({share:.1f} %) under 1 m² (doorways aside), "
           f"{tot['tiny']} under 0.25 m²; {ok} of {len(paths)} maps with no such node and comp = comp0 = reach")
