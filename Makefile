@@ -8,7 +8,7 @@ DEMO    := demo
 MAP     := maps/synth_000.yaml
 TRAIN   := build/train/.done
 
-.PHONY: demo test test-nojit bench model model-180 maps clean
+.PHONY: demo test test-nojit wheel wheel-check bench model model-180 maps clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -29,6 +29,14 @@ demo: $(STAMP)
 
 test: $(TSTAMP)
 	$(BIN)/python -m pytest -q tests
+
+# The clean install: the wheel in dist/, then (also part of `make test`) the wheel installed
+# into a fresh venv and run from another folder, with nothing read from the source tree.
+wheel: $(STAMP)
+	$(BIN)/pip wheel . --no-deps -w dist
+
+wheel-check: $(TSTAMP)
+	$(BIN)/python -m pytest -q tests/test_wheel.py
 
 # Kernel bodies run as plain Python: slow, but it measures what the tests reach inside them.
 test-nojit: $(TSTAMP)
@@ -80,4 +88,4 @@ maps: $(STAMP)
 	rm -rf maps && $(BIN)/topomap synth -o maps --count 3 --seed 7 --max-extent-m 25 --resolution 0.1
 
 clean:
-	rm -rf $(DEMO) build .pytest_cache
+	rm -rf $(DEMO) build dist .pytest_cache

@@ -1,6 +1,7 @@
 # topomap default settings. Every number has its unit in the key or the comment.
 # A file passed with --config may hold any subset of these keys; --set SECTION.KEY=VALUE
-# overrides one. The values in topomap/config.py are the same (a test checks it).
+# overrides one. The values in topomap/config.py are the same (a test checks it). The package
+# ships this file as topomap/data/default.yaml (a link here) and reads its defaults from it.
 
 map:
   max_cells: 50000000        # largest map accepted (width × height cells)

@@ -1,7 +1,10 @@
 """Settings: one frozen dataclass per stage, loaded from YAML and validated once.
 
-The defaults here are the source of truth; ``configs/default.yaml`` documents them with
-units and a test checks that the two agree. A user overrides them with ``--config CFG``
+The defaults are ``configs/default.yaml``, shipped in the package as
+``topomap/data/default.yaml`` (a link to it in the source tree) and read from there
+(:func:`default_config`); the dataclasses
+below hold the same values (a test checks that the three agree), so ``Config()`` is the
+defaults too. A user overrides them with ``--config CFG``
 (a YAML file with the same shape, any subset of keys) and ``--set section.key=value``.
 Every model and every output records the settings it was made with.
 """
@@ -9,6 +12,7 @@ Every model and every output records the settings it was made with.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -343,9 +347,24 @@ def parse_override(text: str) -> dict[str, dict[str, Any]]:
     return {parts[0]: {parts[1]: value}}
 
 
+@functools.lru_cache(maxsize=1)
+def default_config() -> Config:
+    """The default settings as shipped in the package (``topomap/data/default.yaml``, a link
+    to ``configs/default.yaml``) over the values of the dataclasses above (tests keep the two
+    equal)."""
+    from importlib import resources
+
+    where = "default settings (topomap/data/default.yaml)"
+    try:
+        text = resources.files("topomap").joinpath("data/default.yaml").read_text(encoding="utf-8")
+    except (OSError, FileNotFoundError):
+        raise ConfigError(f"{where}: missing from the package; reinstall topomap") from None
+    return merge(Config(), yaml.safe_load(text), where=where)
+
+
 def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = ()) -> Config:
     """Defaults, then the YAML file ``path`` (if any), then each ``--set`` override."""
-    config = Config()
+    config = default_config()
     if path is not None:
         path = Path(path)
         try:

@@ -3,7 +3,8 @@
 A legend is a YAML mapping ``class name → list of grey values 0-255 and/or "#rrggbb"``.
 The order of the entries is the class order; ``wall`` is special: its cells are no
 sample and block beams. ``configs/legend.yaml`` (the package's ``data/legend.yaml``) is
-the default; ``configs/legend_ipa.yaml`` reads the shared labelled benchmark maps.
+the default; ``configs/legend_ipa.yaml`` (``data/legend_ipa.yaml``, ``--legend ipa``) reads
+the shared labelled benchmark maps.
 """
 
 from __future__ import annotations
@@ -116,11 +117,19 @@ def parse_legend(data, *, where: str) -> Legend:
     return Legend(tuple(classes), tuple(colours), wall, where)
 
 
+#: Legends shipped in the package, by the name ``--legend`` also accepts.
+BUILTIN = {"default": "data/legend.yaml", "ipa": "data/legend_ipa.yaml"}
+
+
 def load_legend(path: str | Path | None = None) -> Legend:
-    """Read a legend YAML; ``None`` gives the default legend shipped with the package."""
-    if path is None:
-        text = resources.files("topomap").joinpath("data/legend.yaml").read_text(encoding="utf-8")
-        where = "default legend"
+    """Read a legend YAML; ``None`` gives the default legend shipped with the package, and
+    the names ``default`` and ``ipa`` (when no such file exists) the shipped legends."""
+    name = "default" if path is None else None
+    if path is not None and str(path) in BUILTIN and not Path(path).exists():
+        name = str(path)
+    if name is not None:
+        text = resources.files("topomap").joinpath(BUILTIN[name]).read_text(encoding="utf-8")
+        where = f"{name} legend"
     else:
         path = Path(path)
         where = str(path)

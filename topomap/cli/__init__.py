@@ -23,6 +23,22 @@ app = typer.Typer(
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 
+def _version(value: bool) -> None:
+    if value:
+        from topomap import __version__
+
+        print(f"topomap {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", help="Print the version and exit.", callback=_version,
+                                 is_eager=True),
+) -> None:
+    """Semantic topological maps from occupancy grids."""
+
+
 from topomap.cli import (  # noqa: E402  (the modules register their commands on ``app``)
     build,
     evaluate,

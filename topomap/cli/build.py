@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import sys
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
@@ -42,23 +41,6 @@ class Job:
     map_path: Path
     graph_out: Path | str | None
     pictures: dict[str, Path | None]
-
-
-@dataclass(frozen=True)
-class Shared:
-    """What every job of a batch shares (picklable, for -j worker processes)."""
-
-    fmt: str
-    model_path: Path | None
-    config_path: Path | None
-    overrides: tuple[str, ...]
-    legend_path: Path | None
-    resolution: float | None
-    doors_as_edges: bool
-    overwrite: bool
-    quiet: bool
-    verbose: bool
-    threads: int | None
 
 
 def _infer_format(out: str | None, fmt: GraphFormat | None) -> str:
@@ -115,94 +97,18 @@ def plan_jobs(maps: list[Path], out: str | None, fmt: str, pictures: dict[str, P
     return jobs
 
 
-def run_job(job: Job, shared: Shared) -> tuple[bool, str]:
-    """Build one map and write its outputs; returns (ok, message). Never raises our errors."""
-    import time
+def make_tasks(plan: list[Job], fmt: str, options) -> list:
+    """The batch tasks of a plan: each map with its outputs as (format, path) pairs."""
+    from topomap.batch import MapTask
 
-    from topomap.errors import TopomapError
-
-    reporter = Reporter(quiet=shared.quiet, verbose=shared.verbose)
-    try:
-        t0 = time.perf_counter()
-        seconds, summary = _build_and_write(job, shared, reporter)
-        return True, f"{job.map_path}: {summary} in {time.perf_counter() - t0:.2f} s"
-    except TopomapError as exc:
-        return False, str(exc)
-    except MemoryError:
-        return False, f"{job.map_path}: out of memory"
-
-
-def _build_and_write(job: Job, shared: Shared, reporter: Reporter):
-    import numba
-
-    from topomap import graph as graph_io
-    from topomap import render
-    from topomap.cli.options import load_grid
-    from topomap.config import load_config
-    from topomap.io import atomic_write, check_writable
-    from topomap.legend import load_legend
-    from topomap.model import load_model
-    from topomap.pipeline import build
-
-    if shared.threads:
-        numba.set_num_threads(shared.threads)
-    outputs = [job.graph_out] + [p for p in job.pictures.values() if p is not None]
-    for p in outputs:
-        if p is not None and str(p) != "-":
-            check_writable(Path(p), overwrite=shared.overwrite)
-    cfg = load_config(shared.config_path, shared.overrides)
-    legend = load_legend(shared.legend_path)
-    model = load_model(shared.model_path)
-    if legend.classes != model.classes and any(job.pictures[n] for n in ("labels", "raw_labels", "overlay")):
-        from topomap.errors import LabelError
-
-        raise LabelError(
-            f"{legend.source}: legend classes {list(legend.classes)} differ from the model's {list(model.classes)}"
-        )
-    grid = load_grid(job.map_path, resolution=shared.resolution, config=cfg, reporter=reporter)
-    last = {"stage": None, "quarter": 0}
-
-    def progress(stage: str, frac: float) -> None:
-        quarter = int(4 * frac)
-        if stage != last["stage"] or (stage == "classify" and quarter > last["quarter"] and frac < 1):
-            done = f" {25 * quarter} %" if stage == "classify" else ""
-            reporter.progress(f"{job.map_path}: {stage}{done}")
-            last["stage"], last["quarter"] = stage, quarter
-
-    result = build(grid, model, cfg, doors_as_edges=shared.doors_as_edges,
-                   model_name=str(shared.model_path or "default model"), progress=progress)
-    G = result.graph
-    writer = {"graphml": graph_io.to_graphml, "json": graph_io.to_json, "geojson": graph_io.to_geojson}[shared.fmt]
-    blobs: list[tuple[Path | str, bytes]] = []
-    if job.graph_out is not None:
-        blobs.append((job.graph_out, writer(G)))
-    colours = legend.paint
-    pics = job.pictures
-    if pics.get("labels"):
-        blobs.append((pics["labels"], render.png_bytes(render.render_labels(result.labels, colours=colours))))
-    if pics.get("raw_labels"):
-        blobs.append((pics["raw_labels"], render.png_bytes(render.render_labels(result.raw_labels, colours=colours))))
-    if pics.get("segments"):
-        blobs.append((pics["segments"], render.png_bytes(render.render_segments(result.segments))))
-    if pics.get("overlay"):
-        img = render.render_overlay(grid.state, result.labels, result.regions, G, colours=colours,
-                                    to_cell=grid.world_to_cell_float, classes=model.classes,
-                                    excluded=result.places.excluded)
-        blobs.append((pics["overlay"], render.png_bytes(img)))
-    for path, data in blobs:
-        atomic_write(path, data, overwrite=shared.overwrite)
-    counts = {}
-    for _, d in G.nodes(data=True):
-        counts[d.get("label")] = counts.get(d.get("label"), 0) + 1
-    parts = ", ".join(f"{n} {c}" for c, n in sorted(counts.items(), key=lambda kv: str(kv[0])))
-    where = "stdout" if str(job.graph_out) == "-" else str(job.graph_out)
-    return result.seconds, f"{G.number_of_nodes()} regions ({parts}), {G.number_of_edges()} edges → {where}"
-
-
-def _worker_init(threads: int) -> None:
-    import numba
-
-    numba.set_num_threads(threads)
+    tasks = []
+    for job in plan:
+        outputs = []
+        if job.graph_out is not None:
+            outputs.append((fmt, str(job.graph_out)))
+        outputs += [(name, str(p)) for name, p in job.pictures.items() if p is not None]
+        tasks.append(MapTask(str(job.map_path), tuple(outputs), options))
+    return tasks
 
 
 @app.command("build")
@@ -224,45 +130,132 @@ def build_cmd(
     overlay: Annotated[Optional[Path], typer.Option("--overlay", help="PNG picture: map, regions, graph.")] = None,
     doors_as_edges: Annotated[bool, typer.Option("--doors-as-edges", help="Doorways become edges between the regions they join.")] = False,
     resolution: ResolutionOpt = None,
-    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Maps built in parallel (processes).", min=1)] = 1,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Maps built in parallel (local processes).", min=1)] = 1,
+    dask: Annotated[
+        Optional[str],
+        typer.Option("--dask", metavar="ADDRESS", help="Run the maps on Dask: tcp://host:8786 (a running "
+                     "scheduler) or local[:N] (a LocalCluster of N workers). Needs: pip install 'topomap[dask]'."),
+    ] = None,
+    summary: Annotated[
+        Optional[Path],
+        typer.Option("--summary", help="CSV, one row per map: map, status, error, seconds, regions by class, "
+                     "output paths."),
+    ] = None,
+    skip_existing: Annotated[
+        bool, typer.Option("--skip-existing", help="Skip maps whose outputs all exist (resume a batch); "
+                           "only the missing outputs of the others are written.")
+    ] = False,
     quiet: QuietOpt = False,
     verbose: VerboseOpt = False,
     overwrite: OverwriteOpt = False,
 ) -> int:
     """Label every free cell, find regions, and write the topological graph."""
+    from topomap.batch import BuildOptions, check_summary, import_dask, parse_dask
     from topomap.config import load_config
+    from topomap.errors import UsageError
 
     reporter = Reporter(quiet=quiet, verbose=verbose)
     load_config(config, set_ or ())  # bad settings are one error, not one per map
+    if dask is not None:
+        if jobs != 1:
+            raise UsageError("--dask and -j: choose one (Dask decides the parallelism by its workers)")
+        parse_dask(dask)
+    if overwrite and skip_existing:
+        raise UsageError("--overwrite and --skip-existing: choose one")
     fmt_name = _infer_format(out, fmt)
     pictures = {"segments": segments, "labels": labels, "raw_labels": raw_labels, "overlay": overlay}
     plan = plan_jobs(list(maps), out, fmt_name, pictures)
+    if dask is not None:
+        import_dask()  # says how to install it
+        import logging
+
+        # distributed's own INFO/WARNING chatter (workers starting, closing) is not ours to show.
+        logging.getLogger("distributed").setLevel(logging.WARNING if verbose else logging.ERROR)
     if out is not None and out != "-" and len(maps) > 1:
         Path(out).mkdir(parents=True, exist_ok=True)
+    if summary is not None:
+        # The summary of a resumed batch (--skip-existing) replaces the one before it.
+        check_summary(summary, overwrite=overwrite or skip_existing)
+    classes = _model_classes(model) if summary is not None else ()
     cores = os.cpu_count() or 1
     workers = min(jobs, len(plan))
-    shared = Shared(fmt_name, model, config, tuple(set_ or ()), legend, resolution, doors_as_edges, overwrite,
-                    quiet, verbose, max(1, cores // workers) if workers > 1 else None)
-    failures = 0
-    if workers <= 1:
-        results = (run_job(j, shared) for j in plan)
-    else:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
+    threads = max(1, cores // workers) if workers > 1 else None
+    if dask is not None:
+        kind, n = parse_dask(dask)
+        if kind == "local":
+            threads = max(1, cores // (n or cores))
+    options = BuildOptions(
+        model=None if model is None else str(model), config=None if config is None else str(config),
+        overrides=tuple(set_ or ()), legend=None if legend is None else str(legend), resolution=resolution,
+        doors_as_edges=doors_as_edges, overwrite=overwrite, skip_existing=skip_existing, threads=threads,
+    )
+    tasks = make_tasks(plan, fmt_name, options)
+    outcomes = _run(tasks, jobs=workers, dask=dask, reporter=reporter, quiet=quiet)
+    failures = sum(1 for o in outcomes if not o.ok)
+    if summary is not None:
+        from topomap.batch import summary_csv
+        from topomap.io import atomic_write
 
-        pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_worker_init,
-                                   initargs=(shared.threads,))
-        results = pool.map(run_job, plan, [shared] * len(plan))
-    for ok, message in results:
-        if ok:
-            reporter.info(message)
-        else:
-            failures += 1
-            reporter.error(message)
-    if workers > 1:
-        pool.shutdown()
+        atomic_write(summary, summary_csv(outcomes, classes), overwrite=True)
     if len(plan) > 1:
-        reporter.info(f"{len(plan) - failures} of {len(plan)} maps built")
+        skipped = sum(1 for o in outcomes if o.status == "skipped")
+        also = f", {skipped} skipped (their outputs exist)" if skipped else ""
+        reporter.info(f"{len(plan) - failures - skipped} of {len(plan)} maps built{also}")
     if failures:
         raise typer.Exit(1)
     return 0
+
+
+def _model_classes(model: Path | None) -> tuple[str, ...]:
+    """The model's classes (the summary's columns); a bad model fails here, before any work."""
+    from topomap.api import load_model
+
+    return tuple(load_model(model).classes)
+
+
+def _run(tasks, *, jobs: int, dask: str | None, reporter: Reporter, quiet: bool) -> list:
+    """Run the tasks on the chosen runner, report each map as it finishes, return the
+    outcomes in the order of the maps."""
+    from topomap.batch import run_dask, run_pool, run_serial
+    from topomap.cli.progress import ProgressBar, stage_fraction
+
+    n = len(tasks)
+    bar = ProgressBar(n, quiet=quiet)
+    reporter.bar = bar
+    outcomes: list = [None] * n
+    done = 0
+    last = {"stage": None, "quarter": 0}
+
+    def progress(i: int, stage: str, frac: float) -> None:
+        name = Path(tasks[i].map_path).name
+        bar.update(done + stage_fraction(stage, frac), f"{name}: {stage}")
+        quarter = int(4 * frac)
+        if stage != last["stage"] or (stage == "classify" and quarter > last["quarter"] and frac < 1):
+            pct = f" {25 * quarter} %" if stage == "classify" else ""
+            reporter.progress(f"{tasks[i].map_path}: {stage}{pct}")
+            last["stage"], last["quarter"] = stage, quarter
+
+    if dask is not None:
+        results = run_dask(tasks, dask)
+    elif jobs > 1:
+        results = run_pool(tasks, jobs=jobs)
+    else:
+        results = run_serial(tasks, progress=progress)
+    bar.update(0, "starting" if n > 1 else "", force=True)
+    try:
+        for i, outcome in results:
+            outcomes[i] = outcome
+            done += 1
+            if outcome.stdout is not None:
+                from topomap.io import atomic_write
+
+                atomic_write("-", outcome.stdout)
+            if outcome.ok:
+                reporter.info(outcome.message())
+            else:
+                reporter.error(outcome.message())
+            bar.update(done, "", force=True)
+    finally:
+        bar.close()
+        reporter.bar = None
+    return outcomes

@@ -39,39 +39,63 @@ class _Formatter(logging.Formatter):
         return f"topomap: {level}{record.getMessage()}"
 
 
+class _ReporterHandler(logging.Handler):
+    """Log records go out through the reporter, so they print above a progress bar."""
+
+    def __init__(self, reporter: "Reporter"):
+        super().__init__()
+        self.reporter = reporter
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            self.reporter._emit(self.format(record))
+        except Exception:  # noqa: BLE001 - logging must never break a command
+            self.handleError(record)
+
+
 class Reporter:
     """Messages and progress for the user, on stderr; silent with ``-q``."""
 
     def __init__(self, *, quiet: bool = False, verbose: bool = False):
         self.quiet = quiet
         self.verbose = verbose
-        handler = logging.StreamHandler(sys.stderr)
+        handler = _ReporterHandler(self)
         handler.setFormatter(_Formatter())
         # Other libraries (PIL, numba) speak only of warnings; -v shows topomap's own detail.
         logging.basicConfig(level=logging.ERROR if quiet else logging.WARNING, handlers=[handler],
                             force=True)
         logging.getLogger("topomap").setLevel(
             logging.ERROR if quiet else (logging.DEBUG if verbose else logging.WARNING))
+        self.bar = None  # a ProgressBar: messages then print above it
+
+    def _emit(self, text: str) -> None:
+        if self.bar is not None and self.bar.enabled:
+            self.bar.line(text)
+        else:
+            print(text, file=sys.stderr, flush=True)
 
     def info(self, message: str) -> None:
         if not self.quiet:
-            print(f"topomap: {message}", file=sys.stderr, flush=True)
+            self._emit(f"topomap: {message}")
 
     def progress(self, message: str) -> None:
-        """A stage of a long job: shown on a terminal or with -v, never with -q."""
-        if not self.quiet and (self.verbose or sys.stderr.isatty()):
-            print(f"topomap: {message}", file=sys.stderr, flush=True)
+        """A stage of a long job: shown on a terminal or with -v (unless a progress bar shows
+        it), never with -q."""
+        if self.quiet or (self.bar is not None and self.bar.enabled):
+            return
+        if self.verbose or sys.stderr.isatty():
+            self._emit(f"topomap: {message}")
 
     def detail(self, message: str) -> None:
         if self.verbose and not self.quiet:
-            print(f"topomap: {message}", file=sys.stderr, flush=True)
+            self._emit(f"topomap: {message}")
 
     def warn(self, message: str) -> None:
         if not self.quiet:
-            print(f"topomap: warning: {message}", file=sys.stderr, flush=True)
+            self._emit(f"topomap: warning: {message}")
 
     def error(self, message: str) -> None:
-        print(f"topomap: error: {message}", file=sys.stderr, flush=True)
+        self._emit(f"topomap: error: {message}")
 
 
 def parse_point(text: str) -> tuple[float, float]:

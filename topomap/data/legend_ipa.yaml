@@ -1,0 +1,1 @@
+../../configs/legend_ipa.yaml
