@@ -120,7 +120,10 @@ def test_installed_wheel_runs_from_another_folder(wheel, tmp_path):
     modules = [ln.split(" ", 1)[1] for ln in lines if ln.startswith("module ")]
     assert modules and all(m.startswith(str(purelib)) for m in modules), modules
     deps = [ln for ln in lines if ln.startswith("dep ")]
-    assert len(deps) == 8 and all(ln.endswith(" True") for ln in deps), deps
+    import tomllib
+
+    declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+    assert len(deps) == len(declared) and all(ln.endswith(" True") for ln in deps), deps
     assert "legend ipa legend relax 50" in probe.stdout
     made = sh(topomap_exe, "synth", "-o", ".", "--count", "1", "--seed", "5", "--max-extent-m", "12",
               "--resolution", "0.1", "-q")
