@@ -148,9 +148,8 @@ def _build_one(task: MapTask, progress, t0: float) -> Outcome:
         check_writable(Path(p), overwrite=opts.overwrite)
     cfg = load_config(opts.config, opts.overrides)
     model = api.load_model(opts.model)
-    legend = None
+    legend = api.load_legend(opts.legend)  # a bad --legend is an error even if unused
     if any(f in ("labels", "raw_labels", "overlay") for f, _ in todo):
-        legend = api.load_legend(opts.legend)
         api.check_legend(legend, model.classes)
     grid = api.load_map(task.map_path, resolution=opts.resolution, max_cells=cfg.map.max_cells)
     tm = api.build_loaded(grid, model, cfg, doors_as_edges=opts.doors_as_edges,
@@ -279,9 +278,10 @@ def _task_key(i: int, task: MapTask) -> str:
 
 
 def run_dask(tasks: list[MapTask], address: str, *, client=None) -> Iterator[tuple[int, Outcome]]:
-    """On Dask: ``client.map(build_one, tasks)``, one task per map. A map whose worker died
-    (``KilledWorker``, after the scheduler's ``allowed-failures`` retries) is reported failed
-    and the others go on."""
+    """On Dask: ``client.submit(build_one, task)``, one task per map. At most as many maps are
+    in flight as the workers have threads, so a worker holds only the map it is building: a
+    worker that dies takes that one map with it (``KilledWorker``, once the scheduler's
+    ``allowed-failures`` retries are spent), which is reported failed, and the others go on."""
     own = client is None
     cluster = None
     if own:
@@ -290,11 +290,23 @@ def run_dask(tasks: list[MapTask], address: str, *, client=None) -> Iterator[tup
         from distributed import as_completed
 
         remote = [t.absolute() for t in tasks]
-        keys = [_task_key(i, t) for i, t in enumerate(tasks)]
-        futures = client.map(build_one, remote, key=keys, pure=False, retries=0)
-        index = {f.key: i for i, f in enumerate(futures)}
-        for fut in as_completed(futures):
-            i = index[fut.key]
+        todo = list(range(len(tasks)))
+        todo.reverse()
+        running = as_completed()
+        index = {}
+
+        def fill() -> None:
+            slots = max(1, sum(client.nthreads().values())) - running.count()
+            while todo and slots > 0:
+                i = todo.pop()
+                fut = client.submit(build_one, remote[i], key=_task_key(i, tasks[i]), pure=False, retries=0)
+                index[fut.key] = i
+                running.add(fut)
+                slots -= 1
+
+        fill()
+        for fut in running:
+            i = index.pop(fut.key)
             try:
                 outcome = fut.result()
             except Exception as exc:  # noqa: BLE001 - KilledWorker, a lost connection, a bug
@@ -303,9 +315,10 @@ def run_dask(tasks: list[MapTask], address: str, *, client=None) -> Iterator[tup
                 outcome = _failed(tasks[i], f"{tasks[i].map_path}: {why}", time.perf_counter())
             else:
                 # Report the paths as the user gave them.
-                outcome = replace(outcome, map_path=tasks[i].map_path, outputs=tasks[i].outputs,
-                                  error=outcome.error)
+                outcome = replace(outcome, map_path=tasks[i].map_path, outputs=tasks[i].outputs)
+            fut.release()
             yield i, outcome
+            fill()
     finally:
         if own:
             client.close()

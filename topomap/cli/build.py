@@ -70,9 +70,12 @@ def plan_jobs(maps: list[Path], out: str | None, fmt: str, pictures: dict[str, P
         out_dir = Path(".")
     elif out != "-" and (several or out.endswith(os.sep) or Path(out).is_dir()):
         out_dir = Path(out)
+    def is_folder(p: Path) -> bool:  # an existing folder, or the -o folder this batch creates
+        return p.is_dir() or (out_dir is not None and several and p.resolve() == out_dir.resolve())
+
     if several:
         for name, p in pictures.items():
-            if p is not None and not p.is_dir():
+            if p is not None and not is_folder(p):
                 flag = "--" + name.replace("_", "-")
                 raise UsageError(f"{flag} {p}: with several maps this must be an existing folder")
     jobs = []
@@ -80,7 +83,7 @@ def plan_jobs(maps: list[Path], out: str | None, fmt: str, pictures: dict[str, P
         graph_out: Path | str = out_dir / (m.stem + _SUFFIX[fmt]) if out_dir is not None else (out if out == "-" else Path(out))
         pics = {}
         for name, p in pictures.items():
-            if p is not None and p.is_dir():
+            if p is not None and is_folder(p):
                 p = p / f"{m.stem}_{name}.png"
             pics[name] = p
         jobs.append(Job(m, graph_out, pics))
@@ -150,7 +153,7 @@ def build_cmd(
     overwrite: OverwriteOpt = False,
 ) -> int:
     """Label every free cell, find regions, and write the topological graph."""
-    from topomap.batch import BuildOptions, check_summary, import_dask, parse_dask
+    from topomap.batch import dask_client, import_dask, parse_dask
     from topomap.config import load_config
     from topomap.errors import UsageError
 
@@ -171,6 +174,24 @@ def build_cmd(
 
         # distributed's own INFO/WARNING chatter (workers starting, closing) is not ours to show.
         logging.getLogger("distributed").setLevel(logging.WARNING if verbose else logging.ERROR)
+    # Reach the scheduler (or start the LocalCluster) before anything is written.
+    client, cluster = (None, None) if dask is None else dask_client(dask)
+    try:
+        return _build_batch(plan, out=out, maps=maps, fmt_name=fmt_name, model=model, config=config, set_=set_,
+                            legend=legend, resolution=resolution, doors_as_edges=doors_as_edges, jobs=jobs,
+                            dask=dask, client=client, summary=summary, skip_existing=skip_existing,
+                            overwrite=overwrite, quiet=quiet, reporter=reporter)
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _build_batch(plan, *, out, maps, fmt_name, model, config, set_, legend, resolution, doors_as_edges, jobs,
+                 dask, client, summary, skip_existing, overwrite, quiet, reporter) -> int:
+    from topomap.batch import BuildOptions, check_summary, parse_dask
+
     if out is not None and out != "-" and len(maps) > 1:
         Path(out).mkdir(parents=True, exist_ok=True)
     if summary is not None:
@@ -190,7 +211,7 @@ def build_cmd(
         doors_as_edges=doors_as_edges, overwrite=overwrite, skip_existing=skip_existing, threads=threads,
     )
     tasks = make_tasks(plan, fmt_name, options)
-    outcomes = _run(tasks, jobs=workers, dask=dask, reporter=reporter, quiet=quiet)
+    outcomes = _run(tasks, jobs=workers, dask=dask, client=client, reporter=reporter, quiet=quiet)
     failures = sum(1 for o in outcomes if not o.ok)
     if summary is not None:
         from topomap.batch import summary_csv
@@ -213,7 +234,7 @@ def _model_classes(model: Path | None) -> tuple[str, ...]:
     return tuple(load_model(model).classes)
 
 
-def _run(tasks, *, jobs: int, dask: str | None, reporter: Reporter, quiet: bool) -> list:
+def _run(tasks, *, jobs: int, dask: str | None, client, reporter: Reporter, quiet: bool) -> list:
     """Run the tasks on the chosen runner, report each map as it finishes, return the
     outcomes in the order of the maps."""
     from topomap.batch import run_dask, run_pool, run_serial
@@ -236,7 +257,7 @@ def _run(tasks, *, jobs: int, dask: str | None, reporter: Reporter, quiet: bool)
             last["stage"], last["quarter"] = stage, quarter
 
     if dask is not None:
-        results = run_dask(tasks, dask)
+        results = run_dask(tasks, dask, client=client)
     elif jobs > 1:
         results = run_pool(tasks, jobs=jobs)
     else:
