@@ -56,6 +56,7 @@ bench: $(TSTAMP) $(TRAIN)
 	$(BIN)/python benchmarks/hmm.py --models build/loo
 	$(BIN)/python benchmarks/hmm.py --model default
 	$(BIN)/python benchmarks/properties.py
+	$(BIN)/python benchmarks/batch.py
 
 # The 96 synthetic buildings of the default model (also extra training maps in make bench).
 $(TRAIN): $(STAMP) topomap/synth.py
