@@ -22,6 +22,8 @@ classifier's argmax) and after the HMM, with the predicted class shares. Variant
   the maximum range (what ``track`` did before sensors were modelled);
 * ``360 + complete-from-map``: the 360° model, the unseen half cast in the map from the pose;
 * ``180 model``: the 180° front-laser model on the recorded beams;
+* no-return readings (2.1 % of this log's beams) are interpolated from their neighbours along the
+  scan (``track.no_return: interpolate``, the default) or read as the maximum range;
 * ``simulated 360 / 180``: scans simulated in the map at the same poses (and headings), with
   the matching model: the ceiling without real-sensor effects.
 """
@@ -150,9 +152,13 @@ def main(argv: list[str] | None = None) -> None:
     done, _ = recorded_scans(log, m360.sensor, grid=grid, complete=True,
                              unknown_blocks=cfg.map.unknown_blocks_beams)
     run("360 model + complete-from-map", m360, done)
+    done_max, _ = recorded_scans(log, m360.sensor, grid=grid, complete=True, no_return="max_range",
+                                 unknown_blocks=cfg.map.unknown_blocks_beams)
+    run("  the same, no return = max range", m360, done_max)
     if m180 is not None:
         rec, cov = recorded_scans(log, m180.sensor)
         run(f"180 model ({Path(p180).name})", m180, rec)
+        run("  the same, no return = max range", m180, recorded_scans(log, m180.sensor, no_return="max_range")[0])
     from topomap.sensor import _nearest_free
 
     rows, cols = grid.world_to_cell(xy[:, 0], xy[:, 1])

@@ -98,3 +98,6 @@ track:                       # recorded scans: CARMEN logs and ROS bags
                              # are at most this far in time, else the nearest within it; a scan farther
                              # from every pose is an error (s)
   map_frame: map             # ROS: poses are wanted in this frame; /tf is chained from it to the laser
+  no_return: interpolate     # interpolate | max_range: a recorded beam without return (glass, black or
+                             # grazing surfaces) reads as its valid neighbours interpolated along the scan
+                             # (indoors a real "nothing within 80 m" is rare), or as the max range

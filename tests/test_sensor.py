@@ -442,3 +442,19 @@ class CliRunnerLike:
         with contextlib.redirect_stderr(err):
             self.code = main(args)
         self.err = err.getvalue()
+
+
+def test_no_return_readings_interpolate():
+    deg = math.pi / 180
+    s = Sensor(fov_deg=180.0)
+    r = np.linspace(1.0, 10.0, 181)
+    r[[0, 50, 51, 52, 180]] = [np.inf, np.inf, 0.0, np.nan, 90.0]  # ends and a run; 90 >= the laser's 80
+    out, _ = s.read_scans(r[None], start_rad=-90 * deg, step_rad=deg, no_return_m=80.0, no_return="interpolate")
+    want = np.linspace(1.0, 10.0, 181)
+    want[0], want[180] = want[1], want[179]  # an end takes its nearest valid beam
+    np.testing.assert_allclose(out[0], want, rtol=1e-12)  # inside a run: linear between 49 and 53
+    out, _ = s.read_scans(r[None], start_rad=-90 * deg, step_rad=deg, no_return_m=80.0)
+    assert out[0, [0, 50, 51, 52, 180]].tolist() == [30.0] * 5
+    out, _ = s.read_scans(np.full((1, 181), np.inf), start_rad=-90 * deg, step_rad=deg, no_return_m=80.0,
+                          no_return="interpolate")
+    assert (out == 30.0).all()

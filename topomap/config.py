@@ -145,6 +145,8 @@ class TrackSettings:
     max_pose_gap_s: float = 0.5  # a scan takes the pose interpolated between poses at most this far in time,
     # else the nearest one within it; farther from every pose is an error (seconds)
     map_frame: str = "map"  # ROS: the frame poses are wanted in (/tf chains from it to the laser)
+    no_return: str = "interpolate"  # interpolate | max_range: a recorded beam with no return (glass,
+    # black or grazing surfaces) reads as its neighbours interpolated along the scan, or as the max range
 
 
 @dataclass(frozen=True)
@@ -180,6 +182,7 @@ _CHOICES = {
     ("boosting", "order_rate"): ("samples", "cells"),
     ("training", "sampling"): ("equal", "proportional"),
     ("sensor", "beam_order"): ("ccw", "cw"),
+    ("track", "no_return"): ("interpolate", "max_range"),
 }
 _POSITIVE = {
     ("map", "max_cells"),

@@ -286,7 +286,7 @@ class Sensor:
         return self.sector(full, h)
 
     def read_scans(self, ranges: np.ndarray, *, start_rad: float, step_rad: float,
-                   no_return_m: float, with_exact: bool = False):
+                   no_return_m: float, with_exact: bool = False, no_return: str = "max_range"):
         """Recorded scans of one beam layout onto this sensor's beams.
 
         Each of this sensor's beams takes the recorded beam nearest in direction, if one lies
@@ -304,6 +304,10 @@ class Sensor:
             The recorded layout (``step_rad`` > 0).
         no_return_m : float
             The laser's maximum range: readings at or above it are "no return".
+        no_return : {"max_range", "interpolate"}
+            What a no-return reading becomes: ``max_range_m``, or the linear interpolation (in
+            beam index) of the nearest valid readings either side on the same scan (the
+            nearest one at an end; ``max_range_m`` when no reading of the scan is valid).
 
         Returns
         -------
@@ -320,7 +324,13 @@ class Sensor:
         n = r.shape[1]
         if not (step_rad > 0 and n >= 1):
             raise ValueError("read_scans: need at least one beam and a positive step")
-        r = np.where(np.isfinite(r) & (r > 0) & (r < no_return_m), r, self.max_range_m)
+        valid = np.isfinite(r) & (r > 0) & (r < no_return_m)
+        if no_return == "interpolate" and not valid.all():
+            r = _interpolate_invalid(r, valid, self.max_range_m)
+        elif no_return not in ("interpolate", "max_range"):
+            raise ValueError(f"read_scans: no_return must be interpolate or max_range, found {no_return!r}")
+        else:
+            r = np.where(valid, r, self.max_range_m)
         np.minimum(r, self.max_range_m, out=r)
         two_pi = 2.0 * math.pi
         want = np.radians(self.angles_deg())
@@ -388,6 +398,23 @@ def sensor_from_config(cfg: Any) -> Sensor:
     )
 
 
+def _interpolate_invalid(r: np.ndarray, valid: np.ndarray, fallback: float) -> np.ndarray:
+    """Invalid entries of each row: linear in the index between the nearest valid ones."""
+    n = r.shape[1]
+    idx = np.arange(n)
+    prev = np.maximum.accumulate(np.where(valid, idx, -1), axis=1)
+    nxt = np.minimum.accumulate(np.where(valid, idx, n)[:, ::-1], axis=1)[:, ::-1]
+    rows = np.arange(r.shape[0])[:, None]
+    has_p, has_n = prev >= 0, nxt < n
+    rp = np.where(has_p, r[rows, np.clip(prev, 0, n - 1)], 0.0)
+    rn = np.where(has_n, r[rows, np.clip(nxt, 0, n - 1)], 0.0)
+    span = np.where(has_p & has_n, np.maximum(nxt - prev, 1), 1)
+    w = np.where(has_p & has_n, (idx - prev) / span, 0.0)
+    both = rp + w * (rn - rp)
+    fill = np.where(has_p & has_n, both, np.where(has_p, rp, np.where(has_n, rn, fallback)))
+    return np.where(valid, r, fill)
+
+
 def _nearest_free(free: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Each cell, or the nearest free cell where it is not free (a pose on a wall pixel)."""
     ok = free[rows, cols]
@@ -402,7 +429,7 @@ def _nearest_free(free: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> tuple
 
 
 def recorded_scans(log, sensor: Sensor, *, grid=None, complete: bool = False,
-                   unknown_blocks: bool = True) -> tuple[np.ndarray, float]:
+                   unknown_blocks: bool = True, no_return: str = "interpolate") -> tuple[np.ndarray, float]:
     """Recorded laser scans onto a model's sensor, optionally completed from the map.
 
     Parameters
@@ -422,6 +449,8 @@ def recorded_scans(log, sensor: Sensor, *, grid=None, complete: bool = False,
         not on one) along the heading.
     unknown_blocks : bool
         Unknown cells stop the cast beams (``map.unknown_blocks_beams``).
+    no_return : {"interpolate", "max_range"}
+        No-return readings (setting ``track.no_return``), see :meth:`Sensor.read_scans`.
 
     Returns
     -------
@@ -433,7 +462,7 @@ def recorded_scans(log, sensor: Sensor, *, grid=None, complete: bool = False,
     """
     lay = log.layout
     out, covered, exact = sensor.read_scans(log.ranges, start_rad=lay.start_angle, step_rad=lay.angular_resolution,
-                                            no_return_m=lay.max_range, with_exact=True)
+                                            no_return_m=lay.max_range, with_exact=True, no_return=no_return)
     missing = ~exact if complete else ~covered
     if complete and missing.any() and len(log):
         if grid is None:

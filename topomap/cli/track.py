@@ -140,7 +140,7 @@ def track(
         from topomap.sensor import recorded_scans
 
         ranges, covered = recorded_scans(log, sensor, grid=grid, complete=complete_from_map,
-                                         unknown_blocks=cfg.map.unknown_blocks_beams)
+                                         unknown_blocks=cfg.map.unknown_blocks_beams, no_return=cfg.track.no_return)
         if covered < 1.0 and not complete_from_map:
             from topomap.errors import ModelError
 
