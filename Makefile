@@ -51,6 +51,7 @@ bench: $(TSTAMP) $(TRAIN)
 	$(BIN)/python benchmarks/large.py
 	$(BIN)/python benchmarks/segmentation.py
 	$(BIN)/python benchmarks/real_rates.py topomap/data/default_model.json
+	$(BIN)/python benchmarks/plans.py
 	$(BIN)/python benchmarks/loo.py --save-models build/loo
 	$(BIN)/python benchmarks/loo.py --extra '$(dir $(TRAIN))*_labels.png'
 	$(BIN)/python benchmarks/hmm.py --models build/loo
@@ -71,7 +72,7 @@ model: $(STAMP)
 	touch $(TRAIN)
 	$(BIN)/topomap train build/train/*_labels.png -o topomap/data/default_model.json --overwrite \
 		--set training.n_samples=150000 --set training.noise_std_m=0.03 \
-		--set training.sampling=equal --set boosting.order_rate=samples
+		--set training.sampling=equal --set boosting.order_rate=samples --set region_classes.max_maps=48
 
 # The shipped 180° front-laser model (topomap track picks it for a 180° log with
 # --no-complete-from-map): the same synthetic buildings, scans of a 180° front laser at 1°

@@ -11,6 +11,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data" / "ipa"
 LABELED = SHARED / "labeled"
 MAPS = SHARED / "maps"
+PLANS = ROOT.parent / "shared" / "data" / "plans"
 IPA_LEGEND = ROOT / "configs" / "legend_ipa.yaml"
 
 

@@ -74,7 +74,8 @@ def nodes_on_own_segment(result) -> tuple[int, int]:
 
 
 def labelled_rates(model, config):
-    """Per-cell rates on the labelled maps: raw, after relaxation, after correction."""
+    """Per-cell rates on the labelled maps: raw, after relaxation, after correction (and geometric
+    doors), final (after the region classes); per-class recall and the confusion matrix."""
     from topomap.evaluate import label_rates
     from topomap.grid import FREE, OCCUPIED, grid_from_state
     from topomap.legend import load_legend
@@ -83,17 +84,26 @@ def labelled_rates(model, config):
 
     legend = load_legend(IPA_LEGEND)
     rows = []
+    total = None
     for p in sorted(LABELED.glob("*.png")):
         m = read_labelled_map(p, legend)
         state = np.where(m.free, FREE, OCCUPIED).astype(np.uint8)
         grid = grid_from_state(state, resolution=m.resolution, source=str(p))
         r = build(grid, model, config)
         k = len(legend.classes)
-        rates = [label_rates(x, m.labels, n_classes=k).rate for x in (r.raw_labels, r.relaxed_labels, r.labels)]
+        stages = (r.raw_labels, r.relaxed_labels, r.corrected_labels, r.labels)
+        rates = [label_rates(x, m.labels, n_classes=k).rate for x in stages]
+        final = label_rates(r.labels, m.labels, n_classes=k)
+        total = final.confusion if total is None else total + final.confusion
         rows.append((m.name, *rates))
-        print(f"{m.name:28s} {100 * rates[0]:7.2f} {100 * rates[1]:9.2f} {100 * rates[2]:10.2f}", flush=True)
+        print(f"{m.name:28s} {100 * rates[0]:7.2f} {100 * rates[1]:9.2f} {100 * rates[2]:10.2f} {100 * rates[3]:7.2f} "
+              + " ".join(f"{100 * v:8.1f}" for v in final.recall), flush=True)
     mean = np.mean([r[1:] for r in rows], axis=0)
-    print(f"{'mean':28s} {100 * mean[0]:7.2f} {100 * mean[1]:9.2f} {100 * mean[2]:10.2f}")
+    print(f"{'mean':28s} {100 * mean[0]:7.2f} {100 * mean[1]:9.2f} {100 * mean[2]:10.2f} {100 * mean[3]:7.2f}")
+    print("final labels, confusion summed over the maps (rows truth, columns predicted):", ", ".join(legend.classes))
+    for c, row in zip(legend.classes, total):
+        print(f"  {c:10s} " + " ".join(f"{v:9d}" for v in row)
+              + f"   recall {100 * row[legend.classes.index(c)] / max(row.sum(), 1):.1f} %")
 
 
 def main() -> None:
@@ -139,8 +149,10 @@ def main() -> None:
     for name, pr, pp, fr, fp, t in PEERS:
         print(f"{name:24s} {pr:8.1f} {pp:6.1f} {'':6s} {fr:8.1f} {fp:6.1f}   {t} per map")
     if not args.skip_labelled:
-        print("\n# per-cell rate on the labelled maps (%): raw, after relaxation, after correction")
-        print(f"{'map':28s} {'raw':>7s} {'relaxed':>9s} {'corrected':>10s}")
+        print("\n# per-cell rate on the labelled maps (%): raw, after relaxation, after correction (+ doors),"
+              " final (+ region classes); final recall per class")
+        print(f"{'map':28s} {'raw':>7s} {'relaxed':>9s} {'corrected':>10s} {'final':>7s} "
+              + " ".join(f"{c[:8]:>8s}" for c in ("room", "corridor", "doorway")))
         labelled_rates(model, config)
     print(f"# {load()}")
 

@@ -87,6 +87,14 @@ doors:                       # geometric doors between spaces the classifier joi
   n_directions: 0            # 0: any direction (each cell along the line to its nearest wall);
                              # 2 (0°, 90°) or 4 (also 45°, 135°)
 
+region_classes:              # each region's class from its cells' votes and its shape (issue 19)
+  enabled: true              # build: the model's region classifier decides every non-doorway
+                             # region's class (models without one: no change)
+  train: true                # train: learn it on the training maps' predicted regions
+  n_rounds: 100              # T of each region classifier
+  max_maps: 0                # train: at most this many training maps (drawn with training.seed;
+                             # each is built whole, which takes seconds); 0: all of them
+
 hmm:
   stay_below_m: 0.05         # a step shorter than this is the action Stay
   lag_m: 1.0                 # a pose's label also uses the observations up to this far further

@@ -34,7 +34,9 @@ def tiny_model_path(building_dir, tmp_path_factory) -> Path:
     legend = load_legend(None)
     maps = [read_labelled_map(p, legend) for p in sorted(building_dir.glob("*_labels.png"))]
     config = load_config(None, ["training.n_samples=3000", "boosting.n_rounds=15", "training.hmm_runs=200",
-                                 "training.hmm_distance_runs=100", "training.hmm_walk_poses=60"])
+                                 "training.hmm_distance_runs=100", "training.hmm_walk_poses=60",
+                                 # no region step: tests/test_region_classes.py learns its own
+                                 "region_classes.train=false"])
     model, _ = train_model(maps, legend, config)
     path = tmp_path_factory.mktemp("model") / "tiny.json"
     path.write_bytes(model.to_bytes())

@@ -322,3 +322,30 @@ def test_custom_legend_and_errors(tmp_path, clean):
         generate_building(0, atrium_depth_m=(16.0, 8.0))
     with pytest.raises(ConfigError, match="count"):
         synth_buildings(tmp_path, count=0)
+
+
+def test_schools_and_big_halls():
+    # Full-size, axis-aligned, clean: schools have classrooms of 50-90 m2 along a long corridor
+    # 2.6-4.7 m wide (or a drawn office corridor); the hall buildings have one big room that the
+    # gym leaves empty and the others furnish (chairs, tables, desks) even without furniture_prob.
+    plain = dict(noise_prob=0.0, furniture_prob=0.0, rotate_prob=0.0)
+    for seed in range(3):
+        b = generate_building(np.random.default_rng([seed, 97]), kind="school", **plain)
+        gt, m = ndi.label(b.gt_segmentation == 255, structure=N8)
+        area = np.bincount(gt[b.labels == ROOM], minlength=m + 1)[1:] * b.resolution**2
+        classrooms = area[(area > 40.0) & (area < 100.0)]
+        assert len(classrooms) >= 4, (seed, np.sort(area))
+        corr = b.labels == CORRIDOR
+        assert np.ptp(np.nonzero(corr)[1]) * b.resolution >= 25.0 or np.ptp(np.nonzero(corr)[0]) * b.resolution >= 25.0
+        for kind in ("gym", "auditorium", "canteen", "openplan"):
+            h = generate_building(np.random.default_rng([seed, 96]), kind=kind, **plain)
+            gt, m = ndi.label(h.gt_segmentation == 255, structure=N8)
+            room = np.bincount(gt[h.labels == ROOM], minlength=m + 1)
+            big = int(np.argmax(room))
+            assert room[big] * h.resolution**2 >= 60.0, (kind, seed)
+            # Furniture: plan cells of the big room that are not free.
+            lost = ((gt == big) & (h.occupancy == 0)).sum() / (gt == big).sum()
+            if kind == "gym":
+                assert lost < 0.05, (kind, seed, lost)
+            else:
+                assert lost > 0.003, (kind, seed, lost)

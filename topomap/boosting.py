@@ -637,11 +637,12 @@ def best_weak_classifiers(X, y, weights, *, weak=WEAK_KINDS, order=None):
     return {"r": r, "polarity": pol, "theta1": th1, "theta2": th2}
 
 
-def _boost(xt, order_t, mask, y, *, n_rounds, weak, progress=None, label="") -> BinaryBoost:
+def _boost(xt, order_t, mask, y, *, n_rounds, weak, progress=None, label="", sample_weight=None) -> BinaryBoost:
     """Algorithm 1.1 on the samples in ``mask``.
 
     xt : (F, N) float32, order_t : (F, N) int32 full sort order, mask : (N,) bool,
-    y : (N,) labels, ±1 on the masked samples.
+    y : (N,) labels, ±1 on the masked samples; ``sample_weight`` (N,) > 0: the initial
+    weights (normalised), instead of half the weight on each class.
     """
     n_feat = xt.shape[0]
     mask = np.asarray(mask, dtype=np.bool_)
@@ -658,7 +659,10 @@ def _boost(xt, order_t, mask, y, *, n_rounds, weak, progress=None, label="") -> 
         raise ValueError(
             f"AdaBoost needs positive and negative examples, found {n_pos} and {n_neg}")
 
-    d = np.where(ys > 0, 1.0 / (2 * n_pos), 1.0 / (2 * n_neg))
+    if sample_weight is None:
+        d = np.where(ys > 0, 1.0 / (2 * n_pos), 1.0 / (2 * n_neg))
+    else:
+        d = np.asarray(sample_weight, dtype=np.float64)[mask]
     use_thr = "threshold" in weak
     use_int = "interval" in weak
     extremes = np.empty((n_feat, 4))
@@ -701,7 +705,7 @@ def _boost(xt, order_t, mask, y, *, n_rounds, weak, progress=None, label="") -> 
     )
 
 
-def fit_adaboost(X, y, *, n_rounds=200, weak=WEAK_KINDS, order=None, sample_mask=None,
+def fit_adaboost(X, y, *, n_rounds=200, weak=WEAK_KINDS, order=None, sample_mask=None, sample_weight=None,
                  progress: Callable[[str], None] | None = None) -> BinaryBoost:
     """Train a binary strong classifier by AdaBoost (paper Algorithm 1.1).
 
@@ -722,6 +726,9 @@ def fit_adaboost(X, y, *, n_rounds=200, weak=WEAK_KINDS, order=None, sample_mask
         several fits; a subset's order is derived from it by masking.
     sample_mask : (N,) array_like of bool, optional
         Train on these samples only.
+    sample_weight : (N,) array_like of float > 0, optional
+        Initial sample weights D_1 (normalised to sum 1); by default half the weight on each
+        class, uniform within a class (Algorithm 1.1).
     progress : callable(str), optional
         Called with a short message every 50 rounds.
 
@@ -743,6 +750,11 @@ def fit_adaboost(X, y, *, n_rounds=200, weak=WEAK_KINDS, order=None, sample_mask
         raise ValueError(f"sample_mask must be a ({n_samples},) bool array")
     if not np.all(np.isin(y[mask], (-1, 1))):
         raise ValueError("y must contain only +1 and -1")
+    if sample_weight is not None:
+        sample_weight = np.asarray(sample_weight, dtype=np.float64)
+        if sample_weight.shape != (n_samples,) or not np.all(np.isfinite(sample_weight)) \
+                or np.any(sample_weight[mask] <= 0):
+            raise ValueError(f"sample_weight must be ({n_samples},) finite and > 0")
     if order is None:
         order_t = _sort_order(x)
     else:
@@ -751,7 +763,7 @@ def fit_adaboost(X, y, *, n_rounds=200, weak=WEAK_KINDS, order=None, sample_mask
             raise ValueError(f"order must be an integer array of shape {x.shape}")
         order_t = np.ascontiguousarray(order.T, dtype=np.int32)
     return _boost(np.ascontiguousarray(x.T), order_t, mask, y, n_rounds=n_rounds, weak=weak,
-                  progress=progress, label="adaboost")
+                  progress=progress, label="adaboost", sample_weight=sample_weight)
 
 
 # --------------------------------------------------------------------------------------------

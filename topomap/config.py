@@ -116,6 +116,16 @@ class RegionSettings:
 
 
 @dataclass(frozen=True)
+class RegionClassSettings:
+    """Region-level place classes (issue 19): a region's class from its votes and its shape."""
+
+    enabled: bool = True  # build: apply the model's region classifier (when the model has one)
+    train: bool = True  # train: learn it (runs the pipeline on every training map)
+    n_rounds: int = 100  # T of each region classifier
+    max_maps: int = 0  # train: learn from at most this many training maps, drawn at random (0: all)
+
+
+@dataclass(frozen=True)
 class DoorSettings:
     """Geometric door detection between spaces the classifier joined (topomap's addition)."""
 
@@ -162,6 +172,7 @@ class Config:
     relaxation: RelaxationSettings = field(default_factory=RelaxationSettings)
     regions: RegionSettings = field(default_factory=RegionSettings)
     doors: DoorSettings = field(default_factory=DoorSettings)
+    region_classes: RegionClassSettings = field(default_factory=RegionClassSettings)
     hmm: HmmSettings = field(default_factory=HmmSettings)
     track: TrackSettings = field(default_factory=TrackSettings)
 
@@ -203,6 +214,7 @@ _POSITIVE = {
     ("training", "hmm_walk_step_edges_m"),
     ("training", "hmm_walk_poses"),
     ("training", "hmm_loss_weight"),
+    ("region_classes", "n_rounds"),
 }
 _NON_NEGATIVE = {
     ("map", "robot_radius_m"),
@@ -220,6 +232,7 @@ _NON_NEGATIVE = {
     ("hmm", "stay_below_m"),
     ("hmm", "lag_m"),
     ("training", "hmm_kl_weights"),
+    ("region_classes", "max_maps"),
     ("doors", "min_width_m"),
     ("doors", "max_depth_m"),
     ("doors", "open_margin_m"),

@@ -12,7 +12,11 @@ Layout (schema version 1)::
      "hmm": {"zbar": [[K×K]], "move": [[K×K]], "stay": [[K×K]],
              "move_by_distance": {"distances_m": [B], "matrices": [[[B×K×K]]]},   # optional
              "kl_weight": {"distances_m": [W], "weights": [W]}},                  # optional
+     "region_classes": {...},                      # optional: region_classes.RegionClassifier
      "provenance": {...}}                          # maps, counts, rates, version, seed
+
+``region_classes`` is optional (models without it load and build as before, with no region
+step), so the schema version stays 1.
 
 Loading validates every field and raises ModelError with the file and the problem.
 ``hmm.move_by_distance`` and ``hmm.kl_weight`` (the distance-dependent Move transitions and the
@@ -64,6 +68,7 @@ class Model:
     sensor: Any = None  # topomap.sensor.Sensor; None = the 360° sensor of ``scan``
     move_by_distance: Any = None  # topomap.hmm.MoveByDistance or None
     kl_weight: Any = None  # topomap.hmm.EvidenceWeights or None
+    region_classifier: Any = None  # topomap.region_classes.RegionClassifier, or None
 
     def __post_init__(self) -> None:
         if self.sensor is None:
@@ -116,6 +121,7 @@ class Model:
                 "p_cond": _floats(self.p_cond),
             },
             "hmm": hmm,
+            **({"region_classes": self.region_classifier.to_dict()} if self.region_classifier is not None else {}),
             "provenance": self.provenance,
         }
 
@@ -259,6 +265,11 @@ def model_from_dict(d: Any, *, where: str) -> Model:
     provenance = d.get("provenance", {})
     if not isinstance(provenance, dict):
         raise ModelError(f"{where}: provenance must be an object")
+    region_classifier = None
+    if d.get("region_classes") is not None:
+        from topomap.region_classes import RegionClassifier
+
+        region_classifier = RegionClassifier.from_dict(d["region_classes"], classes=classes, where=where)
     return Model(
         classes=tuple(classes),
         scan={"n_beams": int(n_beams), "max_range_m": float(max_range)},
@@ -274,6 +285,7 @@ def model_from_dict(d: Any, *, where: str) -> Model:
         sensor=sensor,
         move_by_distance=move_by_distance,
         kl_weight=kl_weight,
+        region_classifier=region_classifier,
     )
 
 

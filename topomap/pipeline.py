@@ -70,6 +70,9 @@ class BuildResult:
     relax_iterations: int
     seconds: dict[str, float] = field(default_factory=dict)
     places: object = None
+    #: labels after correction and geometric doors, before the region classes (``labels`` when
+    #: the region step did not run).
+    corrected_labels: np.ndarray | None = None
 
 
 def iter_feature_blocks(blocking: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, resolution: float,
@@ -162,8 +165,19 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
         if door.any():
             labels = correct(np.where(door, door_class, labels).astype(np.int16))
     regions = find_regions(labels)
-    conf = relaxation.probability(labels)
     seconds["regions"] = time.perf_counter() - t
+    corrected = labels
+    if config.region_classes.enabled and model.region_classifier is not None:
+        # Each non-doorway region takes the class its votes and shape say (issue 19); regions
+        # of the same class that now touch become one.
+        from topomap.region_classes import apply_region_classes
+
+        t = time.perf_counter()
+        labels = apply_region_classes(regions, labels, z, model.region_classifier, resolution=grid.resolution)
+        if not np.array_equal(labels, corrected):
+            regions = find_regions(labels)
+        seconds["region_classes"] = time.perf_counter() - t
+    conf = relaxation.probability(labels)
 
     t = time.perf_counter()
     graph = build_graph(
@@ -174,7 +188,8 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
     segments = node_segments(regions.ids, graph)
     seconds["graph"] = time.perf_counter() - t
     tell("graph", 1.0)
-    return BuildResult(z, raw, relaxed, labels, conf, regions, graph, segments, iterations, seconds, places=places)
+    return BuildResult(z, raw, relaxed, labels, conf, regions, graph, segments, iterations, seconds, places=places,
+                       corrected_labels=corrected)
 
 
 def node_segments(ids: np.ndarray, graph) -> np.ndarray:
@@ -230,6 +245,7 @@ def graph_attributes(grid: Grid, model, config: Config, *, doors_as_edges: bool)
             "topomap_version": prov.get("topomap_version"),
             "maps": [m.get("name") for m in prov.get("maps", [])],
             "seed": prov.get("seed"),
+            "region_classes": bool(model.region_classifier is not None and config.region_classes.enabled),
         },
         "settings": config.to_dict(),
         "doors_as_edges": bool(doors_as_edges),

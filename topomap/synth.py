@@ -9,8 +9,10 @@ A building is made by a small layout grammar, all sizes in metres:
 1. **Tartan plan.** Row bands and column bands, each a *block* band (``B``) or a *corridor*
    band (``C``). A corridor band is corridor over a span of the crossing bands; every other
    tartan cell is a block of rooms (or void: outside). The building types (straight spine,
-   T, cross, L, ring, comb, wide hall, lab, atrium: a big hall that is one room) are
-   choices of bands and spans.
+   T, cross, L, ring, comb, wide hall, lab, atrium: a big hall that is one room; school: a
+   long double-loaded corridor 2.6–4.7 m wide with classrooms of 50–90 m², stairwells at its
+   ends and now and then a gym behind the classrooms; gym, auditorium, canteen and open-plan
+   office: one big room of up to 22 × 40 m on a corridor) are choices of bands and spans.
 2. **Blocks → rooms.** Neighbouring blocks are merged at random (always when one is too
    narrow for a room); each block is cut into rooms perpendicular to the side that faces a
    corridor; deep blocks get a second row of rooms behind the first, reached through them.
@@ -27,7 +29,9 @@ A building is made by a small layout grammar, all sizes in metres:
    the real labelled maps); the ground-truth segmentation is the plan with a two-cell line
    across each opening.
 6. **Clutter, rotation, noise.** Furniture (desks along walls, chairs, conference tables,
-   pillars; a row of pillars in big rooms) inside rooms; optionally the whole building is
+   pillars; a row of pillars in big rooms) inside rooms; the big halls in their own style
+   (a gym empty but for benches, an auditorium's rows of chairs, a canteen's grid of tables
+   ringed by chairs, an open-plan office's desk clusters), solid or as legs; optionally the whole building is
    rotated (nearest neighbour, so walls and labels stay consistent); jagged wall edges,
    speckle and small unknown gaps.
 
@@ -40,7 +44,7 @@ from __future__ import annotations
 import logging
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -74,7 +78,17 @@ DEFAULT_COLOURS: dict[str, tuple[int, int, int]] = {
 }
 
 #: Building types :func:`generate_building` knows.
-KINDS = ("spine", "ring", "T", "L", "hall", "comb", "lab", "cross", "atrium")
+KINDS = ("spine", "ring", "T", "L", "hall", "comb", "lab", "cross", "atrium",
+         "school", "gym", "auditorium", "canteen", "openplan")
+
+#: The big room of each hall-type building and how it is furnished (:func:`_furnish_hall`):
+#: size ranges (metres) across and along its corridor.
+_BIG_ROOMS = {
+    "gym": dict(style="empty", depth_m=(12.0, 22.0), length_m=(15.0, 40.0)),
+    "auditorium": dict(style="rows", depth_m=(10.0, 20.0), length_m=(12.0, 28.0)),
+    "canteen": dict(style="tables", depth_m=(8.0, 18.0), length_m=(12.0, 30.0)),
+    "openplan": dict(style="desks", depth_m=(8.0, 16.0), length_m=(14.0, 35.0)),
+}
 
 # map_saver's trinary grey values.
 FREE_VALUE, OCCUPIED_VALUE, UNKNOWN_VALUE = 254, 0, 205
@@ -133,6 +147,8 @@ class _Tartan:
     room_void_prob: float = 0.0  # rooms dropped at random (isolated rooms along a hall)
     extra_door_prob: float = 0.07
     single: frozenset = frozenset()  # {(i, j)} block cells that stay one room each (halls labelled room)
+    halls: dict = field(default_factory=dict)  # {(i, j)} of single cells -> furniture style of that hall
+    hall_rects: list = field(default_factory=list)  # filled by _plan_spaces: (rect, style) of each hall
 
 
 def _u(rng, lohi):
@@ -270,7 +286,59 @@ def _sample_tartan(rng, kind, s):
         return _Tartan(rows, cols, {ci: (0, len(cols) - 1)}, {}, set(), single=frozenset({(hall_i, hall_j)}),
                        extra_door_prob=0.2, **office)
 
+    if kind == "school":
+        return _school_tartan(rng, s, C)
+
+    if kind in _BIG_ROOMS:
+        # A gym, auditorium, canteen or open-plan office: one big room on a corridor, offices
+        # across the corridor and beside it, sometimes rooms behind it.
+        big = _BIG_ROOMS[kind]
+        rows = [("B", D()), ("C", C()), ("B", _u(rng, big["depth_m"]))]
+        if rng.random() < 0.4:
+            rows.append(("B", _u(rng, s["room_depth_m"])))
+        hall_i = [i for i, b in enumerate(rows) if b[0] == "C"][0] + 1
+        cols, hall_j = _flanked(rng, ("B", _u(rng, big["length_m"])), 0.7, (5.0, 16.0))
+        return _Tartan(rows, cols, {hall_i - 1: (0, len(cols) - 1)}, {}, set(),
+                       single=frozenset({(hall_i, hall_j)}), halls={(hall_i, hall_j): big["style"]},
+                       extra_door_prob=0.3, **office)
+
     raise ConfigError(f"synth kind: unknown building type {kind!r}, expected one of {', '.join(KINDS)}")
+
+
+def _school_tartan(rng, s, C):
+    """A school: a long double-loaded corridor (2.6–4.7 m) of classrooms of 50–90 m², stairs
+    at its ends, and now and then a gym behind the classrooms."""
+    depth = lambda: float(rng.uniform(7.0, 9.5))  # noqa: E731
+    width_m = float(rng.uniform(2.6, 4.7)) if rng.random() < 0.8 else C()
+    rows = [("B", depth()), ("C", width_m), ("B", depth())]
+    if rng.random() < 0.15:  # classrooms on one side only
+        rows = rows[:2] if rng.random() < 0.5 else rows[1:]
+    cols = [("B", float(rng.uniform(30.0, 56.0)))]
+    main = 0
+    single = set()
+    halls = {}
+    for end in ("first", "last"):
+        if rng.random() < 0.75:  # a stairwell (3–5 m wide) at this end, on one side or both
+            if end == "first":
+                cols.insert(0, ("B", float(rng.uniform(3.0, 5.0))))
+                main += 1
+            else:
+                cols.append(("B", float(rng.uniform(3.0, 5.0))))
+    ci = [i for i, b in enumerate(rows) if b[0] == "C"][0]
+    for j in range(len(cols)):
+        if j != main:
+            single |= {(i, j) for i in range(len(rows)) if i != ci}
+    void = set()
+    if rng.random() < 0.45 and ci > 0:  # a gym behind the classrooms on one side
+        rows.insert(0, ("B", float(rng.uniform(12.0, 20.0))))
+        ci += 1
+        single = {(i + 1, j) for i, j in single}
+        single.add((0, main))
+        halls[(0, main)] = "empty"
+        void |= {(0, j) for j in range(len(cols)) if j != main}
+    p = dict(room_width_m=(6.0, 10.0), room_depth_m=(7.0, 9.5), deep_m=12.0)
+    return _Tartan(rows, cols, {ci: (0, len(cols) - 1)}, {}, void, single=frozenset(single), halls=halls,
+                   extra_door_prob=0.25, **p)
 
 
 def _drop_outer_band(t, side):
@@ -462,6 +530,8 @@ def _plan_spaces(rng, t):
             if n > 0:
                 front[side] = front.get(side, 0.0) + n
         rooms_b = [rect] if (b[0], b[2]) in single else _subdivide(rng, rect, front, t)
+        if (b[0], b[2]) in t.halls:
+            t.hall_rects.append((rect, t.halls[b[0], b[2]]))
         rooms += rooms_b
         outer = [rect[0] == 0.0, rect[2] == H, rect[1] == 0.0, rect[3] == W]
         if (outer[0] or outer[1]) and (outer[2] or outer[3]):
@@ -786,6 +856,158 @@ def _furnish_room_legs(rng, furn, rect, res, forbid):
         y = r0 + rad if rng.random() < 0.5 else r1 - rad
         x = rng.uniform(c0 + rad, c1 - rad) if rng.random() < 0.5 else (c0 + rad if rng.random() < 0.5 else c1 - rad)
         _disc(furn, y, x, rad, forbid)
+
+
+def _add_furniture(rng, state, cls, *, free, sid, spaces, alive, halls, window, res, strips, furniture_prob,
+                   leg_furniture_prob):
+    """Step 6a, in place on ``state`` and ``cls``: furniture in the rooms (with probability
+    ``furniture_prob`` for the building), pillars along the corridors, and the big halls
+    (``halls``: space id → style) furnished in their own style whatever ``furniture_prob`` says."""
+    H, W = state.shape
+    s = window
+    furn = np.zeros((H, W), dtype=bool)
+    keep_clear = None
+
+    def inner_and_forbid(k, rect, clear):
+        r0, c0, r1, c1 = rect
+        inner = (r0 + s // 2 + 1, c0 + s // 2 + 1, r1 - s // 2 - 1, c1 - s // 2 - 1)
+        forbid = clear
+        if strips:  # the room may have lost part of its rectangle to a strip
+            forbid = clear.copy()
+            forbid[r0:r1, c0:c1] |= sid[r0:r1, c0:c1] != k
+        return inner, forbid
+
+    if rng.random() < furniture_prob:
+        furnish = _furnish_room_legs if rng.random() < leg_furniture_prob else _furnish_room
+        keep_clear = ndi.distance_transform_edt(cls != DOORWAY) < 0.6 / res
+        for k in range(2, len(spaces)):
+            if not alive[k] or rng.random() > 0.8 or k in halls:
+                continue
+            for rect in spaces[k][1]:
+                inner, forbid = inner_and_forbid(k, rect, keep_clear)
+                furnish(rng, furn, inner, res, forbid)
+                if (inner[2] - inner[0]) * (inner[3] - inner[1]) * res * res > 60.0 and rng.random() < 0.6:
+                    _pillar_row(rng, furn, inner, res, forbid)
+        # A few pillars along the corridor walls.
+        for r0, c0, r1, c1 in spaces[1][1]:
+            for _ in range(int(rng.poisson(0.5))):
+                rad = rng.uniform(0.15, 0.3) / res
+                y = r0 + s // 2 + 1 + rad if rng.random() < 0.5 else r1 - s // 2 - 1 - rad
+                _disc(furn, y, rng.uniform(c0, c1), rad, keep_clear)
+    live_halls = [k for k in sorted(halls) if alive[k]]
+    if live_halls:
+        legs = rng.random() < leg_furniture_prob
+        # Aisles: nothing within 1.2 m of a door.
+        clear = ndi.distance_transform_edt(cls != DOORWAY) < 1.2 / res
+        for k in live_halls:
+            for rect in spaces[k][1]:
+                inner, forbid = inner_and_forbid(k, rect, clear)
+                _furnish_hall(rng, furn, inner, res, forbid, halls[k], legs=legs)
+    furn &= free
+    state[furn] = _OCC
+    cls[furn] = -1
+
+
+def _furnish_hall(rng, furn, rect, res, forbid, style, *, legs):
+    """Furniture of a big hall (``rect`` in cells, inside its walls), drawn into ``furn``.
+
+    ``style``: ``"empty"`` (a gym: benches along the walls now and then), ``"rows"`` (an
+    auditorium: rows of chairs in blocks between aisles, a lectern table in front),
+    ``"tables"`` (a canteen: a grid of tables ringed by chairs), ``"desks"`` (an open-plan
+    office: clusters of desks with a chair at each). ``legs``: tables and chairs as a laser at
+    leg height sees them (legs only) rather than solid. A walkway of 1–1.6 m stays free along
+    the walls.
+    """
+    r0, c0, r1, c1 = rect
+    m = 1.0 / res
+    leg = rng.uniform(0.0, 0.05) * m
+    tleg = rng.uniform(0.05, 0.1) * m
+    walk = rng.uniform(1.0, 1.6) * m
+    R0, C0, R1, C1 = r0 + walk, c0 + walk, r1 - walk, c1 - walk
+    along_cols = (c1 - c0) >= (r1 - r0)
+
+    def table(y0, x0, y1, x1):
+        if legs:
+            for yy, xx in ((y0, x0), (y0, x1), (y1, x0), (y1, x1)):
+                _disc(furn, yy, xx, tleg, forbid)
+        else:
+            _box(furn, y0, x0, y1, x1, forbid)
+
+    def chair(y, x):
+        if legs:
+            _chair_legs(rng, furn, y, x, res, leg, forbid)
+        else:
+            h = rng.uniform(0.2, 0.25) * m
+            _box(furn, y - h, x - h, y + h, x + h, forbid)
+
+    if style == "empty":
+        for _ in range(int(rng.integers(0, 4))):  # benches against the long walls
+            length, depth = rng.uniform(1.5, 4.0) * m, rng.uniform(0.3, 0.45) * m
+            if along_cols:
+                x = rng.uniform(c0, max(c0, c1 - length))
+                y0 = r0 if rng.random() < 0.5 else r1 - depth
+                _box(furn, y0, x, y0 + depth, x + length, forbid)
+            else:
+                y = rng.uniform(r0, max(r0, r1 - length))
+                x0 = c0 if rng.random() < 0.5 else c1 - depth
+                _box(furn, y, x0, y + length, x0 + depth, forbid)
+        return
+    if R1 - R0 < 2 * m or C1 - C0 < 2 * m:
+        return
+    if style == "rows":
+        pitch, gap = rng.uniform(0.5, 0.6) * m, rng.uniform(0.85, 1.1) * m
+        block = rng.uniform(4.0, 8.0) * m
+        aisle = rng.uniform(1.2, 1.6) * m
+        # Rows run across the short side; the first row leaves room for a lectern.
+        front = rng.uniform(2.0, 3.5) * m
+        if along_cols:
+            table(R0, C0 + 0.3 * (C1 - C0), R0 + 0.6 * m, C0 + 0.3 * (C1 - C0) + 1.5 * m)
+            ys, xs = np.arange(R0 + front, R1, gap), np.arange(C0, C1, pitch)
+            pos = lambda y, x: (y, x)  # noqa: E731
+            span0 = C0
+        else:
+            table(R0 + 0.3 * (R1 - R0), C0, R0 + 0.3 * (R1 - R0) + 1.5 * m, C0 + 0.6 * m)
+            ys, xs = np.arange(C0 + front, C1, gap), np.arange(R0, R1, pitch)
+            pos = lambda y, x: (x, y)  # noqa: E731
+            span0 = R0
+        for y in ys:
+            for x in xs:
+                if (x - span0) % (block + aisle) < block and rng.random() < 0.95:
+                    chair(*pos(y, x))
+        return
+    if style == "tables":
+        tw, tl = rng.uniform(0.8, 1.2) * m, rng.uniform(1.2, 2.4) * m
+        sp = rng.uniform(1.4, 2.2) * m
+        py, px = (tw + sp, tl + sp) if along_cols else (tl + sp, tw + sp)
+        th, tw_ = (tw, tl) if along_cols else (tl, tw)
+        for y in np.arange(R0, R1 - th, py):
+            for x in np.arange(C0, C1 - tw_, px):
+                table(y, x, y + th, x + tw_)
+                off = rng.uniform(0.3, 0.45) * m
+                if along_cols:
+                    for xx in np.arange(x + 0.3 * m, x + tw_, 0.6 * m):
+                        chair(y - off, xx)
+                        chair(y + th + off, xx)
+                else:
+                    for yy in np.arange(y + 0.3 * m, y + th, 0.6 * m):
+                        chair(yy, x - off)
+                        chair(yy, x + tw_ + off)
+        return
+    if style == "desks":
+        dl, dd = rng.uniform(1.4, 1.8) * m, rng.uniform(0.7, 0.8) * m
+        n_side = int(rng.integers(2, 4))
+        sp = rng.uniform(1.8, 2.8) * m
+        cw, ch = n_side * dl, 2 * dd
+        for y in np.arange(R0 + 0.6 * m, R1 - ch - 0.6 * m, ch + sp):
+            for x in np.arange(C0, C1 - cw, cw + sp):
+                for i in range(n_side):
+                    for j in range(2):
+                        table(y + j * dd, x + i * dl, y + (j + 1) * dd, x + (i + 1) * dl - 0.05 * m)
+                        if rng.random() < 0.85:
+                            cy = y - 0.45 * m if j == 0 else y + ch + 0.45 * m
+                            chair(cy, x + (i + 0.5) * dl)
+        return
+    raise ConfigError(f"synth hall style: unknown {style!r}")
 
 
 # --------------------------------------------------------------------------- raster helpers
@@ -1169,31 +1391,9 @@ def generate_building(
     state = np.full((H, W), _UNK, dtype=np.uint8)
     state[wall] = _OCC
     state[free] = _FREE
-    if rng.random() < furniture_prob:
-        furnish = _furnish_room_legs if rng.random() < leg_furniture_prob else _furnish_room
-        furn = np.zeros((H, W), dtype=bool)
-        keep_clear = ndi.distance_transform_edt(cls != DOORWAY) < 0.6 / res
-        for k in range(2, len(spaces)):
-            if not alive[k] or rng.random() > 0.8:
-                continue
-            for r0, c0, r1, c1 in spaces[k][1]:
-                inner = (r0 + s // 2 + 1, c0 + s // 2 + 1, r1 - s // 2 - 1, c1 - s // 2 - 1)
-                forbid = keep_clear
-                if strips:  # the room may have lost part of its rectangle to a strip
-                    forbid = keep_clear.copy()
-                    forbid[r0:r1, c0:c1] |= sid[r0:r1, c0:c1] != k
-                furnish(rng, furn, inner, res, forbid)
-                if (inner[2] - inner[0]) * (inner[3] - inner[1]) * res * res > 60.0 and rng.random() < 0.6:
-                    _pillar_row(rng, furn, inner, res, forbid)
-        # A few pillars along the corridor walls.
-        for r0, c0, r1, c1 in spaces[1][1]:
-            for _ in range(int(rng.poisson(0.5))):
-                rad = rng.uniform(0.15, 0.3) / res
-                y = r0 + s // 2 + 1 + rad if rng.random() < 0.5 else r1 - s // 2 - 1 - rad
-                _disc(furn, y, rng.uniform(c0, c1), rad, keep_clear)
-        furn &= free
-        state[furn] = _OCC
-        cls[furn] = -1
+    halls = {2 + i: style for i, r in enumerate(rooms_m) for rect, style in t.hall_rects if r == rect}
+    _add_furniture(rng, state, cls, free=free, sid=sid, spaces=spaces, alive=alive, halls=halls, window=s,
+                   res=res, strips=strips, furniture_prob=furniture_prob, leg_furniture_prob=leg_furniture_prob)
 
     if theta:
         state, cls, gt, sid = _rotate([state, cls, gt, sid], theta, [_UNK, -1, 0, 0])

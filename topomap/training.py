@@ -9,6 +9,7 @@ pairs) and what the HMM needs (z̄(l) and the Move transitions).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -292,6 +293,14 @@ def train_model(maps: list[LabelledMap], legend: Legend, config: Config, *,
         move_by_distance=move_by_distance,
         kl_weight=kl_weight,
     )
+    if config.region_classes.train and model.sensor.full:
+        # (A partial-sensor model serves ``track`` only: ``build`` casts full scans, so there are
+        # no pipeline regions to learn from.)
+        t4 = time.perf_counter()
+        clf = train_region_classes(maps, model, config, progress=say)
+        seconds["region_classes"] = round(time.perf_counter() - t4, 2)
+        provenance["region_classes"] = clf.report
+        model = dataclasses.replace(model, region_classifier=clf, provenance=provenance)
     return model, {**provenance, "seconds": seconds}
 
 
@@ -435,3 +444,56 @@ def refit_hmm(model, maps: list[LabelledMap], config: Config, *, decision_list=N
     kl_weight, _report = learn_evidence_weights(maps, dl, model.classes, model.features, zbar, move, model.stay,
                                                 config, rng)
     return dataclasses.replace(model, decision_list=dl, zbar=zbar, kl_weight=kl_weight)
+def region_samples(m: LabelledMap, model, config: Config):
+    """One labelled map through the whole pipeline with ``model`` (no region step): region
+    features ``X (n, F)``, targets ``y (n,)`` (majority true non-doorway class, −1 for none)
+    and weights (cells) of its non-doorway regions, and the rates before the region step.
+
+    The map's free space is its labelled cells (everything else a wall), as in training."""
+    from topomap.grid import FREE, OCCUPIED, grid_from_state
+    from topomap.pipeline import build
+    from topomap.region_classes import DOOR_CLASS, region_features, region_targets
+
+    state = np.where(m.free, FREE, OCCUPIED).astype(np.uint8)
+    grid = grid_from_state(state, resolution=m.resolution, source=str(m.path))
+    off = dataclasses.replace(config, region_classes=dataclasses.replace(config.region_classes, enabled=False))
+    r = build(grid, model, off)
+    X = region_features(r.regions, r.z, classes=model.classes, resolution=m.resolution)
+    y = region_targets(r.regions, m.labels, classes=model.classes)
+    door = model.classes.index(DOOR_CLASS) if DOOR_CLASS in model.classes else -1
+    keep = (np.asarray(r.regions.label) != door) & (y >= 0)
+    rate = float(np.mean(r.labels[m.free] == m.labels[m.free]))
+    return X[keep], y[keep], r.regions.n_cells[keep].astype(np.float64), rate
+
+
+def train_region_classes(maps: list[LabelledMap], model, config: Config, *,
+                         progress: Callable[[str], None] | None = None):
+    """Learn the region classes (issue 19) from the pipeline's own regions on ``maps``.
+
+    Every map is built with ``model`` (relaxation, correction, geometric doors), so the
+    training regions carry the errors the step must fix; each non-doorway region is one
+    sample, its target the majority true class of its cells, its weight its cell count.
+    """
+    from topomap.region_classes import fit_region_classifier
+
+    say = progress or (lambda _m: None)
+    rc = config.region_classes
+    if 0 < rc.max_maps < len(maps):
+        pick = np.sort(np.random.default_rng([config.training.seed, 19]).choice(len(maps), rc.max_maps,
+                                                                                replace=False))
+        maps = [maps[i] for i in pick]
+        say(f"region classes: learning from {len(maps)} of the training maps (region_classes.max_maps)")
+    Xs, ys, ws, rates = [], [], [], []
+    for m in maps:
+        X, y, w, rate = region_samples(m, model, config)
+        say(f"{m.path}: {len(y)} regions for the region classes (per-cell rate before them {100 * rate:.1f} %)")
+        Xs.append(X)
+        ys.append(y)
+        ws.append(w)
+        rates.append(rate)
+    X, y, w = np.concatenate(Xs), np.concatenate(ys), np.concatenate(ws)
+    clf = fit_region_classifier(X, y, w, classes=model.classes, n_rounds=config.region_classes.n_rounds)
+    report = dict(clf.report, rate_before_cells_mean=float(np.mean(rates)))
+    say(f"region classes: {report['regions']} regions, training rate {100 * report['training_rate_cells']:.1f} % "
+        f"of their cells (before: {100 * report['rate_before_cells_mean']:.1f} % of all cells, mean over maps)")
+    return dataclasses.replace(clf, report=report)

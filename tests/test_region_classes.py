@@ -1,0 +1,231 @@
+"""Region-level place classes (issue 19): features, training, the model file, the pipeline step."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from topomap.errors import ModelError
+from topomap.region_classes import (
+    FEATURE_NAMES,
+    _chamfer,
+    _region_distance,
+    apply_region_classes,
+    fit_region_classifier,
+    region_features,
+    region_targets,
+)
+from topomap.regions import find_regions
+
+ROOM, CORRIDOR, DOOR = 0, 1, 2
+CLASSES = ("room", "corridor", "doorway")
+S2 = np.sqrt(2.0)
+
+
+def _metric(dr, dc):
+    """The 1 / √2 chamfer metric."""
+    a, b = np.maximum(np.abs(dr), np.abs(dc)), np.minimum(np.abs(dr), np.abs(dc))
+    return a + (S2 - 1.0) * b
+
+
+def _naive_distance(ids):
+    """Distance of each cell with id > 0 to the nearest cell of another id (0 included) or the
+    ring just outside the map, brute force over all such cells."""
+    H, W = ids.shape
+    pad = np.zeros((H + 2, W + 2), dtype=ids.dtype)
+    pad[1:-1, 1:-1] = ids
+    rr, cc = np.mgrid[0:H + 2, 0:W + 2]
+    out = np.zeros((H, W))
+    for r in range(H):
+        for c in range(W):
+            i = ids[r, c]
+            if i == 0:
+                continue
+            other = pad != i
+            out[r, c] = _metric(rr[other] - (r + 1), cc[other] - (c + 1)).min()
+    return out
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_distances_match_brute_force(seed):
+    rng = np.random.default_rng(seed)
+    H, W = rng.integers(1, 14, size=2)
+    mask = rng.random((H, W)) < 0.8
+    ids = np.where(mask, rng.integers(1, 4, size=(H, W)), 0).astype(np.int32)
+    # Regions as blobs: smooth the ids a little so that regions are bigger than one cell.
+    if H > 2 and W > 2:
+        ids[1:, :] = np.where(rng.random((H - 1, W)) < 0.6, ids[:-1, :], ids[1:, :])
+        ids[~mask] = 0
+    np.testing.assert_allclose(_chamfer(ids > 0), _naive_distance((ids > 0).astype(np.int32)), atol=1e-9)
+    np.testing.assert_allclose(_region_distance(ids), _naive_distance(ids), atol=1e-9)
+
+
+def _plan():
+    """A corridor 2 x 30 cells (1 m wide, 15 m long at 0.5 m) with two rooms of 10 x 10 and
+    6 x 6 cells below it, each behind a doorway of 2 x 2 cells; walls between."""
+    lab = np.full((16, 32), -1, dtype=np.int16)
+    lab[1:3, 1:31] = CORRIDOR
+    lab[3:5, 5:7] = DOOR
+    lab[5:15, 1:11] = ROOM
+    lab[3:5, 20:22] = DOOR
+    lab[5:11, 18:24] = ROOM
+    return lab
+
+
+def test_region_features_of_a_known_plan():
+    lab = _plan()
+    reg = find_regions(lab)
+    z = np.zeros(lab.shape + (3,), dtype=np.float32)
+    z[lab >= 0] = (0.2, 0.7, 0.1)
+    X = region_features(reg, z, classes=CLASSES, resolution=0.5)
+    assert X.shape == (reg.n, len(FEATURE_NAMES)) and X.dtype == np.float32
+    f = {name: X[:, i] for i, name in enumerate(FEATURE_NAMES)}
+    corridor = int(reg.ids[1, 1]) - 1
+    big = int(reg.ids[10, 5]) - 1
+    small = int(reg.ids[8, 20]) - 1
+    np.testing.assert_allclose(np.exp(f["log_area_m2"][[corridor, big, small]]), [15.0, 25.0, 9.0], rtol=1e-5)
+    assert f["label"][corridor] == CORRIDOR and f["label"][big] == ROOM
+    np.testing.assert_allclose(f["vote_corridor"][big], 0.7, rtol=1e-6)
+    np.testing.assert_allclose(f["raw_share_corridor"][big], 1.0)
+    # The corridor: two doors, 2 cells wide (1 m: no cell is more than 1 cell from another
+    # region or a wall; to a wall, the cells above a door opening are √2 cells), long and thin.
+    assert f["n_doors"][corridor] == 2 and f["n_doors"][big] == 1
+    np.testing.assert_allclose(f["width_region_max_m"][corridor], 1.0)
+    np.testing.assert_allclose(f["width_free_max_m"][corridor], S2, rtol=1e-6)
+    np.testing.assert_allclose(f["width_free_max_m"][big], 2 * 5 * 0.5)
+    assert f["elongation"][corridor] > 10 and f["elongation"][big] < 1.01
+    np.testing.assert_allclose(f["major_axis_m"][big], f["minor_axis_m"][big])
+    # Beyond the big room's door: only the corridor; beyond the corridor's: both rooms.
+    assert f["n_beyond_doors"][big] == 1 and f["beyond_share_corridor"][big] == 1
+    assert f["n_beyond_doors"][corridor] == 2 and f["beyond_share_room"][corridor] == 1
+    np.testing.assert_allclose(np.exp(f["log_beyond_max_area"][corridor]), 25.0 + 0.25, rtol=1e-5)
+    # Each region is its own space (the doors split them); a room's border is all doorway.
+    np.testing.assert_allclose(f["space_share"][[corridor, big, small]], 1.0)
+    np.testing.assert_allclose(f["border_share_doorway"][big], 1.0)
+
+
+def test_region_targets_take_the_majority_non_doorway_truth():
+    lab = _plan()
+    reg = find_regions(lab)
+    truth = lab.copy()
+    truth[5:9, 1:11] = CORRIDOR  # 40 of the big room's 100 cells are corridor in truth
+    truth[5:11, 18:24] = DOOR  # the small room is all doorway in truth: no target
+    truth[5:15, 1:11][0, 0] = -1
+    y = region_targets(reg, truth, classes=CLASSES)
+    assert y[int(reg.ids[10, 5]) - 1] == ROOM
+    assert y[int(reg.ids[8, 20]) - 1] == -1
+    assert y[int(reg.ids[1, 1]) - 1] == CORRIDOR
+    truth[5:11, 1:11] = CORRIDOR  # now 60 of 100
+    assert region_targets(reg, truth, classes=CLASSES)[int(reg.ids[10, 5]) - 1] == CORRIDOR
+
+
+def test_fit_and_apply_turn_a_big_corridor_region_into_a_room():
+    rng = np.random.default_rng(0)
+    # Separable by area: big regions are rooms whatever their votes say.
+    n = 200
+    X = rng.normal(size=(n, len(FEATURE_NAMES))).astype(np.float32)
+    y = np.where(X[:, 0] > 0.3, ROOM, CORRIDOR)
+    w = rng.integers(1, 100, size=n).astype(np.float64)
+    clf = fit_region_classifier(X, y, w, classes=CLASSES, n_rounds=10)
+    assert np.array_equal(clf.predict(X), y)
+    assert clf.report["training_rate_cells"] == 1.0
+    # On a plan: every non-door region becomes what the classifier says, doors stay.
+    lab = _plan()
+    reg = find_regions(lab)
+    z = np.zeros(lab.shape + (3,), dtype=np.float32)
+    z[lab >= 0] = (0.5, 0.4, 0.1)
+    feats = region_features(reg, z, classes=CLASSES, resolution=0.5)
+    pred = clf.predict(feats)
+    out = apply_region_classes(reg, lab, z, clf, resolution=0.5)
+    assert out.dtype == np.int16 and np.array_equal(out < 0, lab < 0)
+    assert np.array_equal(out[lab == DOOR], lab[lab == DOOR])
+    for i in range(reg.n):
+        if reg.label[i] != DOOR:
+            assert np.all(out[reg.ids == i + 1] == pred[i])
+    assert lab[1, 1] == CORRIDOR  # the input is not modified
+
+
+def test_fit_needs_two_classes():
+    X = np.zeros((5, len(FEATURE_NAMES)), dtype=np.float32)
+    with pytest.raises(ModelError, match="only one class"):
+        fit_region_classifier(X, np.zeros(5, dtype=np.int64), np.ones(5), classes=CLASSES, n_rounds=5)
+
+
+@pytest.fixture(scope="module")
+def trained(building_dir, tiny_model_path):
+    """The tiny model (conftest) with region classes learnt on the same two buildings."""
+    import dataclasses
+
+    from topomap.config import load_config
+    from topomap.legend import load_legend
+    from topomap.model import load_model
+    from topomap.training import read_labelled_map, train_region_classes
+
+    model = load_model(tiny_model_path)
+    legend = load_legend(None)
+    maps = [read_labelled_map(p, legend) for p in sorted(building_dir.glob("*_labels.png"))]
+    clf = train_region_classes(maps, model, load_config(None, ["region_classes.n_rounds=20"]))
+    return dataclasses.replace(model, region_classifier=clf)
+
+
+def test_training_records_region_classes_and_they_round_trip(trained, tmp_path):
+    from topomap.model import load_model
+
+    clf = trained.region_classifier
+    assert clf is not None and clf.targets == ("room", "corridor")
+    assert clf.report["regions"] > 0 and 0 <= clf.report["training_rate_cells"] <= 1
+    doc = json.loads(trained.to_bytes())
+    assert doc["region_classes"]["features"] == list(FEATURE_NAMES)
+    path = tmp_path / "m.json"
+    path.write_bytes(trained.to_bytes())
+    again = load_model(path)
+    X = np.random.default_rng(1).normal(size=(50, len(FEATURE_NAMES))).astype(np.float32)
+    assert np.array_equal(again.region_classifier.predict(X), clf.predict(X))
+    # A model without region classes still loads (schema 1 as before): no region step.
+    del doc["region_classes"]
+    path.write_text(json.dumps(doc))
+    assert load_model(path).region_classifier is None
+
+
+@pytest.mark.parametrize("edit, match", [
+    (lambda r: r.update(features=r["features"][:-1]), "features differ"),
+    (lambda r: r.update(targets=["room"]), "targets"),
+    (lambda r: r.update(classes=["a", "b", "c"]), "differ from the model"),
+    (lambda r: r.update(boosts=[]), "one classifier per target"),
+    (lambda r: r["boosts"][0].update(feature=[999] * len(r["boosts"][0]["feature"])), "feature index"),
+    (lambda r: r.pop("boosts"), "malformed"),
+])
+def test_bad_region_classes_are_refused(trained, tmp_path, edit, match):
+    from topomap.model import load_model
+
+    doc = json.loads(trained.to_bytes())
+    if not doc["region_classes"]["boosts"][0]["feature"] and "feature index" in match:
+        pytest.skip("the tiny model's region classifier has no stump")
+    edit(doc["region_classes"])
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ModelError, match=f"{path}.*{match}"):
+        load_model(path)
+
+
+def test_build_applies_region_classes_and_a_setting_turns_them_off(trained, building_dir):
+    from topomap.config import load_config
+    from topomap.grid import load_map
+    from topomap.pipeline import build
+
+    grid = load_map(building_dir / "synth_000.yaml")
+    on = build(grid, trained, load_config())
+    off = build(grid, trained, load_config(None, ["region_classes.enabled=false"]))
+    assert np.array_equal(off.labels, off.corrected_labels)
+    assert np.array_equal(on.corrected_labels, off.labels)
+    # With the step on, each non-doorway region of the corrected labels carries one class.
+    reg = find_regions(off.labels)
+    expect = apply_region_classes(reg, off.labels, on.z, trained.region_classifier, resolution=grid.resolution)
+    assert np.array_equal(on.labels, expect)
+    assert on.graph.graph["model"]["region_classes"] is True
+    assert off.graph.graph["model"]["region_classes"] is False
+    # The graph follows the final labels: node labels are the regions' classes.
+    final = find_regions(on.labels)
+    assert on.graph.number_of_nodes() == final.n

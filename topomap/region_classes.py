@@ -1,0 +1,441 @@
+"""Region-level place classes: each region's class from its cells' votes and its shape (issue 19).
+
+The classifier decides per cell from one scan, and in a big open room (a gym, a canteen, a
+conference hall) that scan looks like a corridor's. A region has what a single scan lacks:
+its area, its shape (elongation, width along its medial axis, width against length), its
+doors and what lies beyond them. After relaxation, correction and geometric doors, this
+step describes every non-doorway region by :data:`FEATURE_NAMES` and lets a boosted
+classifier (:mod:`topomap.boosting`, one AdaBoost per non-doorway class against the others)
+give it one class; the per-cell labels follow (doorway regions keep theirs). It reads only
+the regions, the labels and the classifier's per-cell histograms z, never the map.
+
+Training (:func:`training_samples`): the same pipeline runs on each labelled training map
+with the freshly trained cell model, and every predicted non-doorway region becomes one
+sample whose target is the majority true label of its cells (doorway truth left out), so the
+learned step sees exactly the errors it has to fix. Samples weigh their cell count: the
+score that matters is per cell.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from topomap.errors import ModelError
+
+__all__ = ["RegionClassifier", "FEATURE_NAMES", "region_features", "region_targets", "fit_region_classifier",
+           "apply_region_classes"]
+
+#: Name of the class whose regions keep their label (doors are decided per cell and by geometry).
+DOOR_CLASS = "doorway"
+
+_SQRT2 = float(np.sqrt(2.0))
+
+
+def feature_names(classes) -> tuple[str, ...]:
+    """Names of the region features for ``classes`` (the model's class order)."""
+    cls = [str(c) for c in classes]
+    return (
+        "log_area_m2",
+        "log_area_vs_median",
+        "area_rank",
+        "label",
+        *(f"vote_{c}" for c in cls),
+        *(f"raw_share_{c}" for c in cls),
+        "width_free_max_m",
+        "width_free_mean_m",
+        "width_region_max_m",
+        "width_region_mean_m",
+        "length_over_width",
+        "major_axis_m",
+        "minor_axis_m",
+        "elongation",
+        "fill_of_ellipse",
+        "n_neighbours",
+        "n_doors",
+        "doors_per_10m",
+        *(f"border_share_{c}" for c in cls),
+        "border_per_sqrt_area",
+        "n_beyond_doors",
+        *(f"beyond_share_{c}" for c in cls),
+        "log_beyond_max_area",
+        "log_space_area",
+        "space_share",
+    )
+
+
+#: Feature names for the three shipped classes (room, corridor, doorway).
+FEATURE_NAMES = feature_names(("room", "corridor", "doorway"))
+
+
+@njit(cache=True)
+def _chamfer(mask):  # pragma: no cover - compiled
+    """Distance (cells, 1/√2 chamfer) from each cell of ``mask`` to the nearest cell outside
+    it (the map border counts as outside); 0 off the mask."""
+    H, W = mask.shape
+    big = 1e18
+    d = np.empty((H, W), np.float64)
+    s2 = 1.4142135623730951
+    for r in range(H):
+        for c in range(W):
+            if not mask[r, c]:
+                d[r, c] = 0.0
+                continue
+            v = big
+            # Off the map is outside: a border cell is one step from it.
+            if r == 0 or c == 0 or c == W - 1:
+                v = 1.0
+            if r > 0:
+                v = min(v, d[r - 1, c] + 1.0)
+                if c > 0:
+                    v = min(v, d[r - 1, c - 1] + s2)
+                if c + 1 < W:
+                    v = min(v, d[r - 1, c + 1] + s2)
+            if c > 0:
+                v = min(v, d[r, c - 1] + 1.0)
+            d[r, c] = v
+    for r in range(H - 1, -1, -1):
+        for c in range(W - 1, -1, -1):
+            if not mask[r, c]:
+                continue
+            v = d[r, c]
+            if r == H - 1 or c == W - 1:
+                v = min(v, 1.0)
+            if r + 1 < H:
+                v = min(v, d[r + 1, c] + 1.0)
+                if c > 0:
+                    v = min(v, d[r + 1, c - 1] + s2)
+                if c + 1 < W:
+                    v = min(v, d[r + 1, c + 1] + s2)
+            if c + 1 < W:
+                v = min(v, d[r, c + 1] + 1.0)
+            d[r, c] = v
+    return d
+
+
+@njit(cache=True)
+def _region_distance(ids):  # pragma: no cover - compiled
+    """Chamfer distance (cells) from each cell to the nearest cell of another region or not
+    free, like :func:`_chamfer` with "outside" = a different id."""
+    H, W = ids.shape
+    big = 1e18
+    s2 = 1.4142135623730951
+    d = np.empty((H, W), np.float64)
+    for r in range(H):
+        for c in range(W):
+            i = ids[r, c]
+            if i == 0:
+                d[r, c] = 0.0
+                continue
+            v = big
+            if r == 0 or c == 0 or c == W - 1:
+                v = 1.0
+            if r > 0:
+                v = min(v, (d[r - 1, c] if ids[r - 1, c] == i else 0.0) + 1.0)
+                if c > 0:
+                    v = min(v, (d[r - 1, c - 1] if ids[r - 1, c - 1] == i else 0.0) + s2)
+                if c + 1 < W:
+                    v = min(v, (d[r - 1, c + 1] if ids[r - 1, c + 1] == i else 0.0) + s2)
+            if c > 0:
+                v = min(v, (d[r, c - 1] if ids[r, c - 1] == i else 0.0) + 1.0)
+            d[r, c] = v
+    for r in range(H - 1, -1, -1):
+        for c in range(W - 1, -1, -1):
+            i = ids[r, c]
+            if i == 0:
+                continue
+            v = d[r, c]
+            if r == H - 1 or c == W - 1:
+                v = min(v, 1.0)
+            if r + 1 < H:
+                v = min(v, (d[r + 1, c] if ids[r + 1, c] == i else 0.0) + 1.0)
+                if c > 0:
+                    v = min(v, (d[r + 1, c - 1] if ids[r + 1, c - 1] == i else 0.0) + s2)
+                if c + 1 < W:
+                    v = min(v, (d[r + 1, c + 1] if ids[r + 1, c + 1] == i else 0.0) + s2)
+            if c + 1 < W:
+                v = min(v, (d[r, c + 1] if ids[r, c + 1] == i else 0.0) + 1.0)
+            d[r, c] = v
+    return d
+
+
+def region_features(regions, z: np.ndarray, *, classes, resolution: float) -> np.ndarray:
+    """Features of every region, ``(n, F) float32`` in the order of :func:`feature_names`.
+
+    Parameters
+    ----------
+    regions : topomap.regions.Regions
+        The final regions (``ids (H, W)``, ``label``, ``n_cells``, ``pairs``, ``border``).
+    z : (H, W, K) ndarray of float
+        The classifier's class histograms per cell (eq. 1.5); 0 off free cells.
+    classes : sequence of str
+        The K class names (``regions.label`` indexes them).
+    resolution : float
+        Metres per cell.
+
+    Notes
+    -----
+    Widths are twice a distance to the nearest blocked cell (``width_free``: walls and
+    furniture) or to the nearest cell outside the region (``width_region``), max and mean
+    over the region's cells, in metres (an 8-neighbour chamfer). The axes are those of the
+    ellipse with the cells' second moments (4 √λ). ``length_over_width`` is
+    area / (4 · mean region distance)², about length / width for a long strip. Doors are
+    neighbouring doorway regions; "beyond" are the other regions touching those doors.
+    The space of a region is its 8-connected component of non-doorway cells.
+    """
+    from topomap.regions import label_mask
+
+    classes = [str(c) for c in classes]
+    k = len(classes)
+    ids = np.ascontiguousarray(regions.ids, dtype=np.int32)
+    n = regions.n
+    names = feature_names(classes)
+    out = np.zeros((n, len(names)), dtype=np.float64)
+    if n == 0:
+        return out.astype(np.float32)
+    res = float(resolution)
+    door = classes.index(DOOR_CLASS) if DOOR_CLASS in classes else -1
+    label = np.asarray(regions.label, dtype=np.int64)
+    n_cells = np.asarray(regions.n_cells, dtype=np.float64)
+    area = n_cells * res * res
+    flat = ids.ravel()
+    sel = flat > 0
+    rid = flat[sel] - 1
+    cnt = np.maximum(n_cells, 1.0)
+
+    def mean_of(values):
+        return np.bincount(rid, weights=values, minlength=n)[:n] / cnt
+
+    def max_of(values):
+        m = np.zeros(n)
+        np.maximum.at(m, rid, values)
+        return m
+
+    col = iter(range(len(names)))
+    nondoor = label != door
+    med = float(np.median(area[nondoor])) if nondoor.any() else float(np.median(area))
+    out[:, next(col)] = np.log(area)
+    out[:, next(col)] = np.log(area / max(med, 1e-9))
+    order = np.argsort(np.argsort(np.where(nondoor, area, -1.0), kind="stable"), kind="stable")
+    out[:, next(col)] = order / max(n - 1, 1)
+    out[:, next(col)] = label
+    zz = np.asarray(z, dtype=np.float64).reshape(-1, z.shape[-1])[sel]
+    zsum = zz.sum(axis=1, keepdims=True)
+    zz = np.where(zsum > 0, zz / np.where(zsum > 0, zsum, 1.0), 1.0 / k)
+    for c in range(k):
+        out[:, next(col)] = mean_of(zz[:, c])
+    raw = np.argmax(zz, axis=1)
+    for c in range(k):
+        out[:, next(col)] = mean_of((raw == c).astype(np.float64))
+    dfree = _chamfer(ids > 0).ravel()[sel]
+    dreg = _region_distance(ids).ravel()[sel]
+    out[:, next(col)] = 2 * max_of(dfree) * res
+    out[:, next(col)] = 2 * mean_of(dfree) * res
+    out[:, next(col)] = 2 * max_of(dreg) * res
+    mean_dreg = mean_of(dreg)
+    out[:, next(col)] = 2 * mean_dreg * res
+    out[:, next(col)] = area / np.maximum(4 * mean_dreg * res, res) ** 2
+    rows, cols = np.divmod(np.flatnonzero(sel), ids.shape[1])
+    mr, mc = mean_of(rows.astype(np.float64)), mean_of(cols.astype(np.float64))
+    vr = mean_of((rows - mr[rid]) ** 2) + 1.0 / 12
+    vc = mean_of((cols - mc[rid]) ** 2) + 1.0 / 12
+    cv = mean_of((rows - mr[rid]) * (cols - mc[rid]))
+    tr, det = vr + vc, vr * vc - cv * cv
+    disc = np.sqrt(np.maximum(tr * tr / 4 - det, 0.0))
+    l1, l2 = tr / 2 + disc, np.maximum(tr / 2 - disc, 1e-12)
+    out[:, next(col)] = 4 * np.sqrt(l1) * res
+    out[:, next(col)] = 4 * np.sqrt(l2) * res
+    out[:, next(col)] = np.sqrt(l1 / l2)
+    out[:, next(col)] = n_cells / (4 * np.pi * np.sqrt(l1 * l2))  # 1 for a filled ellipse
+    # Neighbours, doors, borders.
+    pairs = np.asarray(regions.pairs, dtype=np.int64).reshape(-1, 2) - 1
+    border = np.asarray(regions.border, dtype=np.float64)
+    a, b = (pairs[:, 0], pairs[:, 1]) if len(pairs) else (np.zeros(0, np.int64), np.zeros(0, np.int64))
+    both_a = np.concatenate([a, b])
+    both_b = np.concatenate([b, a])
+    both_w = np.concatenate([border, border])
+    out[:, next(col)] = np.bincount(both_a, minlength=n)[:n]
+    is_door = label == door
+    n_doors = np.bincount(both_a, weights=is_door[both_b].astype(np.float64), minlength=n)[:n]
+    out[:, next(col)] = n_doors
+    out[:, next(col)] = n_doors / np.maximum(np.sqrt(area) * 4 / 10.0, 1e-9)
+    total_border = np.bincount(both_a, weights=both_w, minlength=n)[:n]
+    for c in range(k):
+        w = np.bincount(both_a, weights=both_w * (label[both_b] == c), minlength=n)[:n]
+        out[:, next(col)] = w / np.maximum(total_border, 1.0)
+    out[:, next(col)] = total_border * res / np.sqrt(area)
+    # Beyond the doors: regions (other than r) touching a door region that touches r.
+    beyond = [set() for _ in range(n)]
+    nbrs = [[] for _ in range(n)]
+    for i, j in zip(both_a.tolist(), both_b.tolist()):
+        nbrs[i].append(j)
+    for d in np.flatnonzero(is_door).tolist():
+        around = nbrs[d]
+        for i in around:
+            if is_door[i]:
+                continue
+            for j in around:
+                if j != i and not is_door[j]:
+                    beyond[i].add(j)
+    n_beyond = np.array([len(s) for s in beyond], dtype=np.float64)
+    out[:, next(col)] = n_beyond
+    shares = np.zeros((n, k))
+    max_area = np.zeros(n)
+    for i, s in enumerate(beyond):
+        if s:
+            js = np.fromiter(s, dtype=np.int64)
+            shares[i] = np.bincount(label[js], minlength=k)[:k] / len(js)
+            max_area[i] = area[js].max()
+    for c in range(k):
+        out[:, next(col)] = shares[:, c]
+    out[:, next(col)] = np.log(max_area + res * res)
+    # The space: joined non-doorway cells.
+    nd_mask = (ids > 0) & ~is_door[np.maximum(ids - 1, 0)]
+    space, n_space = label_mask(nd_mask)
+    sp = space.ravel()[sel]
+    space_cells = np.bincount(sp, minlength=n_space + 1).astype(np.float64)
+    first_space = np.zeros(n, dtype=np.int64)
+    first_space[rid[::-1]] = sp[::-1]  # any cell of a region gives its space
+    sa = space_cells[first_space] * res * res
+    sa = np.where(first_space > 0, sa, area)
+    out[:, next(col)] = np.log(sa)
+    out[:, next(col)] = area / sa
+    assert next(col, None) is None
+    return out.astype(np.float32)
+
+
+def region_targets(regions, truth: np.ndarray, *, classes) -> np.ndarray:
+    """``(n,) int64``: the majority true class of each region's cells, among the non-doorway
+    classes (doorway truth and unlabelled cells left out); −1 for a region with none."""
+    classes = [str(c) for c in classes]
+    k = len(classes)
+    door = classes.index(DOOR_CLASS) if DOOR_CLASS in classes else -1
+    ids = regions.ids.ravel()
+    t = np.asarray(truth).ravel().astype(np.int64)
+    ok = (ids > 0) & (t >= 0) & (t != door)
+    counts = np.bincount((ids[ok] - 1) * k + t[ok], minlength=regions.n * k).reshape(regions.n, k)
+    out = np.argmax(counts, axis=1).astype(np.int64)
+    out[counts.sum(axis=1) == 0] = -1
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class RegionClassifier:
+    """One boosted classifier per non-doorway class (score of that class against the others);
+    a region takes the class with the highest score. With two classes the second score is
+    the first one negated (exact)."""
+
+    classes: tuple[str, ...]  # the model's classes (features are built for these)
+    targets: tuple[str, ...]  # the non-doorway classes a region can take
+    feature_names: tuple[str, ...]
+    boosts: tuple  # BinaryBoost per target (one when there are two targets)
+    report: dict
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        """``(n,) int64`` class indices (into ``classes``) for region features ``X (n, F)``."""
+        scores = self.scores(X)
+        pick = np.argmax(scores, axis=1)
+        idx = np.array([self.classes.index(c) for c in self.targets], dtype=np.int64)
+        return idx[pick]
+
+    def scores(self, X: np.ndarray) -> np.ndarray:
+        X = np.asarray(X, dtype=np.float32)
+        if X.shape[0] == 0:
+            return np.zeros((0, len(self.targets)))
+        s = np.stack([b.score(X) for b in self.boosts], axis=1)
+        if len(self.targets) == 2 and len(self.boosts) == 1:
+            s = np.concatenate([s, -s], axis=1)
+        return s
+
+    def to_dict(self) -> dict:
+        return {
+            "classes": list(self.classes),
+            "targets": list(self.targets),
+            "features": list(self.feature_names),
+            "boosts": [b.to_dict() for b in self.boosts],
+            "report": self.report,
+        }
+
+    @classmethod
+    def from_dict(cls, d, *, classes, where: str) -> "RegionClassifier":
+        from topomap.boosting import BinaryBoost
+
+        if not isinstance(d, dict):
+            raise ModelError(f"{where}: region_classes must be an object")
+        try:
+            mine = tuple(str(c) for c in d["classes"])
+            targets = tuple(str(c) for c in d["targets"])
+            names = tuple(str(c) for c in d["features"])
+            boosts = tuple(BinaryBoost.from_dict(b) for b in d["boosts"])
+        except ModelError as exc:
+            raise ModelError(f"{where}: region_classes: {exc}") from None
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ModelError(f"{where}: region_classes is malformed ({exc.__class__.__name__}: {exc})") from None
+        if mine != tuple(classes):
+            raise ModelError(f"{where}: region_classes.classes {list(mine)} differ from the model's {list(classes)}")
+        if len(targets) < 2 or any(t not in classes or t == DOOR_CLASS for t in targets):
+            raise ModelError(f"{where}: region_classes.targets must be two or more non-doorway classes")
+        if names != feature_names(classes):
+            raise ModelError(f"{where}: region_classes.features differ from this version's region features")
+        if len(boosts) != (1 if len(targets) == 2 else len(targets)):
+            raise ModelError(f"{where}: region_classes needs one classifier per target class")
+        for b in boosts:
+            if b.n_weak and int(b.feature.max()) >= len(names):
+                raise ModelError(f"{where}: region_classes uses a feature index outside 0..{len(names) - 1}")
+        report = d.get("report", {})
+        return cls(mine, targets, names, boosts, report if isinstance(report, dict) else {})
+
+
+def fit_region_classifier(X: np.ndarray, y: np.ndarray, weight: np.ndarray, *, classes, n_rounds: int,
+                          progress=None) -> RegionClassifier:
+    """Boost region classifiers on samples ``X (n, F)`` with targets ``y`` (class indices,
+    non-doorway) and weights ``weight`` (cells per region)."""
+    from topomap.boosting import fit_adaboost
+
+    classes = tuple(str(c) for c in classes)
+    targets = tuple(c for c in classes if c != DOOR_CLASS)
+    t_idx = [classes.index(c) for c in targets]
+    y = np.asarray(y, dtype=np.int64)
+    keep = np.isin(y, t_idx)
+    X, y, weight = np.asarray(X, dtype=np.float32)[keep], y[keep], np.asarray(weight, dtype=np.float64)[keep]
+    present = [t for t in t_idx if (y == t).any()]
+    if len(present) < 2:
+        raise ModelError("region classes: the training regions hold only one class; "
+                         "turn region_classes.train off or add maps with rooms and corridors")
+    fit_for = t_idx[:1] if len(targets) == 2 else t_idx
+    boosts = []
+    for t in fit_for:
+        yt = np.where(y == t, 1, -1)
+        boosts.append(fit_adaboost(X, yt, n_rounds=n_rounds, sample_weight=weight, progress=progress))
+    clf = RegionClassifier(classes, targets, feature_names(classes), tuple(boosts), {})
+    pred = clf.predict(X)
+    w_ok = float(weight[pred == y].sum() / max(weight.sum(), 1e-12))
+    report = {
+        "regions": int(len(y)),
+        "regions_per_class": {c: int((y == i).sum()) for c, i in zip(targets, t_idx)},
+        "cells_per_class": {c: int(weight[y == i].sum()) for c, i in zip(targets, t_idx)},
+        "training_rate_cells": w_ok,
+        "training_rate_regions": float(np.mean(pred == y)),
+        "n_rounds": int(n_rounds),
+    }
+    return RegionClassifier(classes, targets, feature_names(classes), tuple(boosts), report)
+
+
+def apply_region_classes(regions, labels: np.ndarray, z: np.ndarray, classifier: RegionClassifier, *,
+                         resolution: float) -> np.ndarray:
+    """New ``(H, W) int16`` labels: every non-doorway region painted with its region class.
+
+    Doorway regions and cells off the free space keep their labels. ``labels`` is not modified.
+    """
+    classes = classifier.classes
+    door = classes.index(DOOR_CLASS) if DOOR_CLASS in classes else -1
+    X = region_features(regions, z, classes=classes, resolution=resolution)
+    new = np.asarray(regions.label, dtype=np.int64).copy()
+    change = new != door
+    if change.any():
+        new[change] = classifier.predict(X[change])
+    lut = np.concatenate([[-1], new]).astype(np.int16)
+    out = lut[regions.ids]
+    return np.where(regions.ids > 0, out, np.asarray(labels)).astype(np.int16)
