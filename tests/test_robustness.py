@@ -715,22 +715,30 @@ def _track(d, tiny, poses, out="{out}"):
     return ["track", room_map(d), poses, "--model", tiny.model, "-o", out]
 
 
-@case("poses_text", r"poses_text.csv:3: y 'abc' is not a number", out="existing")
-def _(d, tiny):
-    p = static(d, "poses_text.csv")
-    return _track(d, tiny, p), p
+def _track_static(name: str):
+    """A track case whose input is the static file ``name``."""
+
+    def make(d, tiny):
+        p = static(d, name)
+        return _track(d, tiny, p), p
+
+    return make
 
 
-@case("poses_nan", r"poses_nan.csv:3: x is nan, must be a finite number", out="new")
-def _(d, tiny):
-    p = static(d, "poses_nan.csv")
-    return _track(d, tiny, p), p
-
-
-@case("poses_outside_map", r"poses_outside.csv:3: pose \(100, 100\) is outside the map", out="new")
-def _(d, tiny):
-    p = static(d, "poses_outside.csv")
-    return _track(d, tiny, p), p
+# (case, static input file, error fragment, what happens to the output file)
+for _name, _file, _fragment, _out in [
+    ("poses_text", "poses_text.csv", r"poses_text.csv:3: y 'abc' is not a number", "existing"),
+    ("poses_nan", "poses_nan.csv", r"poses_nan.csv:3: x is nan, must be a finite number", "new"),
+    ("poses_outside_map", "poses_outside.csv", r"poses_outside.csv:3: pose \(100, 100\) is outside the map", "new"),
+    ("poses_wrong_columns", "poses_columns.csv", r"poses_columns.csv:2: expected 3 columns, found 2", None),
+    ("poses_empty", "poses_empty.csv", r"poses_empty.csv: no poses in the file", "existing"),
+    ("carmen_count_not_integer", "carmen_count.clf", r"carmen_count.clf:1: FLASER num_readings 'abc' is not an integer", "new"),
+    ("carmen_line_short", "carmen_short.clf", r"carmen_short.clf:1: FLASER line with 5 readings needs at least 14 fields", None),
+    ("carmen_range_text", "carmen_range_text.clf", r"carmen_range_text.clf:1: FLASER range: 'x' is not a number", "existing"),
+    ("carmen_robotlaser_short", "carmen_robotlaser_short.clf", r"carmen_robotlaser_short.clf:2: ROBOTLASER1 line is too short", None),
+    ("carmen_no_scans", "carmen_no_scans.clf", r"carmen_no_scans.clf: no laser scan in the log \(no FLASER, ROBOTLASER1 or RAWLASER1 line\)", None),
+]:
+    case(_name, _fragment, out=_out)(_track_static(_file))
 
 
 @case("poses_in_wall", r"pose \(-0.95, 2.05\) is in an occupied or unknown cell")
@@ -740,52 +748,10 @@ def _(d, tiny):
     return _track(d, tiny, p), p
 
 
-@case("poses_wrong_columns", r"poses_columns.csv:2: expected 3 columns, found 2")
-def _(d, tiny):
-    p = static(d, "poses_columns.csv")
-    return _track(d, tiny, p), p
-
-
-@case("poses_empty", r"poses_empty.csv: no poses in the file", out="existing")
-def _(d, tiny):
-    p = static(d, "poses_empty.csv")
-    return _track(d, tiny, p), p
-
-
 @case("poses_binary", r"not a text file")
 def _(d, tiny):
     p = d / "poses.csv"
     p.write_bytes(b"\x00\xff\xfe\x80\x81" * 20)
-    return _track(d, tiny, p), p
-
-
-@case("carmen_count_not_integer", r"carmen_count.clf:1: FLASER num_readings 'abc' is not an integer", out="new")
-def _(d, tiny):
-    p = static(d, "carmen_count.clf")
-    return _track(d, tiny, p), p
-
-
-@case("carmen_line_short", r"carmen_short.clf:1: FLASER line with 5 readings needs at least 14 fields")
-def _(d, tiny):
-    p = static(d, "carmen_short.clf")
-    return _track(d, tiny, p), p
-
-
-@case("carmen_range_text", r"carmen_range_text.clf:1: FLASER range: 'x' is not a number", out="existing")
-def _(d, tiny):
-    p = static(d, "carmen_range_text.clf")
-    return _track(d, tiny, p), p
-
-
-@case("carmen_robotlaser_short", r"carmen_robotlaser_short.clf:2: ROBOTLASER1 line is too short")
-def _(d, tiny):
-    p = static(d, "carmen_robotlaser_short.clf")
-    return _track(d, tiny, p), p
-
-
-@case("carmen_no_scans", r"carmen_no_scans.clf: no laser scan in the log \(no FLASER, ROBOTLASER1 or RAWLASER1 line\)")
-def _(d, tiny):
-    p = static(d, "carmen_no_scans.clf")
     return _track(d, tiny, p), p
 
 

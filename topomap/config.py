@@ -378,6 +378,16 @@ def default_config() -> Config:
     return merge(Config(), yaml.safe_load(text), where=where)
 
 
+def parse_yaml(text: str, where: str, error: type[Exception]) -> Any:
+    """``yaml.safe_load(text)``; a syntax error becomes ``error("<where>: not valid YAML at line N")``."""
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark is not None else ""
+        raise error(f"{where}: not valid YAML{at}") from None
+
+
 def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = ()) -> Config:
     """Defaults, then the YAML file ``path`` (if any), then each ``--set`` override."""
     config = default_config()
@@ -387,12 +397,7 @@ def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str
             text = path.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
             raise ConfigError(f"{path}: cannot read config ({exc.__class__.__name__})") from None
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            line = getattr(getattr(exc, "problem_mark", None), "line", None)
-            at = f" at line {line + 1}" if line is not None else ""
-            raise ConfigError(f"{path}: not valid YAML{at}") from None
+        data = parse_yaml(text, str(path), ConfigError)
         config = merge(config, data, where=str(path))
     for text in overrides:
         try:

@@ -15,8 +15,8 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from topomap.config import parse_yaml
 from topomap.errors import LabelError
 
 WALL = "wall"
@@ -141,10 +141,4 @@ def load_legend(path: str | Path | None = None) -> Legend:
             text = path.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
             raise LabelError(f"{path}: cannot read legend ({exc.__class__.__name__})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark is not None else ""
-        raise LabelError(f"{where}: not valid YAML{at}") from None
-    return parse_legend(data, where=where)
+    return parse_legend(parse_yaml(text, where, LabelError), where=where)

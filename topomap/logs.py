@@ -610,22 +610,19 @@ def _explain(path, line_no, kind, line):
     tok = line.decode("utf-8", errors="replace").split()
     where = f"{path}:{line_no}"
 
-    def num(i, what):
+    def token(i, what, convert, noun, sep=""):
         if i >= len(tok):
             raise LogError(f"{where}: {kind} line is too short ({len(tok)} fields), {what} missing")
         try:
-            v = float(tok[i])
+            return convert(tok[i])
         except ValueError:
-            raise LogError(f"{where}: {kind} {what}: '{tok[i]}' is not a number") from None
-        return v
+            raise LogError(f"{where}: {kind} {what}{sep} '{tok[i]}' is not {noun}") from None
+
+    def num(i, what):
+        return token(i, what, float, "a number", sep=":")
 
     def count(i, what, minimum):
-        if i >= len(tok):
-            raise LogError(f"{where}: {kind} line is too short ({len(tok)} fields), {what} missing")
-        try:
-            n = int(tok[i])
-        except ValueError:
-            raise LogError(f"{where}: {kind} {what} '{tok[i]}' is not an integer") from None
+        n = token(i, what, int, "an integer")
         if n < minimum:
             raise LogError(f"{where}: {kind} {what} must be >= {minimum}, found {n}")
         return n
