@@ -42,9 +42,11 @@ wheel-check: $(TSTAMP)
 test-nojit: $(TSTAMP)
 	NUMBA_DISABLE_JIT=1 $(BIN)/python -m pytest -q tests -x -k "not slow"
 
-# Long: speed (ray casting, features, training, the largest map), accuracy on the shared
+# Long: the first run on a clean numba cache (against the commit before the compile-time work),
+# speed (ray casting, features, training, the largest map), accuracy on the shared
 # benchmark maps (leave-one-map-out, segmentation, HMM) and 10,000 property examples per loader.
 bench: $(TSTAMP) $(TRAIN)
+	$(BIN)/python benchmarks/first_run.py
 	$(BIN)/python benchmarks/raycast.py
 	$(BIN)/python benchmarks/features.py
 	$(BIN)/python benchmarks/training.py

@@ -32,55 +32,9 @@ def _ratio(a: float, b: float) -> float:
     return a / b if b != 0 else 0.0
 
 
-def naive_minima_arc(d: np.ndarray, step: float) -> tuple[float, float]:
-    """(distance m, angle °) between the two deepest local minima of an arc scan (no wrap):
-    runs touching an end are not minima, angles are geometric (at most 180°)."""
-    m = len(d)
-    minima = []  # (length, direction rad along the arc)
-    i = 0
-    while i < m:
-        run = 1
-        while i + run < m and d[i + run] == d[i]:
-            run += 1
-        if i > 0 and i + run < m and d[i - 1] > d[i] and d[i + run] > d[i]:
-            minima.append((float(d[i]), (i + (run - 1) / 2) * step))
-        i += run
-    if len(minima) < 2:
-        return 0.0, 0.0
-
-    def sep(a, b):
-        g = abs(a - b)
-        return min(g, 2 * math.pi - g)
-
-    levels = np.sort(np.unique([v for v, _ in minima]))
-    deepest = [a for v, a in minima if v == levels[0]]
-    if len(deepest) >= 2:
-        va = vb = levels[0]
-        ang = min(sep(a, b) for k, a in enumerate(deepest) for b in deepest[k + 1 :])
-    else:
-        va, vb = levels[0], levels[1]
-        ang = min(sep(deepest[0], a) for v, a in minima if v == vb)
-    pa = va * np.array([1.0, 0.0])
-    pb = vb * np.array([math.cos(ang), math.sin(ang)])
-    return float(np.linalg.norm(pa - pb)), math.degrees(ang)
-
-
-def naive_minima(d: np.ndarray) -> tuple[float, float]:
-    """(distance m, angle °) between the two deepest cyclic local minima, by brute force."""
-    m = len(d)
-    step = 2 * math.pi / m
-    if np.all(d == d[0]):
-        return 0.0, 0.0
-    start = next(i for i in range(m) if d[i] != d[i - 1])
-    minima = []  # (length, angle rad)
-    i = start
-    while i < start + m:
-        run = 1
-        while d[(i + run) % m] == d[i % m]:
-            run += 1
-        if d[(i - 1) % m] > d[i % m] and d[(i + run) % m] > d[i % m]:
-            minima.append((float(d[i % m]), (i + (run - 1) / 2) * step % (2 * math.pi)))
-        i += run
+def _deepest_pair(minima: list) -> tuple[float, float]:
+    """(distance m, angle °) between the two deepest of ``minima`` [(length, direction rad)],
+    by brute force over pairs; angles between directions are geometric (at most 180°)."""
     if len(minima) < 2:
         return 0.0, 0.0
 
@@ -99,6 +53,41 @@ def naive_minima(d: np.ndarray) -> tuple[float, float]:
     pa = va * np.array([1.0, 0.0])
     pb = vb * np.array([math.cos(ang), math.sin(ang)])
     return float(np.linalg.norm(pa - pb)), math.degrees(ang)
+
+
+def naive_minima_arc(d: np.ndarray, step: float) -> tuple[float, float]:
+    """(distance m, angle °) between the two deepest local minima of an arc scan (no wrap):
+    runs touching an end are not minima, angles are geometric (at most 180°)."""
+    m = len(d)
+    minima = []  # (length, direction rad along the arc)
+    i = 0
+    while i < m:
+        run = 1
+        while i + run < m and d[i + run] == d[i]:
+            run += 1
+        if i > 0 and i + run < m and d[i - 1] > d[i] and d[i + run] > d[i]:
+            minima.append((float(d[i]), (i + (run - 1) / 2) * step))
+        i += run
+    return _deepest_pair(minima)
+
+
+def naive_minima(d: np.ndarray) -> tuple[float, float]:
+    """(distance m, angle °) between the two deepest cyclic local minima, by brute force."""
+    m = len(d)
+    step = 2 * math.pi / m
+    if np.all(d == d[0]):
+        return 0.0, 0.0
+    start = next(i for i in range(m) if d[i] != d[i - 1])
+    minima = []  # (length, angle rad)
+    i = start
+    while i < start + m:
+        run = 1
+        while d[(i + run) % m] == d[i % m]:
+            run += 1
+        if d[(i - 1) % m] > d[i % m] and d[(i + run) % m] > d[i % m]:
+            minima.append((float(d[i % m]), (i + (run - 1) / 2) * step % (2 * math.pi)))
+        i += run
+    return _deepest_pair(minima)
 
 
 def _fan_moments(px: np.ndarray, py: np.ndarray, cx: float, cy: float, orders, *, cyclic: bool = True):

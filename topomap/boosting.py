@@ -46,8 +46,8 @@ from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
-from numba import njit, prange
 
+from topomap._jit import njit, prange
 from topomap.errors import ConfigError, LabelError, ModelError
 
 __all__ = [

@@ -25,8 +25,8 @@ addition to the paper (whose doorways come from the classifier only).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
 
+from topomap._jit import njit, prange
 from topomap.errors import ConfigError, MapError
 
 # Unit steps (d_row, d_col) of the line directions; row 0 is the top of the map, so 45°
@@ -248,14 +248,14 @@ def _edt_1d(f, n, v, z, best_d, best_q):  # pragma: no cover - compiled
         best_q[q] = p
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)  # serial: once per map (see topomap/_jit.py)
 def _nearest_blocking(blocking):  # pragma: no cover - compiled
     """Row and column of a nearest blocking cell (Euclidean, cell centres) for every cell;
     -1 when the map has no blocking cell. Blocking cells are their own nearest."""
     h, w = blocking.shape
     col_d = np.empty((h, w), dtype=np.int64)   # squared vertical distance
     col_r = np.empty((h, w), dtype=np.int64)   # row of that blocking cell
-    for c in prange(w):
+    for c in range(w):
         last = -1
         for r in range(h):
             if blocking[r, c]:
@@ -272,7 +272,7 @@ def _nearest_blocking(blocking):  # pragma: no cover - compiled
             col_d[r, c] = _BIG if a < 0 else (r - a) * (r - a)
     near_r = np.full((h, w), -1, dtype=np.int32)
     near_c = np.full((h, w), -1, dtype=np.int32)
-    for r in prange(h):
+    for r in range(h):
         f = col_d[r].copy()
         v = np.empty(w, dtype=np.int64)
         z = np.empty(w + 1, dtype=np.float64)
@@ -358,7 +358,7 @@ def _chord(blocking, y, x, dy, dx, cap):  # pragma: no cover - compiled
     return a + b
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)  # serial: once per map (see topomap/_jit.py)
 def _wall_axes(blocking, half):  # pragma: no cover - compiled
     """Unit vector (row, col) along the wall at every blocking cell that has a free
     8-neighbour: the principal axis of the blocking cells in the (2 half + 1)² box around it
@@ -366,7 +366,7 @@ def _wall_axes(blocking, half):  # pragma: no cover - compiled
     h, w = blocking.shape
     ay = np.zeros((h, w), dtype=np.float64)
     ax = np.zeros((h, w), dtype=np.float64)
-    for r in prange(h):
+    for r in range(h):
         for c in range(w):
             if not blocking[r, c]:
                 continue

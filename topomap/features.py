@@ -77,8 +77,8 @@ from typing import Any, Mapping
 
 import numba
 import numpy as np
-from numba import njit, prange
 
+from topomap._jit import njit, prange
 from topomap.errors import ConfigError, ModelError
 
 __all__ = [
@@ -515,10 +515,7 @@ def _scan_features(row, cos_t, sin_t, max_range, alpha, cyclic, clip_th, gap_th,
     k += 1
 
     # Two deepest local minima (linear pass, no sort).
-    if cyclic:
-        dist, ang = _two_deepest_minima(d, m, mpos, mval)
-    else:
-        dist, ang = _two_deepest_minima_arc(d, m, alpha, mpos, mval)
+    dist, ang = _two_deepest_minima(d, m, alpha, cyclic, mpos, mval)
     out[k] = dist
     out[k + 1] = ang
     k += 2
@@ -655,110 +652,67 @@ def _scan_features(row, cos_t, sin_t, max_range, alpha, cyclic, clip_th, gap_th,
 
 
 @njit(**_KERNEL_OPTS)
-def _two_deepest_minima(d, m, mpos, mval):
-    """(distance m, angle °) between the two deepest local minima of ``d[:m]`` (cyclic).
+def _two_deepest_minima(d, m, alpha, cyclic, mpos, mval):
+    """(distance m, angle °) between the two deepest local minima of ``d[:m]``.
 
-    Positions are kept in half-beam units (``2j + L − 1`` for a run ``j … j+L−1``) so that
-    angular separations are exact integers; see the module docstring for the tie rules.
+    ``cyclic`` (a 360° scan, ``d[m] == d[0]``): the scan wraps, and separations are kept in
+    half-beam units (``2j + L − 1`` for a run ``j … j+L−1``) so that they are exact integers.
+    Otherwise (an arc of beams ``alpha`` apart) nothing wraps: a minimum needs a strictly longer
+    beam on both sides, so a run that touches either end of the arc is not one, and angles
+    between directions are geometric (``min(s, 360° − s)`` for a separation ``s`` along the
+    arc). Ties follow the rules of the module docstring, "closest" meaning the smallest angle.
     """
-    # A minimum run j … j+L−1 starts where the scan steps down and does not step down
-    # again; a constant scan has no such place. d[m] == d[0].
-    n_cand = 0
-    if d[m - 1] > d[0] and d[1] >= d[0]:
-        mpos[0] = 0
-        n_cand = 1
-    for i in range(1, m):
-        a = d[i]
-        mpos[n_cand] = i  # branch-free compaction: minima are unpredictable
-        n_cand += (d[i - 1] > a) & (d[i + 1] >= a)
-    # Keep the candidates whose plateau ends by stepping up (in place, order kept:
-    # positions increase along the scan, the last may pass 2M when its run wraps).
     n_min = 0
-    for t in range(n_cand):
-        j = mpos[t]
-        v = d[j]
-        run = 1
-        nxt = j + 1 if j + 1 < m else 0
-        while d[nxt] == v:  # stops at the latest at j − 1, which is longer
-            run += 1
-            nxt = nxt + 1 if nxt + 1 < m else 0
-        if d[nxt] > v:
-            mpos[n_min] = 2 * j + run - 1
-            mval[n_min] = v
-            n_min += 1
-    if n_min < 2:
-        return 0.0, 0.0
-
-    m2 = 2 * m
-    v1 = mval[0]
-    for t in range(1, n_min):
-        v1 = min(v1, mval[t])
-    # Ties at the deepest length: closest pair among them (cyclically adjacent in walk order).
-    n1 = 0
-    first = 0
-    last = 0
-    best = m2
-    for t in range(n_min):
-        if mval[t] == v1:
-            if n1 == 0:
-                first = mpos[t]
-            else:
-                g = mpos[t] - last
-                best = min(best, min(g, m2 - g))
-            last = mpos[t]
-            n1 += 1
-    if n1 >= 2:
-        g = first + m2 - last
-        best = min(best, min(g, m2 - g))
-        va = v1
-        vb = v1
-    else:
-        vb = np.inf
-        for t in range(n_min):
-            if mval[t] > v1:
-                vb = min(vb, mval[t])
-        best = m2
-        for t in range(n_min):
-            if mval[t] == vb:
-                g = abs(mpos[t] - first) % m2
-                best = min(best, min(g, m2 - g))
-        va = v1
-    ang = np.pi * best / m  # half-beam units → radians
-    s = np.sin(0.5 * ang)
-    dist = np.sqrt((va - vb) ** 2 + 4.0 * va * vb * s * s)
-    return dist, best * 180.0 / m
-
-
-@njit(**_KERNEL_OPTS)
-def _two_deepest_minima_arc(d, m, alpha, mpos, mval):
-    """(distance m, angle °) between the two deepest local minima of an arc scan ``d[:m]``.
-
-    As :func:`_two_deepest_minima`, but nothing wraps: a minimum needs a strictly longer beam
-    on both sides, so a run that touches either end of the arc is not one. Angles between
-    directions are geometric (``min(s, 360° − s)`` for a separation ``s`` along the arc); ties
-    follow the same rules, with "closest" meaning the smallest geometric angle.
-    """
-    half = 0.5 * alpha  # radians per half-beam unit
-    n_min = 0
-    i = 1
-    while i < m - 1:
-        v = d[i]
-        if d[i - 1] > v:
+    if cyclic:
+        # A minimum run j … j+L−1 starts where the scan steps down and does not step down
+        # again; a constant scan has no such place. d[m] == d[0].
+        n_cand = 0
+        if d[m - 1] > d[0] and d[1] >= d[0]:
+            mpos[0] = 0
+            n_cand = 1
+        for i in range(1, m):
+            a = d[i]
+            mpos[n_cand] = i  # branch-free compaction: minima are unpredictable
+            n_cand += (d[i - 1] > a) & (d[i + 1] >= a)
+        # Keep the candidates whose plateau ends by stepping up (in place, order kept:
+        # positions increase along the scan, the last may pass 2M when its run wraps).
+        for t in range(n_cand):
+            j = mpos[t]
+            v = d[j]
             run = 1
-            nxt = i + 1
-            while nxt < m and d[nxt] == v:
+            nxt = j + 1 if j + 1 < m else 0
+            while d[nxt] == v:  # stops at the latest at j − 1, which is longer
                 run += 1
-                nxt += 1
-            if nxt < m and d[nxt] > v:
-                mpos[n_min] = 2 * i + run - 1
+                nxt = nxt + 1 if nxt + 1 < m else 0
+            if d[nxt] > v:
+                mpos[n_min] = 2 * j + run - 1
                 mval[n_min] = v
                 n_min += 1
-            i = nxt
-        else:
-            i += 1
+    else:
+        i = 1
+        while i < m - 1:
+            v = d[i]
+            if d[i - 1] > v:
+                run = 1
+                nxt = i + 1
+                while nxt < m and d[nxt] == v:
+                    run += 1
+                    nxt += 1
+                if nxt < m and d[nxt] > v:
+                    mpos[n_min] = 2 * i + run - 1
+                    mval[n_min] = v
+                    n_min += 1
+                i = nxt
+            else:
+                i += 1
     if n_min < 2:
         return 0.0, 0.0
-    two_pi = 2.0 * np.pi
+
+    # Separations: integers in half-beam units on a circle of m2 (cyclic), else radians on one
+    # of two_pi (``half`` radians per half-beam unit).
+    m2 = 2 * m
+    circle = float(m2) if cyclic else 2.0 * np.pi
+    half = 1.0 if cyclic else 0.5 * alpha
     v1 = mval[0]
     for t in range(1, n_min):
         v1 = min(v1, mval[t])
@@ -767,19 +721,19 @@ def _two_deepest_minima_arc(d, m, alpha, mpos, mval):
     n1 = 0
     first = 0
     last = 0
-    best = np.inf
+    best = circle
     for t in range(n_min):
         if mval[t] == v1:
             if n1 == 0:
                 first = mpos[t]
             else:
                 s = (mpos[t] - last) * half
-                best = min(best, min(s, two_pi - s))
+                best = min(best, min(s, circle - s))
             last = mpos[t]
             n1 += 1
     if n1 >= 2:
         s = (last - first) * half
-        best = min(best, min(s, two_pi - s))
+        best = min(best, min(s, circle - s))
         va = v1
         vb = v1
     else:
@@ -787,15 +741,17 @@ def _two_deepest_minima_arc(d, m, alpha, mpos, mval):
         for t in range(n_min):
             if mval[t] > v1:
                 vb = min(vb, mval[t])
-        best = np.inf
+        best = circle
         for t in range(n_min):
             if mval[t] == vb:
-                s = abs(mpos[t] - first) * half
-                best = min(best, min(s, two_pi - s))
+                g = abs(mpos[t] - first)
+                s = (g % m2 if cyclic else g) * half
+                best = min(best, min(s, circle - s))
         va = v1
-    s = np.sin(0.5 * best)
+    ang = np.pi * best / m if cyclic else best  # radians
+    s = np.sin(0.5 * ang)
     dist = np.sqrt((va - vb) ** 2 + 4.0 * va * vb * s * s)
-    return dist, best * 180.0 / np.pi
+    return dist, (best * 180.0 / m if cyclic else best * 180.0 / np.pi)
 
 
 @njit(parallel=True, **_KERNEL_OPTS)

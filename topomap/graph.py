@@ -30,9 +30,9 @@ from typing import Callable
 
 import networkx as nx
 import numpy as np
-from numba import njit, prange
 from skimage.measure import find_contours
 
+from topomap._jit import njit
 from topomap.errors import LabelError, OutputError
 from topomap.regions import Regions
 
@@ -124,7 +124,7 @@ def _dp_split(coords, starts, ends, cos_a, sin_a, seg_dist, tolerance):
     return out
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)  # serial: once per map (see topomap/_jit.py)
 def _border_distance_sq(ids):  # pragma: no cover - compiled
     """Squared Euclidean distance (cells²) from each free cell's centre to the nearest centre of
     a cell of another region (id 0 included; cells beyond the map count as another region),
@@ -142,7 +142,7 @@ def _border_distance_sq(ids):  # pragma: no cover - compiled
     # (up, then down) over blocks of columns: the rows stay contiguous in memory.
     g = np.empty((H, W), np.int64)
     nb = (W + 63) // 64
-    for b in prange(nb):
+    for b in range(nb):
         c0 = b * 64
         c1 = min(W, c0 + 64)
         for r in range(H):
@@ -158,7 +158,7 @@ def _border_distance_sq(ids):  # pragma: no cover - compiled
                 d = min(g[r, c], dn[c - c0])
                 g[r, c] = d * d
     out = np.zeros((H, W), np.int64)
-    for r in prange(H):
+    for r in range(H):
         f = np.empty(W + 2, np.int64)
         v = np.empty(W + 2, np.int64)
         z = np.empty(W + 3, np.float64)
@@ -352,8 +352,9 @@ def _search_one(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, mov
                     if n == val.shape[0]:
                         nn = np.empty(2 * n, np.int64)
                         nv = np.empty(2 * n, np.int64)
-                        nn[:n] = nxt
-                        nv[:n] = val
+                        for i in range(n):  # not nn[:n] = nxt: a slice assignment compiles
+                            nn[i] = nxt[i]      # numba's shape-mismatch message (~10 s cold)
+                            nv[i] = val[i]
                         nxt = nn
                         val = nv
                     q = n
@@ -370,7 +371,7 @@ def _search_one(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, mov
             out[k] = dist[(tr + 2) * W2 + tc + 2]
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)  # serial: once per map (see topomap/_jit.py)
 def _path_lengths(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves):  # pragma: no cover
     """Shortest path lengths (cells) from each task's source cell to its target cells.
 
@@ -382,7 +383,7 @@ def _path_lengths(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, m
     targets get inf.
     """
     out = np.full(tgt.shape[0], np.inf)
-    for t in prange(src.shape[0]):
+    for t in range(src.shape[0]):
         _search_one(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves, t, out)
     return out
 

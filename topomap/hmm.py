@@ -28,8 +28,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 
+from topomap._jit import njit
 from topomap.errors import LabelError, TrajectoryError
 from topomap.logs import LaserReading, parse_carmen, resample_scan  # noqa: F401  (moved to topomap.logs)
 

@@ -59,8 +59,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 
+from topomap._jit import njit
 from topomap.errors import LogError
 
 __all__ = [

@@ -12,30 +12,21 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from numba import njit, prange
 
 from topomap import __version__
 from topomap.config import Config
 from topomap.grid import Grid
-from topomap.relaxation import first_argmax
 
 #: The class that geometric door detection paints (when the model has it).
 DOOR_CLASS = "doorway"
 
 
-@njit(cache=True, parallel=True)
-def _class_argmax(p, free, k, out):  # pragma: no cover - compiled
-    H, W = free.shape
-    for r in prange(H):
-        for c in range(W):
-            out[r, c] = first_argmax(p[r, c], k) if free[r, c] else -1
-
-
 def class_argmax(p: np.ndarray, free: np.ndarray, k: int) -> np.ndarray:
     """``(H, W) int16``: on free cells the index of the largest of ``p[r, c, :k]`` (the first
-    one on ties, like ``np.argmax``), −1 elsewhere. ``p (H, W, L)`` finite, ``L >= k``."""
-    out = np.empty(free.shape, dtype=np.int16)
-    _class_argmax(np.ascontiguousarray(p), np.ascontiguousarray(free, dtype=np.bool_), int(k), out)
+    one on ties, like ``np.argmax``), −1 elsewhere. ``p (H, W, L)`` finite, ``L >= k``.
+    numpy, not a kernel: run once per map, it is not worth a compile on the first run."""
+    out = np.argmax(np.asarray(p)[:, :, :k], axis=2).astype(np.int16)
+    out[~np.asarray(free, dtype=np.bool_)] = -1
     return out
 
 

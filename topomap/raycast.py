@@ -69,8 +69,8 @@ from collections.abc import Iterator
 
 import numba
 import numpy as np
-from numba import njit, prange
 
+from topomap._jit import njit, prange
 from topomap.errors import ConfigError, TopomapError
 
 __all__ = ["scan_angles", "cast_scans", "iter_scan_blocks"]

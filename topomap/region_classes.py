@@ -21,8 +21,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from topomap._jit import njit
 from topomap.errors import ModelError
 
 __all__ = ["RegionClassifier", "FEATURE_NAMES", "region_features", "region_targets", "fit_region_classifier",

@@ -28,8 +28,8 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from topomap._jit import njit
 from topomap.errors import ConfigError, LabelError
 
 __all__ = ["Regions", "find_regions", "correct_labels", "label_mask"]
@@ -155,7 +155,8 @@ def label_mask(mask) -> tuple[np.ndarray, int]:
     of their first cells, 0 off the mask (the numbering of ``scipy.ndimage.label`` with a 3 x 3
     structure)."""
     mask = np.asarray(mask, dtype=np.bool_)
-    ids, n, _first = _label_components(np.where(mask, np.int8(0), np.int8(-1)))
+    # int64 labels, as region_graph passes them: one compiled specialisation
+    ids, n, _first = _label_components(np.where(mask, np.int64(0), np.int64(-1)))
     return ids, int(n)
 
 

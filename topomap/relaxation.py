@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-from numba import njit, prange
 
+from topomap._jit import njit, prange
 from topomap.errors import LabelError
 
 __all__ = [
@@ -248,8 +248,14 @@ class RelaxedField:
     def argmax(self, k: int) -> np.ndarray:
         """``(H, W) int16``: on free cells the index of the largest of the first ``k`` labels
         (the first one on ties, like ``np.argmax``), −1 elsewhere."""
-        out = np.empty(self.shape, dtype=np.int16)
-        _field_argmax(self.planes, self.free, self.r0, self.c0, int(k), out)
+        # numpy, not a kernel: once per map, not worth a compile on the first run.
+        out = np.full(self.shape, -1, dtype=np.int16)
+        h2, w2 = self.free.shape
+        if h2 > 2 and w2 > 2:
+            inner = np.argmax(self.planes[:int(k), 1:-1, 1:-1], axis=0)
+            free = self.free[1:-1, 1:-1]
+            sub = out[self.r0:self.r0 + h2 - 2, self.c0:self.c0 + w2 - 2]
+            sub[free] = inner[free]
         return out
 
     def probability(self, labels: np.ndarray) -> np.ndarray:
@@ -259,8 +265,13 @@ class RelaxedField:
             raise ValueError(f"labels must be {self.shape}, got {labels.shape}")
         if labels.size and (labels.min() < -1 or labels.max() >= self.planes.shape[0]):
             raise ValueError(f"labels must lie in -1..{self.planes.shape[0] - 1}")
-        out = np.empty(self.shape, dtype=np.float64)
-        _field_probability(self.planes, self.r0, self.c0, labels, out)
+        # numpy, not a kernel (see argmax). Off the box every cell is a wall: p = the one-hot.
+        n_labels, h2, w2 = self.planes.shape
+        out = np.where(labels == n_labels - 1, 1.0, 0.0)
+        if h2 > 2 and w2 > 2:
+            sub = labels[self.r0:self.r0 + h2 - 2, self.c0:self.c0 + w2 - 2].astype(np.intp)
+            vals = np.take_along_axis(self.planes[:, 1:-1, 1:-1], np.maximum(sub, 0)[None], axis=0)[0]
+            out[self.r0:self.r0 + h2 - 2, self.c0:self.c0 + w2 - 2] = np.where(sub >= 0, vals, 0.0)
         return out
 
     def to_result(self) -> RelaxationResult:
@@ -273,49 +284,6 @@ class RelaxedField:
         out = np.empty((*self.shape, self.planes.shape[0]), dtype=np.float64)
         _unpad_planes(self.planes, out, self.r0, self.r0 + h2 - 2, self.c0, self.c0 + w2 - 2)
         return out
-
-
-@njit(cache=True)
-def first_argmax(v, k):  # pragma: no cover - compiled
-    """Index of the largest of ``v[:k]``, the first one on ties (as ``np.argmax``)."""
-    best = 0
-    m = v[0]
-    for j in range(1, k):
-        if v[j] > m:
-            m = v[j]
-            best = j
-    return best
-
-
-@njit(cache=True, parallel=True)
-def _field_argmax(planes, free, r0, c0, k, out):  # pragma: no cover - compiled
-    H, W = out.shape
-    h2, w2 = free.shape
-    for r in prange(H):
-        i = r - r0 + 1
-        for c in range(W):
-            j = c - c0 + 1
-            if not (1 <= i < h2 - 1 and 1 <= j < w2 - 1 and free[i, j]):
-                out[r, c] = -1
-            else:
-                out[r, c] = first_argmax(planes[:, i, j], k)
-
-
-@njit(cache=True, parallel=True)
-def _field_probability(planes, r0, c0, labels, out):  # pragma: no cover - compiled
-    H, W = out.shape
-    n_labels, h2, w2 = planes.shape
-    for r in prange(H):
-        i = r - r0 + 1
-        for c in range(W):
-            j = c - c0 + 1
-            lab = labels[r, c]
-            if lab < 0:
-                out[r, c] = 0.0
-            elif 1 <= i < h2 - 1 and 1 <= j < w2 - 1:
-                out[r, c] = planes[lab, i, j]
-            else:
-                out[r, c] = 1.0 if lab == n_labels - 1 else 0.0
 
 
 @njit(cache=True, fastmath=True)
@@ -410,12 +378,12 @@ def _relax_step(src, dst, free, n_wall, R, rowmax, run_ptr, run_lo, run_hi, rows
             rowmax[i] = m
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)  # serial: once per map (see topomap/_jit.py)
 def _wall_neighbours(free, out):  # pragma: no cover - compiled
     # out[i, j]: how many of the 8 neighbours of padded cell (i, j) are not free (interior
     # cells only; the padding ring is wall and never swept).
     h2, w2 = free.shape
-    for i in prange(1, h2 - 1):
+    for i in range(1, h2 - 1):
         for j in range(1, w2 - 1):
             c = 0
             for di in range(-1, 2):
@@ -444,12 +412,12 @@ def _free_runs(free_pad, merge_gap):
     return run_ptr, lo, hi
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)  # serial: once per map (see topomap/_jit.py)
 def _row_runs(free, merge_gap, ptr, lo, hi, fill):  # pragma: no cover - compiled
     # fill False: ptr[i] = number of merged runs of row i. fill True: ptr is the CSR row
     # pointer (h2 + 1) and the runs of row i go to lo/hi[ptr[i] ...].
     h2, w2 = free.shape
-    for i in prange(h2):
+    for i in range(h2):
         n = 0
         at = ptr[i] if fill else 0
         j = 0
@@ -474,13 +442,13 @@ def _row_runs(free, merge_gap, ptr, lo, hi, fill):  # pragma: no cover - compile
             ptr[i] = n
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)  # serial: once per map (see topomap/_jit.py)
 def _unpad_planes(src, out, r0, r1, c0, c1):  # pragma: no cover - compiled
     # out (H, W, L): inside rows r0..r1, columns c0..c1 the padded label planes src
     # (L, r1 - r0 + 2, c1 - c0 + 2) cell by cell, outside the wall one-hot. One pass that
     # writes every value once (a transposing numpy copy after a zero fill took 3x longer).
     H, W, L = out.shape
-    for r in prange(H):
+    for r in range(H):
         inside = r0 <= r < r1
         for c in range(W):
             if inside and c0 <= c < c1:

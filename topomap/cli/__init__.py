@@ -85,5 +85,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def console_main() -> None:
-    """Entry point of the ``topomap`` script."""
+    """Entry point of the ``topomap`` script (and ``python -m topomap``): :func:`main`, plus the
+    one-line notice on stderr when kernels compile (a cold numba cache)."""
+    from topomap import _notice
+
+    _notice.stream = sys.stderr
     sys.exit(main())

@@ -237,6 +237,7 @@ def _model_classes(model: Path | None) -> tuple[str, ...]:
 def _run(tasks, *, jobs: int, dask: str | None, client, reporter: Reporter, quiet: bool) -> list:
     """Run the tasks on the chosen runner, report each map as it finishes, return the
     outcomes in the order of the maps."""
+    from topomap import _notice, _warm
     from topomap.batch import run_dask, run_pool, run_serial
     from topomap.cli.progress import ProgressBar, stage_fraction
 
@@ -248,6 +249,11 @@ def _run(tasks, *, jobs: int, dask: str | None, client, reporter: Reporter, quie
     last = {"stage": None, "quarter": 0}
 
     def progress(i: int, stage: str, frac: float) -> None:
+        # A cold numba cache: the helper compiles the next stage's kernels (topomap._warm).
+        if stage == "classify" and frac >= 1.0:
+            _warm.wait("relax")
+        elif stage == "relax":
+            _warm.wait("graph")
         name = Path(tasks[i].map_path).name
         bar.update(done + stage_fraction(stage, frac), f"{name}: {stage}")
         quarter = int(4 * frac)
@@ -261,6 +267,7 @@ def _run(tasks, *, jobs: int, dask: str | None, client, reporter: Reporter, quie
     elif jobs > 1:
         results = run_pool(tasks, jobs=jobs)
     else:
+        _notice.start_helper = True  # on a cold cache, compile the later stages in a second process
         results = run_serial(tasks, progress=progress)
     bar.update(0, "starting" if n > 1 else "", force=True)
     try:

@@ -1,0 +1,90 @@
+"""The first run on a cold numba cache says once, on stderr, that kernels are compiling.
+
+Real subprocesses of ``python -m topomap`` (the console entry point) on a fresh
+``NUMBA_CACHE_DIR``; the ``scan`` command (the ray-casting kernels only) keeps the cold compile
+short. No timing here: benchmarks/first_run.py measures the first run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+from topomap import _notice
+
+NOTICE = _notice.MESSAGE.split("{")[0]  # "topomap: compiling kernels for first use (one-time, ~"
+
+
+def _tiny_map(folder):
+    """A 2 m x 1.5 m room (0.1 m cells) with a 1-cell wall, as a P5 PGM and its YAML."""
+    h, w = 15, 20
+    rows = []
+    for r in range(h):
+        rows.append(bytes(0 if r in (0, h - 1) or c in (0, w - 1) else 254 for c in range(w)))
+    (folder / "room.pgm").write_bytes(b"P5\n%d %d\n255\n" % (w, h) + b"".join(rows))
+    (folder / "room.yaml").write_text("image: room.pgm\nresolution: 0.1\norigin: [0.0, 0.0, 0.0]\n"
+                                      "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    return folder / "room.yaml"
+
+
+def _scan(map_path, cache, cwd):
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
+    env["NUMBA_CACHE_DIR"] = str(cache)
+    return subprocess.run([sys.executable, "-m", "topomap", "scan", str(map_path), "--at", "1.0,0.7", "--json"],
+                          cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+
+
+def test_cold_cache_says_compiling_once_and_warm_says_nothing(tmp_path):
+    map_path = _tiny_map(tmp_path)
+    cache = tmp_path / "numba-cache"
+    cold = _scan(map_path, cache, tmp_path)
+    assert cold.returncode == 0, cold.stderr
+    notices = [ln for ln in cold.stderr.splitlines() if ln.startswith(NOTICE)]
+    assert len(notices) == 1, cold.stderr
+    assert any(cache.rglob("*.nbi")), "the cold run wrote no numba cache"
+    warm = _scan(map_path, cache, tmp_path)
+    assert warm.returncode == 0, warm.stderr
+    assert NOTICE not in warm.stderr, warm.stderr
+    # The same scan either way: correctness does not depend on the cache.
+    a, b = json.loads(cold.stdout), json.loads(warm.stdout)
+    assert a == b and a["n_beams"] == len(a["ranges"]) and min(a["ranges"]) > 0
+
+
+def test_notice_is_silent_unless_asked(capsys):
+    """Library use (no stream set) prints nothing; with a stream, the line comes once."""
+    import io
+
+    saved = (_notice.stream, _notice._said)
+    try:
+        _notice.stream, _notice._said = None, False
+        _notice.compiling()
+        buf = io.StringIO()
+        _notice.stream = buf
+        _notice.compiling()
+        _notice.compiling()
+        assert buf.getvalue().count("\n") == 1 and buf.getvalue().startswith(NOTICE)
+    finally:
+        _notice.stream, _notice._said = saved
+    assert capsys.readouterr().err == ""
+
+
+def test_helper_signatures_name_real_kernels_with_their_arity():
+    """Every kernel the helper compiles exists, and each signature parses to numba types with
+    one type per argument (a stale entry would only waste the helper's time, never break a
+    build, so nothing else would notice)."""
+    import importlib
+    import inspect
+
+    from numba.core import types
+
+    from topomap import _warm
+
+    assert list(_warm.GROUPS) == ["relax", "graph"]
+    for kernels in _warm.GROUPS.values():
+        for module, name, sig in kernels:
+            kernel = getattr(importlib.import_module(f"topomap.{module}"), name)
+            argtypes = _warm.parse_signature(sig)
+            assert all(isinstance(t, types.Type) for t in argtypes), (name, sig)
+            assert len(argtypes) == len(inspect.signature(getattr(kernel, "py_func", kernel)).parameters), (name, sig)

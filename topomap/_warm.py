@@ -1,0 +1,129 @@
+"""Compile the later stages' kernels in a second process while a cold first build classifies.
+
+On a clean numba cache a ``topomap build`` spends most of its first run compiling kernels, one
+after another on one core. The kernels of the stages after classification (relaxation, then
+regions, doors and the graph) do not depend on the map's data, only on their argument types,
+which are the same for every build. So when the first kernel of a build has to compile (the
+cache is cold: :mod:`topomap._jit` sees numba's compile event), the CLI starts
+``python -m topomap._warm``, which compiles those kernels with the explicit signatures below into
+the same numba cache, while this process compiles the casting and feature kernels and
+classifies. Before each later stage the build waits for the helper to have finished that
+stage's kernels (:func:`wait`), and numba then loads them from the cache.
+
+Nothing depends on it for correctness: a kernel the helper did not compile (it failed, was
+slower, or a signature here is out of date) is compiled by the build itself on first call, as
+without the helper. Library calls never start it; only the CLI does (``topomap._notice.stream``
+set, a single serial build).
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import subprocess
+import sys
+
+#: Per stage, (module, kernel, signature) in the order the helper compiles them: the top-level
+#: kernels the stage calls from Python, with the argument types a build passes (numba type
+#: reprs, ``A(dtype, ndim)`` a C-contiguous writable array). Callees compile with them.
+GROUPS: dict[str, list[tuple[str, str, str]]] = {
+    "relax": [
+        ("relaxation", "_initial_planes",
+         "(A(float32, 3), A(bool, 2, 'C', True), int64, int64, A(float64, 3), A(float64, 3), A(bool, 2), A(int64, 1))"),
+        ("relaxation", "_row_runs", "(A(bool, 2), int64, A(int64, 1), A(int64, 1), A(int64, 1), bool)"),
+        ("relaxation", "_wall_neighbours", "(A(bool, 2), A(uint8, 2))"),
+        ("relaxation", "_relax_step", "(A(float64, 3), A(float64, 3), A(bool, 2), A(uint8, 2), A(float64, 2), "
+         "A(float64, 1), A(int64, 1), A(int64, 1), A(int64, 1), int64, int64)"),
+    ],
+    "graph": [
+        ("regions", "_label_components", "(A(int64, 2),)"),
+        ("regions", "_touching_pairs", "(A(int32, 2), int64)"),
+        ("regions", "_merge_roots", "(int64, A(int64, 1), A(int64, 1), A(bool, 1))"),
+        ("regions", "_paint", "(A(int32, 2), A(int64, 1), A(int64, 1))"),
+        ("doors", "_nearest_blocking", "(A(bool, 2),)"),
+        ("doors", "_wall_axes", "(A(bool, 2), int64)"),
+        ("doors", "_door_lines_any", "(A(bool, 2), A(int32, 2), A(int32, 2), A(float64, 2), A(float64, 2), "
+         "float64, float64, float64, int64, float64, int64)"),
+        ("doors", "_bands_to_keep", "(A(int32, 2), int64, A(int32, 2), A(bool, 1))"),
+        ("graph", "_region_sums", "(A(int32, 2), A(float64, 2), int64)"),
+        ("graph", "_border_distance_sq", "(A(int32, 2),)"),
+        ("graph", "_interior_points", "(A(int32, 2), A(int64, 2), A(float64, 1), A(float64, 1), int64)"),
+        ("graph", "_path_lengths", "(A(int32, 2), A(bool, 1), A(int64, 2), A(int64, 2), A(int64, 1), A(int64, 1), "
+         "A(int64, 1), A(int64, 2), A(float64, 2))"),
+        ("graph", "_dp_split", "(A(float64, 2), A(int64, 1), A(int64, 1), A(float64, 1), A(float64, 1), "
+         "A(float64, 1), float64)"),
+    ],
+}
+
+_proc: subprocess.Popen | None = None
+_done: set[str] = set()
+
+
+def parse_signature(text: str) -> tuple:
+    """The numba argument types of ``text`` (see :data:`GROUPS`)."""
+    from numba.core import types
+
+    def A(dtype, ndim, layout="C", readonly=False, aligned=True):  # noqa: N802 - as numba prints it
+        return types.Array(dtype, ndim, layout, readonly=readonly, aligned=aligned)
+
+    names = {k: v for k, v in vars(types).items() if isinstance(v, types.Type)}
+    names["bool"] = types.boolean
+    return tuple(eval(text, {"__builtins__": {}}, {**names, "A": A}))  # noqa: S307 - our own constants
+
+
+def start() -> None:
+    """Start the helper (once per process; never in a helper, nor with numba off)."""
+    global _proc
+    if _proc is not None or os.environ.get("TOPOMAP_WARM_HELPER") or os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
+        return
+    env = dict(os.environ, TOPOMAP_WARM_HELPER="1")
+    try:
+        _proc = subprocess.Popen([sys.executable, "-m", "topomap._warm"], stdin=subprocess.DEVNULL,
+                                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env, text=True)
+    except OSError:  # no helper: the build compiles everything itself
+        _proc = None
+        return
+    atexit.register(_stop)
+
+
+def _stop() -> None:
+    """At exit: a helper still compiling (the build failed or ended early) is not left behind."""
+    if _proc is not None and _proc.poll() is None:
+        _proc.terminate()
+        try:
+            _proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            _proc.kill()
+
+
+def wait(stage: str) -> None:
+    """Block until the helper has compiled ``stage``'s kernels (or has ended); no-op without one."""
+    if _proc is None or stage in _done or _proc.stdout is None:
+        return
+    order = list(GROUPS)
+    while stage not in _done:
+        line = _proc.stdout.readline()
+        if not line:  # the helper ended (done, or failed: the build compiles what is missing)
+            _done.update(order)
+            break
+        _done.add(line.strip())
+    if _done.issuperset(order):
+        _proc.wait()
+
+
+def _main() -> int:
+    import importlib
+
+    for stage, kernels in GROUPS.items():
+        for module, name, sig in kernels:
+            try:
+                kernel = getattr(importlib.import_module(f"topomap.{module}"), name)
+                kernel.compile(parse_signature(sig))
+            except Exception:  # noqa: BLE001 - out of date or failing: the build compiles it itself
+                pass
+        print(stage, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_main())
