@@ -43,7 +43,8 @@ test-nojit: $(TSTAMP)
 	NUMBA_DISABLE_JIT=1 $(BIN)/python -m pytest -q tests -x -k "not slow"
 
 # Long: the first run on a clean numba cache (against the commit before the compile-time work),
-# speed (ray casting, features, training, the largest map), accuracy on the shared
+# speed (ray casting, features, training, the largest map, warm builds against the baseline
+# commit in the same run: benchmarks/speed.py), accuracy on the shared
 # benchmark maps (leave-one-map-out, segmentation, HMM) and 10,000 property examples per loader.
 bench: $(TSTAMP) $(TRAIN)
 	$(BIN)/python benchmarks/first_run.py
@@ -51,6 +52,7 @@ bench: $(TSTAMP) $(TRAIN)
 	$(BIN)/python benchmarks/features.py
 	$(BIN)/python benchmarks/training.py
 	$(BIN)/python benchmarks/large.py
+	$(BIN)/python benchmarks/speed.py
 	$(BIN)/python benchmarks/segmentation.py
 	$(BIN)/python benchmarks/real_rates.py topomap/data/default_model.json
 	$(BIN)/python benchmarks/plans.py

@@ -67,9 +67,10 @@ class BuildResult:
 
 
 def iter_feature_blocks(blocking: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, resolution: float,
-                        config: Config, spec, noise_std: float = 0.0, rng=None):
+                        config: Config, spec, noise_std: float = 0.0, rng=None, caster=None):
     """Simulated scans at the given cells, block by block, as features: ``(start, X)``
-    with ``X (n, F) float32`` for cells ``start .. start + n``."""
+    with ``X (n, F) float32`` for cells ``start .. start + n``. ``caster``: the map's
+    :func:`topomap.raycast.prepare_caster`, when it is reused across calls."""
     from topomap.features import compute_features
     from topomap.raycast import iter_scan_blocks
 
@@ -77,24 +78,44 @@ def iter_feature_blocks(blocking: np.ndarray, rows: np.ndarray, cols: np.ndarray
         blocking, rows, cols, resolution=resolution, n_beams=config.scan.n_beams,
         max_range=config.scan.max_range_m, block_size=config.scan.block_size, noise_std=noise_std, rng=rng,
         reuse=True,  # each block's ranges become features before the next block is cast
+        caster=caster,
     ):
         yield start, compute_features(ranges, spec=spec)
 
 
-def classify_cells(grid: Grid, model, config: Config, *, progress: Callable[[float], None] | None = None) -> np.ndarray:
-    """Class histograms z (H, W, K) float32 for every free cell (eq. 1.5)."""
+def classify_cells(grid: Grid, model, config: Config, *, progress: Callable[[float], None] | None = None,
+                   exact: bool | None = None, return_state: bool = False):
+    """Class histograms z (H, W, K) float32 for every free cell (eq. 1.5).
+
+    ``scan.exact`` (or ``exact=True``) casts and classifies every free cell; ``scan.exact:
+    false`` classifies a coarse lattice refined where the class changes (:mod:`topomap.lattice`,
+    settings ``scan.lattice_spacing_m`` and ``scan.lattice_margin``). With ``return_state`` also
+    the lattice's ``(H, W) uint8`` state (1 computed exactly, 2 filled, 0 not free).
+    """
+    from topomap.lattice import lattice_levels, refine_lattice
+    from topomap.raycast import prepare_caster
+
     free = grid.free
-    rows, cols = np.nonzero(free)
     k = len(model.classes)
-    z = np.zeros((*free.shape, k), dtype=np.float32)
-    n = len(rows)
-    for start, X in iter_feature_blocks(grid.blocking(unknown_blocks=config.map.unknown_blocks_beams), rows, cols,
-                                        resolution=grid.resolution, config=config, spec=model.features):
-        stop = start + len(X)
-        z[rows[start:stop], cols[start:stop]] = model.histogram(X)
-        if progress is not None:
-            progress(stop / n)
-    return z
+    blocking = grid.blocking(unknown_blocks=config.map.unknown_blocks_beams)
+    exact = config.scan.exact if exact is None else bool(exact)
+    caster = None
+
+    def histograms(rows, cols):
+        nonlocal caster
+        if caster is None:
+            caster = prepare_caster(blocking, resolution=grid.resolution, n_beams=config.scan.n_beams,
+                                    max_range=config.scan.max_range_m)
+        out = np.empty((len(rows), k), dtype=np.float32)
+        for start, X in iter_feature_blocks(blocking, rows, cols, resolution=grid.resolution, config=config,
+                                            spec=model.features, caster=caster):
+            out[start:start + len(X)] = model.histogram(X)
+        return out
+
+    levels = 0 if exact else lattice_levels(config.scan.lattice_spacing_m, grid.resolution)
+    z, state = refine_lattice(free, histograms, k, levels=levels, margin=config.scan.lattice_margin,
+                              progress=progress)
+    return (z, state) if return_state else z
 
 
 def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, model_name: str = "model",

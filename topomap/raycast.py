@@ -73,7 +73,7 @@ import numpy as np
 from topomap._jit import njit, prange
 from topomap.errors import ConfigError, TopomapError
 
-__all__ = ["scan_angles", "cast_scans", "iter_scan_blocks"]
+__all__ = ["scan_angles", "cast_scans", "iter_scan_blocks", "prepare_caster"]
 
 #: Look-up bins per cell of ray length for the distance → template index table (at most).
 _BINS_PER_CELL = 4
@@ -606,8 +606,19 @@ def _add_noise(ranges, noise_std, max_range, gen):
     np.clip(ranges, 0.0, max_range, out=ranges)
 
 
+def prepare_caster(blocking, *, resolution, n_beams=360, max_range=30.0):
+    """The per-map tables of the caster (clearance grids, templates), for several calls of
+    :func:`iter_scan_blocks` on the same map (``caster=``): they cost ~0.1-0.3 s per call on a
+    benchmark map. Arguments as :func:`iter_scan_blocks`."""
+    blocking, _, _, resolution, n_beams, max_range, _ = _validate(
+        blocking, np.zeros(0, np.int64), np.zeros(0, np.int64), resolution, n_beams, max_range, 0.0)
+    prep = _Prepared(blocking, resolution, n_beams, max_range)
+    prep.key = (blocking.shape, resolution, n_beams, max_range)
+    return prep
+
+
 def iter_scan_blocks(blocking, rows, cols, *, resolution, n_beams=360, max_range=30.0,
-                     block_size=16384, noise_std=0.0, rng=None, reuse=False
+                     block_size=16384, noise_std=0.0, rng=None, reuse=False, caster=None
                      ) -> Iterator[tuple[int, np.ndarray]]:
     """Simulated scans from many cells, one block of cells at a time.
 
@@ -639,6 +650,9 @@ def iter_scan_blocks(blocking, rows, cols, *, resolution, n_beams=360, max_range
         one is asked for). Saves the operating system mapping and zeroing a fresh
         ``block_size × n_beams`` array per block (~47 MB at the defaults; ~1 s of system
         time over a 2050 × 2314 map).
+    caster : optional
+        :func:`prepare_caster` of the same ``blocking`` and settings (not checked cell by
+        cell: the caller keeps them together), so that its tables are not computed again.
 
     Yields
     ------
@@ -663,17 +677,19 @@ def iter_scan_blocks(blocking, rows, cols, *, resolution, n_beams=360, max_range
             or block_size < 1:
         raise ConfigError(f"raycast: block_size must be an integer >= 1, got {block_size!r}")
     gen = _make_rng(rng) if noise_std > 0.0 else None
+    if caster is not None and caster.key != (blocking.shape, resolution, n_beams, max_range):
+        raise ValueError("raycast: caster was prepared for another map or other scan settings")
     return _iter_blocks(blocking, rows, cols, resolution, n_beams, max_range, int(block_size),
-                        noise_std, gen, bool(reuse))
+                        noise_std, gen, bool(reuse), caster)
 
 
 def _iter_blocks(blocking, rows, cols, resolution, n_beams, max_range, block_size, noise_std,
-                 gen, reuse):
+                 gen, reuse, caster=None):
     # A generator body: validation above runs eagerly, the work here lazily.
     n = rows.shape[0]
     if n == 0:
         return
-    prep = _Prepared(blocking, resolution, n_beams, max_range)
+    prep = caster if caster is not None else _Prepared(blocking, resolution, n_beams, max_range)
     buffer = np.empty((min(block_size, n), n_beams), dtype=np.float64) if reuse else None
     for start in range(0, n, block_size):
         stop = min(start + block_size, n)
