@@ -9,14 +9,16 @@ What a first run compiles is most of its time (issue 17: the demo build took ~93
 cache, ~3.5 s warm), and numba's Python-side typing and lowering dominate it, so the kernels are
 written to compile little:
 
-* ``parallel=True`` only where it pays on warm runs. A prange kernel compiles several times
-  slower (the parfor passes and the gufunc around the loop). Measured on the 2050 x 2314
-  benchmark map with one thread (CPU s per build): the once-per-map kernels
-  ``graph._border_distance_sq`` 0.15, ``graph._path_lengths`` 0.24, ``doors._nearest_blocking``
-  0.20, ``doors._wall_axes`` 0.11, ``relaxation._row_runs`` / ``_wall_neighbours`` 0.01 each:
-  two threads would save at most half of that, so they are serial. Casting, features, scoring
-  and the relaxation step (tens of seconds there) and ``_sq_distance``, ``_door_lines_any``,
-  ``_quadrant_clearance``, ``_initial_planes`` (0.3-0.5 s) keep it.
+* No ``parallel=True`` on a default build's path: a prange kernel compiles several times slower (the parfor passes and the
+  gufunc around the loop). The hot kernels (casting, features, scoring, the relaxation step)
+  and the heavier once-per-map passes are plain serial kernels with ``nogil=True`` over a
+  range of rows or blocks, and :func:`run_chunks` hands the chunks to threads: the same
+  parallelism, the same results (rows are independent), e.g. the features kernel 10.1 ->
+  6.8 CPU-s to compile. The cheapest once-per-map kernels are not even chunked (serial time
+  on the 2050 x 2314 benchmark map, CPU s per build: ``graph._border_distance_sq`` 0.15,
+  ``graph._path_lengths`` 0.24, ``doors._nearest_blocking`` 0.20, ``doors._wall_axes`` 0.11,
+  ``relaxation._row_runs`` / ``_wall_neighbours`` 0.01 each). Training's two prange kernels
+  (boosting) and the fixed-direction door lines (``doors.n_directions > 0``) keep prange.
 * One specialisation per kernel: one dtype and layout per argument (e.g. labels always int64),
   no unsigned prange indices passed on to callees.
 * No array slice assignment from an array in a kernel (``a[:n] = b``): numba compiles a
@@ -29,12 +31,52 @@ written to compile little:
 
 from __future__ import annotations
 
+import threading
+
+import numba
 from numba import njit, prange
 from numba.core import event
 
 from topomap import _notice
 
-__all__ = ["njit", "prange"]
+__all__ = ["njit", "prange", "run_chunks"]
+
+
+def run_chunks(fn, n: int, size: int) -> None:
+    """``fn(lo, hi)`` over ``0..n`` in chunks of ``size``, on ``numba.get_num_threads()`` threads
+    that take the next chunk when done (load balance on a shared machine). ``fn`` calls a
+    ``nogil=True`` kernel on independent rows: the threads run it in parallel, and the kernel
+    compiles as a plain serial one (a ``parallel=True`` kernel compiles several times slower)."""
+    size = max(1, int(size))
+    starts = list(range(0, n, size))
+    threads = min(numba.get_num_threads(), len(starts))
+    if threads <= 1:
+        for lo in starts:
+            fn(lo, min(n, lo + size))
+        return
+    lock = threading.Lock()
+    it = iter(starts)
+    errors: list[BaseException] = []
+
+    def work() -> None:
+        while not errors:
+            with lock:
+                lo = next(it, None)
+            if lo is None:
+                return
+            try:
+                fn(lo, min(n, lo + size))
+            except BaseException as exc:  # noqa: BLE001 - re-raised in the caller
+                errors.append(exc)
+
+    pool = [threading.Thread(target=work, daemon=True) for _ in range(threads - 1)]
+    for t in pool:
+        t.start()
+    work()
+    for t in pool:
+        t.join()
+    if errors:
+        raise errors[0]
 
 
 class _CompileListener(event.Listener):

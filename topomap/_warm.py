@@ -29,11 +29,12 @@ import sys
 GROUPS: dict[str, list[tuple[str, str, str]]] = {
     "relax": [
         ("relaxation", "_initial_planes",
-         "(A(float32, 3), A(bool, 2, 'C', True), int64, int64, A(float64, 3), A(float64, 3), A(bool, 2), A(int64, 1))"),
+         "(A(float32, 3), A(bool, 2, 'C', True), int64, int64, A(float64, 3), A(float64, 3), A(bool, 2), A(int64, 1), "
+         "int64, int64)"),
         ("relaxation", "_row_runs", "(A(bool, 2), int64, A(int64, 1), A(int64, 1), A(int64, 1), bool)"),
         ("relaxation", "_wall_neighbours", "(A(bool, 2), A(uint8, 2))"),
         ("relaxation", "_relax_step", "(A(float64, 3), A(float64, 3), A(bool, 2), A(uint8, 2), A(float64, 2), "
-         "A(float64, 1), A(int64, 1), A(int64, 1), A(int64, 1), int64, int64)"),
+         "A(float64, 1), A(int64, 1), A(int64, 1), A(int64, 1), int64, int64, int64)"),
     ],
     "graph": [
         ("regions", "_label_components", "(A(int64, 2),)"),
@@ -43,7 +44,9 @@ GROUPS: dict[str, list[tuple[str, str, str]]] = {
         ("doors", "_nearest_blocking", "(A(bool, 2),)"),
         ("doors", "_wall_axes", "(A(bool, 2), int64)"),
         ("doors", "_door_lines_any", "(A(bool, 2), A(int32, 2), A(int32, 2), A(float64, 2), A(float64, 2), "
-         "float64, float64, float64, int64, float64, int64)"),
+         "float64, float64, float64, int64, float64, A(bool, 2), A(float64, 2), A(float64, 2), int64, int64)"),
+        ("doors", "_door_band", "(A(bool, 2), A(bool, 2), A(float64, 2), A(float64, 2), int64, A(bool, 2), "
+         "int64, int64)"),
         ("doors", "_bands_to_keep", "(A(int32, 2), int64, A(int32, 2), A(bool, 1))"),
         ("graph", "_region_sums", "(A(int32, 2), A(float64, 2), int64)"),
         ("graph", "_border_distance_sq", "(A(int32, 2),)"),

@@ -47,7 +47,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from topomap._jit import njit, prange
+from topomap._jit import njit, prange, run_chunks
 from topomap.errors import ConfigError, LabelError, ModelError
 
 __all__ = [
@@ -267,11 +267,14 @@ def _best_r(extremes, total, use_thr, use_int):
 
 
 _SCORE_BLOCK = 128  # samples per block: the block's used columns stay in L1 while all stumps run
+_SCORE_CHUNK = 16  # blocks per kernel call handed to a thread (2048 samples)
 
 
-@njit(parallel=True, cache=True)
-def _score(x, feature, lo, hi, vote, out):
-    """F(x) = Σ_t α_t h_t(x) for every row of x (N, F) float32; out (N,) float64.
+@njit(nogil=True, cache=True)
+def _score(x, feature, lo, hi, vote, out, b_lo, b_hi):
+    """F(x) = Σ_t α_t h_t(x) for the rows of x (N, F) float32 in blocks ``b_lo .. b_hi - 1``
+    (of ``_SCORE_BLOCK`` rows); out (N,) float64. Serial, without the GIL: the caller hands
+    chunks of blocks to threads (``topomap._jit.run_chunks``).
 
     Every stump comes in interval form, h_t(x) = ±1 as lo_t < f < hi_t (see
     :meth:`BinaryBoost._interval_form`), vote_t = α_t·(its polarity). Samples are processed in
@@ -293,8 +296,7 @@ def _score(x, feature, lo, hi, vote, out):
     for f in range(n_feat):
         if slot[f] >= 0:
             cols[slot[f]] = f
-    n_blocks = (n + _SCORE_BLOCK - 1) // _SCORE_BLOCK
-    for b in prange(n_blocks):
+    for b in range(b_lo, b_hi):
         i0 = b * _SCORE_BLOCK
         nb = min(i0 + _SCORE_BLOCK, n) - i0
         xt = np.empty((n_used, _SCORE_BLOCK), np.float32)
@@ -526,7 +528,9 @@ class BinaryBoost:
             raise ValueError("X contains NaN or infinite feature values")
         lo, hi, vote = self._interval_form()
         out = np.empty(x.shape[0], dtype=np.float64)
-        _score(x, self.feature, lo, hi, vote, out)
+        n_blocks = (x.shape[0] + _SCORE_BLOCK - 1) // _SCORE_BLOCK
+        feature = self.feature
+        run_chunks(lambda b0, b1: _score(x, feature, lo, hi, vote, out, b0, b1), n_blocks, _SCORE_CHUNK)
         return out
 
     def _interval_form(self):

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from topomap._jit import njit, prange
+from topomap._jit import njit, prange, run_chunks
 from topomap.errors import ConfigError, MapError
 
 # Unit steps (d_row, d_col) of the line directions; row 0 is the top of the map, so 45°
@@ -437,20 +437,18 @@ def _line_test(blocking, y0, x0, vy, vx, w_min, w_max, margin, depth, jamb, cap)
     return True
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True)
 def _door_lines_any(blocking, near_r, near_c, wall_y, wall_x, w_min, w_max, margin, depth, jamb,
-                    band):  # pragma: no cover - compiled
-    """Door-line cells, each tried along two lines of its own (see the section comment):
-    towards its nearest blocking cell, then along the wall at that cell
-    (``wall_y, wall_x``); thickened by ``band`` cells on both sides across the accepted
-    line. All lengths in cells: ``w_min``, ``w_max``, ``margin``, ``jamb``; ``depth`` and
-    ``band`` are numbers of one-cell steps across the line."""
+                    line, uy, ux, r_lo, r_hi):  # pragma: no cover - compiled
+    """Door-line cells of rows ``r_lo .. r_hi - 1`` into ``line`` (and the unit vector across
+    the accepted line into ``uy, ux``), each tried along two lines of its own (see the section
+    comment): towards its nearest blocking cell, then along the wall at that cell
+    (``wall_y, wall_x``). All lengths in cells: ``w_min``, ``w_max``, ``margin``, ``jamb``;
+    ``depth`` is a number of one-cell steps across the line. Serial, without the GIL:
+    :func:`door_lines` hands chunks of rows to threads, then :func:`_door_band`."""
     h, w = blocking.shape
-    line = np.zeros((h, w), dtype=np.bool_)
-    ux = np.zeros((h, w), dtype=np.float64)
-    uy = np.zeros((h, w), dtype=np.float64)
     cap = w_max + margin + 1.0
-    for r in prange(h):
+    for r in range(r_lo, r_hi):
         for c in range(w):
             if blocking[r, c] or near_r[r, c] < 0:
                 continue
@@ -475,10 +473,15 @@ def _door_lines_any(blocking, near_r, near_c, wall_y, wall_x, w_min, w_max, marg
                     uy[r, c] = vx
                     ux[r, c] = -vy
                     break
-    if band == 0:
-        return line
-    out = line.copy()
-    for r in prange(h):
+
+
+@njit(cache=True, nogil=True)
+def _door_band(blocking, line, uy, ux, band, out, r_lo, r_hi):  # pragma: no cover - compiled
+    """The door lines of rows ``r_lo .. r_hi - 1`` thickened by ``band`` one-cell steps on both
+    sides across the line into ``out`` (a copy of ``line``); threads may set the same cell
+    True, the result does not depend on the order."""
+    h, w = blocking.shape
+    for r in range(r_lo, r_hi):
         for c in range(w):
             if not line[r, c]:
                 continue
@@ -489,7 +492,6 @@ def _door_lines_any(blocking, near_r, near_c, wall_y, wall_x, w_min, w_max, marg
                     if not (0 <= rr < h and 0 <= cc < w) or blocking[rr, cc]:
                         break
                     out[rr, cc] = True
-    return out
 
 
 def wall_axes(blocking, *, resolution) -> tuple[np.ndarray, np.ndarray]:
@@ -532,7 +534,18 @@ def door_lines(blocking, *, resolution, min_width_m=0.6, max_width_m=1.4, max_de
     if int(n_directions) == 0:
         near_r, near_c = _nearest_blocking(blk)
         wy, wx = wall_axes(blk, resolution=res)
-        return _door_lines_any(blk, near_r, near_c, wy, wx, w_min, w_max, margin, depth, min_jamb_m / res, band)
+        h, w = blk.shape
+        line = np.zeros((h, w), dtype=np.bool_)
+        uy = np.zeros((h, w), dtype=np.float64)
+        ux = np.zeros((h, w), dtype=np.float64)
+        jamb = float(min_jamb_m / res)
+        run_chunks(lambda lo, hi: _door_lines_any(blk, near_r, near_c, wy, wx, float(w_min), float(w_max),
+                                                  float(margin), depth, jamb, line, uy, ux, lo, hi), h, 32)
+        if band == 0:
+            return line
+        out = line.copy()
+        run_chunks(lambda lo, hi: _door_band(blk, line, uy, ux, band, out, lo, hi), h, 32)
+        return out
     steps = _DIRECTIONS[int(n_directions)]
     step_len = np.sqrt((steps ** 2).sum(axis=1)).astype(np.float64)
     cap = int(np.ceil((w_max + margin) / step_len.min())) + 1

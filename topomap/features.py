@@ -78,7 +78,7 @@ from typing import Any, Mapping
 import numba
 import numpy as np
 
-from topomap._jit import njit, prange
+from topomap._jit import njit, run_chunks
 from topomap.errors import ConfigError, ModelError
 
 __all__ = [
@@ -754,30 +754,28 @@ def _two_deepest_minima(d, m, alpha, cyclic, mpos, mval):
     return dist, (best * 180.0 / m if cyclic else best * 180.0 / np.pi)
 
 
-@njit(parallel=True, **_KERNEL_OPTS)
-def _features_kernel(ranges, cos_t, sin_t, max_range, alpha, cyclic, clip_th, gap_th, taus, out, bad, n_chunks):
-    """Rows of ``out`` from rows of ``ranges``; ``bad[n]`` counts NaN/negative beams."""
-    n, m = ranges.shape
-    size = (n + n_chunks - 1) // n_chunks
-    for c in prange(n_chunks):
-        lo = c * size
-        hi = min(n, lo + size)
-        if lo >= hi:
-            continue
-        # Scratch space once per chunk, reused for every scan in it.
-        d = np.empty(m + 2)
-        x = np.empty(m + 2)
-        y = np.empty(m + 2)
-        dl = np.empty(m)
-        rho = np.empty(m)
-        r = np.empty(m)
-        mpos = np.empty(m, dtype=np.int64)
-        mval = np.empty(m)
-        for s in range(lo, hi):
-            bad[s] = _scan_features(
-                ranges[s], cos_t, sin_t, max_range, alpha, cyclic, clip_th, gap_th, taus, out[s], d, x, y, dl, rho,
-                r, mpos, mval
-            )
+@njit(nogil=True, **_KERNEL_OPTS)
+def _features_rows(ranges, cos_t, sin_t, max_range, alpha, cyclic, clip_th, gap_th, taus, out, bad, lo, hi):
+    """Rows ``lo:hi`` of ``out`` from those of ``ranges``; ``bad[n]`` counts NaN/negative beams.
+
+    Serial, without the GIL: :func:`compute_features` hands chunks of rows to threads (a
+    ``parallel=True`` kernel computes the same but compiles several times slower).
+    """
+    m = ranges.shape[1]
+    # Scratch space once per chunk, reused for every scan in it.
+    d = np.empty(m + 2)
+    x = np.empty(m + 2)
+    y = np.empty(m + 2)
+    dl = np.empty(m)
+    rho = np.empty(m)
+    r = np.empty(m)
+    mpos = np.empty(m, dtype=np.int64)
+    mval = np.empty(m)
+    for s in range(lo, hi):
+        bad[s] = _scan_features(
+            ranges[s], cos_t, sin_t, max_range, alpha, cyclic, clip_th, gap_th, taus, out[s], d, x, y, dl, rho,
+            r, mpos, mval
+        )
 
 
 # --------------------------------------------------------------------------- public
@@ -860,22 +858,12 @@ def compute_features(
     cyclic = spec.fov_deg >= 360.0
     alpha = 2.0 * np.pi / float(spec.n_beams) if cyclic else _arc_step(spec.n_beams, spec.fov_deg)
     bad = np.zeros(n, dtype=np.int64)
+    args = (arr, cos_t, sin_t, float(spec.max_range_m), float(alpha), bool(cyclic),
+            np.asarray(spec.clip_thresholds_m, dtype=np.float64), np.asarray(spec.gap_thresholds_m, dtype=np.float64),
+            np.asarray(spec.relative_gap_taus, dtype=np.float64), out, bad)
     # chunks handed out one at a time (load balance on a shared machine; rows independent)
-    with numba.parallel_chunksize(1):
-        _features_kernel(
-            arr,
-            cos_t,
-            sin_t,
-            spec.max_range_m,
-            alpha,
-            cyclic,
-            np.asarray(spec.clip_thresholds_m, dtype=np.float64),
-            np.asarray(spec.gap_thresholds_m, dtype=np.float64),
-            np.asarray(spec.relative_gap_taus, dtype=np.float64),
-            out,
-            bad,
-            n_chunks,
-        )
+    size = (n + n_chunks - 1) // n_chunks
+    run_chunks(lambda lo, hi: _features_rows(*args, lo, hi), n, size)
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
         raise ValueError(f"ranges: scan {first} has {int(bad[first])} NaN or negative beam length(s)")

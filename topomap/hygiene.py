@@ -55,7 +55,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from topomap._jit import njit, prange
+from topomap._jit import njit, run_chunks
 from topomap.errors import ConfigError, MapError
 from topomap.grid import FREE, UNKNOWN, Grid
 
@@ -141,16 +141,21 @@ def _grow(owner, allowed):  # pragma: no cover - compiled
 _INF = 1 << 40
 
 
-@njit(cache=True, parallel=True)
-def _sq_distance(feature, out):  # pragma: no cover - compiled
+_SQ_CHUNK = 256  # columns per block of the vertical pass: it walks rows in memory order
+
+
+@njit(cache=True, nogil=True)
+def _sq_distance_cols(feature, out, j_lo, j_hi):  # pragma: no cover - compiled
     """Exact squared Euclidean distance (in cells², between cell centres) from every cell to
     the nearest ``feature`` cell, written to ``out`` (int64; a large value when there is
     none). Felzenszwalb and Huttenlocher's two passes: distances along each column, then the
-    lower envelope of parabolas along each row; linear in the cells."""
+    lower envelope of parabolas along each row; linear in the cells. This is the first pass,
+    over the blocks ``j_lo .. j_hi - 1`` of ``_SQ_CHUNK`` columns; :func:`_sq_distance_rows` the
+    second. Serial, without the GIL: :func:`sq_distance` hands chunks to threads."""
     H, W = feature.shape
     big = _INF
-    chunk = 256  # columns per task: the vertical passes walk rows in memory order
-    for j in prange((W + chunk - 1) // chunk):  # vertical distance to the nearest feature
+    chunk = _SQ_CHUNK
+    for j in range(j_lo, j_hi):  # vertical distance to the nearest feature, blocks of columns
         a = j * chunk
         b = min(W, a + chunk)
         for c in range(a, b):
@@ -167,10 +172,17 @@ def _sq_distance(feature, out):  # pragma: no cover - compiled
                 d = out[r + 1, c] + 1
                 if d < out[r, c]:
                     out[r, c] = d
-    for r in prange(H):
-        f = np.empty(W, dtype=np.int64)
-        v = np.empty(W, dtype=np.int64)
-        z = np.empty(W + 1, dtype=np.float64)
+
+
+@njit(cache=True, nogil=True)
+def _sq_distance_rows(out, r_lo, r_hi):  # pragma: no cover - compiled
+    """Second pass of :func:`_sq_distance_cols` over rows ``r_lo .. r_hi - 1``, in place."""
+    H, W = out.shape
+    big = _INF
+    f = np.empty(W, dtype=np.int64)  # scratch once per chunk: every row overwrites what it reads
+    v = np.empty(W, dtype=np.int64)
+    z = np.empty(W + 1, dtype=np.float64)
+    for r in range(r_lo, r_hi):
         for c in range(W):
             g = out[r, c]
             f[c] = g * g if g < big else big
@@ -215,7 +227,9 @@ def sq_distance(feature) -> np.ndarray:
     feat = np.ascontiguousarray(feature, dtype=np.bool_)
     out = np.empty(feat.shape, dtype=np.int64)
     if feat.size:
-        _sq_distance(feat, out)
+        H, W = feat.shape
+        run_chunks(lambda lo, hi: _sq_distance_cols(feat, out, lo, hi), (W + _SQ_CHUNK - 1) // _SQ_CHUNK, 1)
+        run_chunks(lambda lo, hi: _sq_distance_rows(out, lo, hi), H, 64)
     return out
 
 

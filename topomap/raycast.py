@@ -67,10 +67,9 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 
-import numba
 import numpy as np
 
-from topomap._jit import njit, prange
+from topomap._jit import njit, run_chunks
 from topomap.errors import ConfigError, TopomapError
 
 __all__ = ["scan_angles", "cast_scans", "iter_scan_blocks", "prepare_caster"]
@@ -200,9 +199,9 @@ def _trace_templates(adx, ady, sx, sy, t_cap, max_len, off_r, off_c, entry_t, le
         lengths[k] = n
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True)
 def _cast_rays(clearances, beam_grid, starts, start_bin, step_word, jump_word, entry_t, j_shift, j_mask,
-               bin_shift, b_last, resolution, max_range, out, dest, chunk):
+               bin_shift, b_last, resolution, max_range, out, dest, chunk, c_lo, c_hi):
     """Exact ranges of all beams from a block of start cells (sphere-traced template walk).
 
     A ray's state is one int64 *word* naming a template entry j of its beam: bits 0-31 the
@@ -243,13 +242,15 @@ def _cast_rays(clearances, beam_grid, starts, start_bin, step_word, jump_word, e
     dest : (N,) int64
         Output row of each start cell.
     chunk : int
-        Start cells per parallel task.
+        Start cells per task.
+    c_lo, c_hi : int
+        The tasks ``c_lo .. c_hi - 1`` to run (start cells ``c_lo * chunk ..``): the caller hands
+        tasks to threads (``topomap._jit.run_chunks``; the kernel releases the GIL).
     """
     n = starts.shape[0]
     n_beams = jump_word.shape[0]
-    n_chunks = (n + chunk - 1) // chunk
     low = np.int64(0xFFFFFFFF)
-    for ci in prange(n_chunks):
+    for ci in range(c_lo, c_hi):
         begin = ci * chunk
         stop = min(n, begin + chunk)
         for k in range(n_beams):
@@ -323,8 +324,34 @@ def _cast_rays(clearances, beam_grid, starts, start_bin, step_word, jump_word, e
                 out[dest[i3], k] = t if t < max_range else max_range
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True)
+def _row_gaps(padded, sx, nxt, r_lo, r_hi):  # pragma: no cover - compiled
+    """First pass of :func:`_qc_columns`, rows ``r_lo .. r_hi - 1``: ``nxt[r, c]`` the gap
+    (whole cells) from (r, c) to the nearest blocking cell on the ``sx`` side of its row."""
+    hp, wp = padded.shape
+    far = wp + 1
+    for r in range(r_lo, r_hi):
+        d = far
+        for i in range(wp):
+            c = wp - 1 - i if sx > 0 else i
+            if padded[r, c]:
+                d = 0
+            elif d < far:
+                d += 1
+            nxt[r, c] = d
+
+
 def _quadrant_clearance(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val):
+    """Square clearance towards one quadrant (see :func:`_qc_columns`): both passes, each in
+    chunks on threads (the kernels release the GIL)."""
+    hp, wp = padded.shape
+    run_chunks(lambda lo, hi: _row_gaps(padded, sx, nxt, lo, hi), hp, 64)
+    run_chunks(lambda lo, hi: _qc_columns(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val, lo, hi),
+               (wp + _QC_BLOCK - 1) // _QC_BLOCK, 1)
+
+
+@njit(cache=True, nogil=True)
+def _qc_columns(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val, b_lo, b_hi):
     """Square clearance towards one quadrant, in whole bins (uint8, 255 = blocking).
 
     ``nxt``, ``cen``, ``val``: (Hp, Wp) int32 scratch, overwritten (the caller reuses them
@@ -344,25 +371,19 @@ def _quadrant_clearance(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val):
     parabolas whose centres all lie ahead of the query, which moves away from them: a
     parabola once beaten by a nearer one stays beaten, so a deque (pruned at both ends,
     integer arithmetic throughout) answers every row of the column in amortised O(1).
+
+    ``nxt`` holds that first pass (:func:`_row_gaps` with the same ``sx``); this is the second,
+    over the blocks ``b_lo .. b_hi - 1`` of ``_QC_BLOCK`` columns (the caller hands blocks to
+    threads; the kernel releases the GIL).
     """
     hp, wp = padded.shape
     far = wp + 1
-    for r in prange(hp):
-        d = far
-        for i in range(wp):
-            c = wp - 1 - i if sx > 0 else i
-            if padded[r, c]:
-                d = 0
-            elif d < far:
-                d += 1
-            nxt[r, c] = d
     cap = (_BLOCKED - 1) / bins_per_cell + 2.0
     cap2 = cap * cap
     icap2 = np.int64(math.ceil(cap2))
     # Columns in blocks, rows outer: every access runs along a row. Each column has its
     # deque in the slots [bot[c] .. top[c]] of cen[:, c] / val[:, c].
-    n_blocks = (wp + _QC_BLOCK - 1) // _QC_BLOCK
-    for bi in prange(n_blocks):
+    for bi in range(b_lo, b_hi):
         c0 = bi * _QC_BLOCK
         c1 = min(wp, c0 + _QC_BLOCK)
         bot = np.zeros(c1 - c0, np.int64)
@@ -520,10 +541,10 @@ class _Prepared:
         # Chunks go to threads one at a time, not in two fixed halves: on a shared machine a
         # thread slowed by a neighbour then takes fewer of them (each writes its own rows, so
         # the result does not depend on the schedule).
-        with numba.parallel_chunksize(1):
-            _cast_rays(self.clearances, self.beam_grid, starts, start_bin, self.step_word, self.jump_word,
-                       self.entry_t, self.j_shift, self.j_mask, self.bin_shift, self.n_bins - 1, self.resolution,
-                       self.max_range, out, dest, _CHUNK)
+        args = (self.clearances, self.beam_grid, starts, start_bin, self.step_word, self.jump_word, self.entry_t,
+                self.j_shift, self.j_mask, self.bin_shift, self.n_bins - 1, self.resolution, self.max_range, out,
+                dest, _CHUNK)
+        run_chunks(lambda lo, hi: _cast_rays(*args, lo, hi), (starts.shape[0] + _CHUNK - 1) // _CHUNK, 1)
 
 
 def _check_n_beams(n_beams) -> int:

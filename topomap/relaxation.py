@@ -18,10 +18,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
-from topomap._jit import njit, prange
+from topomap._jit import njit, run_chunks
 from topomap.errors import LabelError
 
 __all__ = [
@@ -35,8 +34,8 @@ __all__ = [
     "relax_field",
 ]
 
-# Rows per parallel work item of _relax_step (small batches balance the load).
-_ROWS_PER_CHUNK = 8
+# Rows per work item of _relax_step (small batches balance the load; each is one kernel call).
+_ROWS_PER_CHUNK = 32
 # Runs of free cells closer than this many wall cells are swept as one.
 _MERGE_GAP = 8
 
@@ -306,8 +305,8 @@ def _max_abs_diff(a, b, n):  # pragma: no cover - compiled
     return max(max(v0, v1), max(v2, v3))
 
 
-@njit(cache=True, parallel=True, fastmath=True)
-def _relax_step(src, dst, free, n_wall, R, rowmax, run_ptr, run_lo, run_hi, rows_per_chunk,
+@njit(cache=True, nogil=True, fastmath=True)
+def _relax_step(src, dst, free, n_wall, R, rowmax, run_ptr, run_lo, run_hi, i_lo, i_hi,
                 max_run):  # pragma: no cover - compiled
     # src, dst: (L, h+2, w+2) label planes padded with the wall one-hot; free: (h+2, w+2).
     # Planar layout so that every inner loop runs along a row and vectorises (measured
@@ -319,63 +318,61 @@ def _relax_step(src, dst, free, n_wall, R, rowmax, run_ptr, run_lo, run_hi, rows
     # p(wall) (1 + q(wall)) stays 0. So it is neither swept nor written, and its neighbour
     # sum is the cell's count of wall neighbours, n_wall (the same value the sum of eight
     # 0.0s and 1.0s gives, added in the same place). Both plane stacks hold it from the start.
-    # Rows come in chunks of rows_per_chunk (load balance); scratch is allocated per chunk.
+    # Padded rows i_lo .. i_hi - 1 only: relax_field hands chunks of rows to threads
+    # (topomap._jit.run_chunks; the kernel releases the GIL). Scratch is allocated per chunk.
     # fastmath: all values are finite probabilities; it lets the sums and the division
     # vectorise (~20 % faster; results move by ~1e-14).
     n_labels, h2, w2 = src.shape
     K = n_labels - 1  # the wall label
-    n_chunks = (h2 - 2 + rows_per_chunk - 1) // rows_per_chunk
-    for ch in prange(n_chunks):
-        s = np.empty((n_labels, max_run))
-        new = np.empty((K, max_run))
-        tot = np.empty(max_run)
-        acc = np.empty(max_run)
-        i_end = min(1 + (ch + 1) * rows_per_chunk, h2 - 1)
-        for i in range(1 + ch * rows_per_chunk, i_end):
-            m = 0.0
-            for r in range(run_ptr[i], run_ptr[i + 1]):
-                j0 = run_lo[r] - 1
-                n = run_hi[r] - run_lo[r]
-                # s[k, j]: sum of label k over the 8 neighbours of cell (i, j0 + j + 1).
-                for k in range(K):
-                    a = src[k, i - 1, j0:]
-                    b = src[k, i, j0:]
-                    c = src[k, i + 1, j0:]
-                    for j in range(n):
-                        s[k, j] = (a[j] + a[j + 1] + a[j + 2] + b[j] + b[j + 2]
-                                   + c[j] + c[j + 1] + c[j + 2])
-                nw = n_wall[i, j0 + 1:]
+    s = np.empty((n_labels, max_run))
+    new = np.empty((K, max_run))
+    tot = np.empty(max_run)
+    acc = np.empty(max_run)
+    for i in range(i_lo, i_hi):
+        m = 0.0
+        for r in range(run_ptr[i], run_ptr[i + 1]):
+            j0 = run_lo[r] - 1
+            n = run_hi[r] - run_lo[r]
+            # s[k, j]: sum of label k over the 8 neighbours of cell (i, j0 + j + 1).
+            for k in range(K):
+                a = src[k, i - 1, j0:]
+                b = src[k, i, j0:]
+                c = src[k, i + 1, j0:]
                 for j in range(n):
-                    s[K, j] = np.float64(nw[j])
-                    tot[j] = 0.0
-                # new[k] = p(k) (1 + q(k)), q(k) = (1/8) sum_k2 R[k, k2] s[k2]   (eqs. 1.7, 1.8)
-                for k in range(K):
-                    for j in range(n):
-                        acc[j] = 1.0
-                    for k2 in range(n_labels):
-                        rk = 0.125 * R[k, k2]
-                        for j in range(n):
-                            acc[j] += rk * s[k2, j]
-                    b = src[k, i, j0:]
-                    for j in range(n):
-                        v = b[j + 1] * acc[j]
-                        new[k, j] = v
-                        tot[j] += v
-                # Walls keep their one-hot; a free cell whose every label is contradicted by
-                # all neighbours (only possible with r = -1 exactly) keeps its old distribution.
-                f = free[i, j0:]
+                    s[k, j] = (a[j] + a[j + 1] + a[j + 2] + b[j] + b[j + 2]
+                               + c[j] + c[j + 1] + c[j + 2])
+            nw = n_wall[i, j0 + 1:]
+            for j in range(n):
+                s[K, j] = np.float64(nw[j])
+                tot[j] = 0.0
+            # new[k] = p(k) (1 + q(k)), q(k) = (1/8) sum_k2 R[k, k2] s[k2]   (eqs. 1.7, 1.8)
+            for k in range(K):
                 for j in range(n):
-                    if not f[j + 1] or tot[j] <= 0.0:
-                        tot[j] = -1.0
-                for k in range(K):
-                    b = src[k, i, j0:]
-                    d = dst[k, i, j0:]
+                    acc[j] = 1.0
+                for k2 in range(n_labels):
+                    rk = 0.125 * R[k, k2]
                     for j in range(n):
-                        t = tot[j]
-                        v = new[k, j] / t
-                        d[j + 1] = v if t > 0.0 else b[j + 1]
-                    m = max(m, _max_abs_diff(d[1:], b[1:], n))
-            rowmax[i] = m
+                        acc[j] += rk * s[k2, j]
+                b = src[k, i, j0:]
+                for j in range(n):
+                    v = b[j + 1] * acc[j]
+                    new[k, j] = v
+                    tot[j] += v
+            # Walls keep their one-hot; a free cell whose every label is contradicted by
+            # all neighbours (only possible with r = -1 exactly) keeps its old distribution.
+            f = free[i, j0:]
+            for j in range(n):
+                if not f[j + 1] or tot[j] <= 0.0:
+                    tot[j] = -1.0
+            for k in range(K):
+                b = src[k, i, j0:]
+                d = dst[k, i, j0:]
+                for j in range(n):
+                    t = tot[j]
+                    v = new[k, j] / t
+                    d[j + 1] = v if t > 0.0 else b[j + 1]
+                m = max(m, _max_abs_diff(d[1:], b[1:], n))
+        rowmax[i] = m
 
 
 @njit(cache=True)  # serial: once per map (see topomap/_jit.py)
@@ -544,7 +541,7 @@ def relax_field(z, free, R, *, n_iter=50, tol=1e-4) -> RelaxedField:
     dst = np.empty_like(src)
     free_pad = np.empty((h + 2, w + 2), dtype=np.bool_)
     status = np.zeros(h + 2, dtype=np.int64)
-    _initial_planes(z, free, r0, c0, src, dst, free_pad, status)
+    run_chunks(lambda lo, hi: _initial_planes(z, free, r0, c0, src, dst, free_pad, status, lo, hi), h + 2, 64)
     if (status == 1).any():
         raise ValueError("z of free cells must be finite and non-negative")
     if (status == 2).any():
@@ -558,9 +555,9 @@ def relax_field(z, free, R, *, n_iter=50, tol=1e-4) -> RelaxedField:
     done = 0
     change = 0.0
     for _ in range(n_iter):
-        with numba.parallel_chunksize(1):  # chunks of rows handed out one by one: load balance
-            _relax_step(src, dst, free_pad, n_wall, R, rowmax, run_ptr, run_lo, run_hi,
-                        _ROWS_PER_CHUNK, max_run)
+        # chunks of rows handed out one by one to the threads: load balance
+        run_chunks(lambda lo, hi, a=src, b=dst: _relax_step(a, b, free_pad, n_wall, R, rowmax, run_ptr, run_lo,
+                                                            run_hi, 1 + lo, 1 + hi, max_run), h, _ROWS_PER_CHUNK)
         src, dst = dst, src
         done += 1
         change = float(rowmax.max())
@@ -569,15 +566,16 @@ def relax_field(z, free, R, *, n_iter=50, tol=1e-4) -> RelaxedField:
     return RelaxedField(src, free_pad, r0, c0, (H, W), done, change)
 
 
-@njit(cache=True, parallel=True)
-def _initial_planes(z, free, r0, c0, src, dst, free_pad, status):  # pragma: no cover - compiled
+@njit(cache=True, nogil=True)
+def _initial_planes(z, free, r0, c0, src, dst, free_pad, status, i_lo, i_hi):  # pragma: no cover - compiled
     # p(0) into both padded plane stacks: z renormalised with p(wall) = 0 on free cells, the
     # wall one-hot elsewhere; status[i] = 1 if a free cell of padded row i has a negative or
     # non-finite z, 2 if its z sums to 0. One parallel pass (numpy's gather, zero fill and
-    # copy took ~1 s on a 2050 x 2314 map).
+    # copy took ~1 s on a 2050 x 2314 map). Padded rows i_lo .. i_hi - 1: relax_field hands
+    # chunks of rows to threads (the kernel releases the GIL).
     n_labels, h2, w2 = src.shape
     K = n_labels - 1
-    for i in prange(h2):
+    for i in range(i_lo, i_hi):
         for k in range(n_labels):
             v = 1.0 if k == K else 0.0
             for j in range(w2):
