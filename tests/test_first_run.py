@@ -14,7 +14,7 @@ import sys
 
 from topomap import _notice
 
-NOTICE = _notice.MESSAGE.split("{")[0]  # "topomap: compiling kernels for first use (one-time, ~"
+NOTICE = "topomap: compiling kernels for first use"
 
 
 def _tiny_map(folder):

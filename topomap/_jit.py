@@ -81,7 +81,7 @@ def run_chunks(fn, n: int, size: int) -> None:
 
 class _CompileListener(event.Listener):
     def on_start(self, ev) -> None:
-        if _notice.stream is None or _notice._said:
+        if _notice._said or (_notice.stream is None and not _notice.start_helper):
             return
         dispatcher = ev.data.get("dispatcher")
         module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""

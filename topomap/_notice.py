@@ -11,11 +11,9 @@ from __future__ import annotations
 #: Where the notice goes (a text stream), or None for no notice.
 stream = None
 
-#: The line written (``{s}``: the measured cold-cache time of the demo build, seconds).
-MESSAGE = "topomap: compiling kernels for first use (one-time, ~{s} s; later runs load them from numba's cache)..."
-
-#: Seconds of the demo build on a clean cache (benchmarks/first_run.py), shown in the notice.
-FIRST_RUN_S = 90
+#: The line written. No time in it: that depends on the machine and its load
+#: (benchmarks/first_run.py measures the demo build's).
+MESSAGE = "topomap: compiling kernels for first use (one-time; later runs load them from numba's cache)..."
 
 #: Start :mod:`topomap._warm`'s helper process at the first compile (a serial CLI build sets it).
 start_helper = False
@@ -24,17 +22,19 @@ _said = False
 
 
 def compiling() -> None:
-    """Write the notice to :data:`stream`, once per process."""
+    """Write the notice to :data:`stream` (and start the helper if asked), once per process."""
     global _said
-    if _said or stream is None:
+    if _said or (stream is None and not start_helper):
         return
     _said = True
     if start_helper:
         from topomap import _warm
 
         _warm.start()
+    if stream is None:  # -q: the helper, but no line
+        return
     try:
-        stream.write(MESSAGE.format(s=FIRST_RUN_S) + "\n")
+        stream.write(MESSAGE + "\n")
         stream.flush()
     except (OSError, ValueError):  # a closed or broken stderr is no reason to fail the build
         pass

@@ -267,7 +267,10 @@ def _run(tasks, *, jobs: int, dask: str | None, client, reporter: Reporter, quie
     elif jobs > 1:
         results = run_pool(tasks, jobs=jobs)
     else:
-        _notice.start_helper = True  # on a cold cache, compile the later stages in a second process
+        if _notice.stream is not None:  # the console command (not main() called from Python)
+            _notice.start_helper = True  # on a cold cache, compile the later stages in a second process
+            if quiet:
+                _notice.stream = None  # -q: no "compiling kernels" line either
         results = run_serial(tasks, progress=progress)
     bar.update(0, "starting" if n > 1 else "", force=True)
     try:
