@@ -1,6 +1,6 @@
 """Per-pose place rates on the real Freiburg 079 log (180° front laser), every sensor variant.
 
-    python benchmarks/freiburg79.py [--model-360 M] [--model-180 M] [--every N]
+    python benchmarks/freiburg79.py [--model-360 M] [--model-180 M] [--every N] [--set KEY=VALUE ...]
 
 The log (``../shared/data/logs/freiburg-079-in-map.clf.gz``: 4791 FLASER scans, 360 readings
 at 0.5° from −90°, poses in the frame of ``Freiburg79_scan.yaml``) has no labels; the truth
@@ -107,6 +107,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--model-180", type=Path, default=None,
                     help="180° model (default: the shipped topomap/data/default_model_180.json, if any)")
     ap.add_argument("--every", type=int, default=1, help="use every N-th scan (quick look)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a setting, as topomap track --set (e.g. hmm.lag_m=0)")
     args = ap.parse_args(argv)
 
     t0 = time.perf_counter()
@@ -121,7 +123,7 @@ def main(argv: list[str] | None = None) -> None:
                                   ids=log.ids[keep])
     xy = log.poses[:, :2].copy()
     heading = log.poses[:, 2].copy()
-    cfg = load_config()
+    cfg = load_config(None, args.set)
     m360 = load_model(args.model_360)
     p180 = args.model_180 or ROOT / "topomap" / "data" / "default_model_180.json"
     m180 = load_model(p180) if Path(p180).is_file() else None

@@ -1,6 +1,6 @@
 """Robustness to the sensor: per-pose rate vs range noise, dropouts, short returns and field of view.
 
-    python benchmarks/sensor.py [--model-360 M] [--model-180 M] [--poses N] [--seed S]
+    python benchmarks/sensor.py [--model-360 M] [--model-180 M] [--poses N] [--seed S] [--no-return max_range]
 
 Poses: ``--poses`` random free cells of each of the seven labelled real maps
 (``../shared/data/ipa/labeled/``), each with a random heading. At each pose the exact 360° scan
@@ -16,7 +16,8 @@ Variants (columns):
   from the map (``track --complete-from-map`` with a perfect map and pose).
 
 Rows: one realism setting at a time (the others 0): Gaussian range noise σ (m), dropout
-probability (beam reads max range), short-return probability (exponential, mean 1.5 m,
+probability (a beam without return, read as ``track`` reads one: ``--no-return``, default
+interpolate, the setting ``track.no_return``), short-return probability (exponential, mean 1.5 m,
 truncated at the true range).
 """
 
@@ -51,6 +52,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--model-180", type=Path, default=ROOT / "topomap" / "data" / "default_model_180.json")
     ap.add_argument("--poses", type=int, default=1000, help="poses per map")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-return", choices=("interpolate", "max_range"), default="interpolate",
+                    help="how a dropout is read (track.no_return)")
     args = ap.parse_args(argv)
 
     t0 = time.perf_counter()
@@ -85,7 +88,7 @@ def main(argv: list[str] | None = None) -> None:
         g = np.random.default_rng(args.seed + 1)
         out = []
         for _name, full, truth in maps:
-            deg = s360.with_realism(**realism).degrade(full, g)
+            deg = s360.with_realism(**realism).degrade(full, g, no_return=args.no_return)
             half = deg[:, front]
             done = full.copy()
             done[:, front] = half

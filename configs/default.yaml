@@ -47,7 +47,7 @@ training:
   min_class_share: 0.05      # proportional: each class gets at least this share of the samples
   seed: 0
   noise_std_m: 0.0           # Gaussian range noise on training scans (m)
-  dropout_prob: 0.0          # share of training beams with no return (read as max range)
+  dropout_prob: 0.0          # share of training beams with no return (read as track.no_return says)
   short_return_prob: 0.0     # share of training beams stopped early by people or clutter
   short_return_mean_m: 1.0   # mean distance of those (m; exponential, cut at the true range)
   hmm_observations: 50       # h: observations per class averaged into z̄(l)
@@ -58,12 +58,16 @@ training:
   hmm_distance_edges_m: [0.05, 0.15, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0]   # band edges (m)
   hmm_distance_runs: 500
   # evidence weight beta(d) of P(z | l) = exp(-beta KL): one random walk per map with steps in
-  # each band (edges, m); per band the candidate with the best mean change of the per-map rate
-  # by the HMM, a loss counting hmm_loss_weight times a gain
+  # each band (edges, m); per band, among the candidates with which no map's rate drops by more
+  # than hmm_max_loss_points (all but a share hmm_max_losing_share of the maps; if no candidate
+  # manages, those with the fewest such maps), the one with the best mean change of the per-map
+  # rate by the HMM, a loss counting hmm_loss_weight times a gain
   hmm_walk_step_edges_m: [0.05, 0.2, 0.5, 1.5]
   hmm_walk_poses: 300         # poses of each walk
   hmm_loss_weight: 3.0
-  hmm_kl_weights: [0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0]
+  hmm_max_loss_points: 1.0    # (percentage points of the per-pose rate)
+  hmm_max_losing_share: 0.0
+  hmm_kl_weights: [0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0, 5.0]
 
 relaxation:
   iterations: 50             # at most this many updates

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from tests.hmm_fixtures import rooms_corridor_doorways
 from tests.naive_hmm import naive_filter_by_paths, naive_log_forward, naive_observation_likelihood
 from topomap.errors import LabelError, TrajectoryError
 from topomap.hmm import (
@@ -159,20 +160,8 @@ def test_stay_transitions():
 # --------------------------------------------------------------------------- Move matrix
 
 
-def _rooms_corridor_doorways():
-    """0.05 m cells: three 3 x 3 m rooms above a 1.5 m corridor, 0.8 m doors 0.6 m deep."""
-    room, corridor, door = 0, 1, 2
-    lab = np.full((120, 220), -1)
-    lab[70:100, 5:215] = corridor
-    for k in range(3):
-        c0 = 10 + 70 * k
-        lab[5:58, c0 : c0 + 60] = room
-        lab[58:70, c0 + 22 : c0 + 38] = door    # a doorway through the 12-cell wall
-    return lab
-
-
 def test_move_transitions_have_the_papers_structure():
-    lab = _rooms_corridor_doorways()
+    lab = rooms_corridor_doorways()
     counts = move_transition_counts(lab, resolution=0.05, n_classes=3, n_runs=6000, rng=1)
     assert counts.sum() == 6000
     # runs are at most 10 cells long and the doorway is 12 deep: room <-> corridor impossible
@@ -286,7 +275,7 @@ def test_write_poses_csv_round_trip(tmp_path):
 
 
 def test_random_trajectory_stays_free_with_steps_in_range():
-    lab = _rooms_corridor_doorways()
+    lab = rooms_corridor_doorways()
     free = lab >= 0
     res = 0.05
 

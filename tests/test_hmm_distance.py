@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from tests.hmm_fixtures import random_stochastic, rooms_corridor_doorways
 from tests.naive_hmm import naive_chain, naive_filter_by_paths, naive_lag_ends, naive_smooth_by_paths
 from topomap.errors import ModelError
 from topomap.hmm import (
@@ -25,29 +26,11 @@ from topomap.hmm import (
 )
 
 
-def _rooms_corridor_doorways():
-    """0.05 m cells: three 3 x 3 m rooms above a 1.5 m corridor, 0.8 m doors 0.6 m deep."""
-    room, corridor, door = 0, 1, 2
-    lab = np.full((120, 220), -1)
-    lab[70:100, 5:215] = corridor
-    for k in range(3):
-        c0 = 10 + 70 * k
-        lab[5:58, c0 : c0 + 60] = room
-        lab[58:70, c0 + 22 : c0 + 38] = door
-    return lab
-
-
-def _random_stochastic(rng, k, n=None):
-    shape = (k, k) if n is None else (n, k, k)
-    a = rng.uniform(0.05, 1.0, shape)
-    return a / a.sum(axis=-1, keepdims=True)
-
-
 # --------------------------------------------------------------------------- Move by distance
 
 
 def test_move_counts_by_distance_are_per_band_simulations():
-    lab = _rooms_corridor_doorways()
+    lab = rooms_corridor_doorways()
     edges = [0.1, 0.3, 1.0, 2.0]
     counts = move_counts_by_distance(lab, resolution=0.05, n_classes=3, edges_m=edges, n_runs=1500, rng=4)
     assert counts.shape == (3, 3, 3) and np.all(counts.sum(axis=(1, 2)) == 1500)
@@ -68,7 +51,7 @@ def test_move_counts_by_distance_are_per_band_simulations():
 
 def test_move_by_distance_interpolates_and_chains():
     rng = np.random.default_rng(0)
-    mats = _random_stochastic(rng, 3, 3)
+    mats = random_stochastic(rng, 3, 3)
     mv = MoveByDistance([0.2, 0.5, 1.0], mats)
     np.testing.assert_allclose(mv.matrix(0.0), np.eye(3))
     for d, m in zip([0.2, 0.5, 1.0], mats):
@@ -102,7 +85,7 @@ def test_move_by_distance_interpolates_and_chains():
 
 def test_step_transitions_choose_by_step_length():
     rng = np.random.default_rng(1)
-    mv = MoveByDistance([0.3, 1.0], _random_stochastic(rng, 2, 2))
+    mv = MoveByDistance([0.3, 1.0], random_stochastic(rng, 2, 2))
     stay = stay_transitions(2)
     xy = np.array([[0, 0], [0.3, 0], [0.31, 0], [0.31, 1.0], [2.81, 1.0]])
     tr = step_transitions(xy, move=mv, stay=stay, stay_below_m=0.05)
@@ -111,7 +94,7 @@ def test_step_transitions_choose_by_step_length():
     np.testing.assert_allclose(tr[2], stay)
     np.testing.assert_allclose(tr[3], mv.matrix(1.0))
     np.testing.assert_allclose(tr[4], mv.matrix(2.5))
-    fixed = _random_stochastic(rng, 2)
+    fixed = random_stochastic(rng, 2)
     tr2 = step_transitions(xy, move=fixed, stay=stay)
     np.testing.assert_allclose(tr2[[1, 3, 4]], np.broadcast_to(fixed, (3, 2, 2)))
 
@@ -123,7 +106,7 @@ def test_filter_steps_matches_path_sums_and_old_filter():
     rng = np.random.default_rng(2)
     T, K = 6, 3
     lik = rng.uniform(0.05, 1.0, (T, K))
-    trans = _random_stochastic(rng, K, T)
+    trans = random_stochastic(rng, K, T)
     bel = filter_steps(lik, trans)
     np.testing.assert_allclose(bel.sum(axis=1), 1.0)
     ref = naive_smooth_by_paths(lik, trans, np.arange(T))
@@ -140,7 +123,7 @@ def test_filter_with_identity_observation_is_the_transition_chain():
     T, K = 12, 3
     lik = np.ones((T, K))
     lik[0] = [0.7, 0.2, 0.1]
-    trans = _random_stochastic(rng, K, T)
+    trans = random_stochastic(rng, K, T)
     bel = filter_steps(lik, trans)
     first = lik[0] / lik[0].sum()
     for t in range(T):
@@ -153,7 +136,7 @@ def test_fixed_lag_smoother_matches_path_sums():
     rng = np.random.default_rng(5)
     T, K = 7, 3
     lik = rng.uniform(0.05, 1.0, (T, K))
-    trans = _random_stochastic(rng, K, T)
+    trans = random_stochastic(rng, K, T)
     for end in (np.arange(T), np.minimum(np.arange(T) + 2, T - 1), np.full(T, T - 1),
                 np.array([0, 3, 3, 3, 5, 6, 6])):
         got = smooth_steps(lik, trans, end)
@@ -190,7 +173,7 @@ def test_evidence_weights_and_weighted_likelihood():
 def test_filter_trajectory_puts_the_pieces_together():
     rng = np.random.default_rng(8)
     zbar = np.array([[0.7, 0.2, 0.1], [0.1, 0.8, 0.1], [0.2, 0.2, 0.6]])
-    mv = MoveByDistance([0.2, 1.0], _random_stochastic(rng, 3, 2))
+    mv = MoveByDistance([0.2, 1.0], random_stochastic(rng, 3, 2))
     ew = EvidenceWeights([0.1, 1.0], [0.3, 1.5])
     stay = stay_transitions(3)
     xy = np.cumsum(rng.uniform(0, 0.6, (9, 2)), axis=0)
@@ -201,7 +184,7 @@ def test_filter_trajectory_puts_the_pieces_together():
     trans = step_transitions(xy, move=mv, stay=stay)
     np.testing.assert_allclose(got, naive_smooth_by_paths(lik, trans, naive_lag_ends(xy, 0.8)), rtol=1e-9)
     # a plain Move matrix, beta = 1 and no lag: the paper's filter
-    move = _random_stochastic(rng, 3)
+    move = random_stochastic(rng, 3)
     moved = np.concatenate([[False], np.hypot(*np.diff(xy, axis=0).T) >= 0.05])
     np.testing.assert_allclose(filter_trajectory(z, xy, zbar=zbar, move=move, stay=stay),
                                forward_filter(z, moved, zbar=zbar, move=move, stay=stay), rtol=1e-12)
@@ -211,7 +194,7 @@ def test_a_short_true_doorway_survives_the_lag():
     """A corridor walk at 0.1 m steps crossing a 0.5 m doorway into a room: the filter is late to
     see the doorway, the smoother with a 1 m lag is not."""
     zbar = np.array([[0.9, 0.05, 0.05], [0.05, 0.9, 0.05], [0.1, 0.1, 0.8]])
-    lab = _rooms_corridor_doorways()
+    lab = rooms_corridor_doorways()
     counts = move_counts_by_distance(lab, resolution=0.05, n_classes=3, edges_m=[0.05, 0.15, 0.3],
                                      n_runs=3000, rng=0)
     mv = MoveByDistance.from_counts([0.05, 0.15, 0.3], counts)
@@ -312,3 +295,20 @@ def test_refit_hmm_learns_the_classifier_dependent_statistics(tiny_model_path, b
     z = weak.histogram(np.zeros((5, len(m.features.names)), dtype=np.float32))
     xy = np.cumsum(np.full((5, 2), 0.3), axis=0)
     assert np.allclose(weak.hmm_belief(z, xy, config.hmm).sum(axis=1), 1.0)
+
+
+def test_choose_evidence_weight_keeps_every_map_within_the_limit():
+    from topomap.training import choose_evidence_weight
+
+    # candidates x maps: the best mean gain (row 0) drops one map by 3 points; row 1 keeps all
+    gain = np.array([[0.10, 0.08, -0.03],
+                     [0.04, 0.03, -0.005],
+                     [0.00, 0.00, 0.00]])
+    assert choose_evidence_weight(gain, loss_weight=3.0, max_loss=0.01) == 1
+    # no limit (a loss of 100 points is allowed): the best loss-weighted mean, as before
+    assert choose_evidence_weight(gain, loss_weight=3.0, max_loss=1.0) == 0
+    # a share of one map in three may lose more
+    assert choose_evidence_weight(gain, loss_weight=3.0, max_loss=0.01, max_losing_share=0.34) == 0
+    # nobody manages: the fewest losing maps, then the best score among them
+    bad = np.array([[0.2, -0.05, -0.05], [0.1, -0.02, 0.0], [0.0, -0.03, 0.01]])
+    assert choose_evidence_weight(bad, loss_weight=3.0, max_loss=0.01) == 1

@@ -216,6 +216,30 @@ def test_degrade_statistics():
     assert abs(short[hit].mean() - want) < 0.05 and short.min() >= 0.0
 
 
+def test_degrade_reads_dropouts_as_track_reads_no_returns():
+    # A ramp along the scan: a dropout read as ``interpolate`` is exactly its returned neighbours
+    # interpolated (the ramp itself); at an end it is the nearest one; ``max_range`` as before.
+    exact = np.tile(np.linspace(2.0, 11.0, 181), (300, 1))
+    s = Sensor(fov_deg=180.0, dropout_prob=0.1)
+    plain = s.degrade(exact, np.random.default_rng(9))
+    dropped = plain == 30.0
+    assert abs(dropped.mean() - 0.1) < 0.01
+    interp = s.degrade(exact, np.random.default_rng(9), no_return="interpolate")
+    inner = np.zeros_like(dropped)
+    for n in range(len(exact)):  # a dropout with a returned beam on both sides
+        ok = np.flatnonzero(~dropped[n])
+        inner[n, ok[0]:ok[-1] + 1] = True
+        np.testing.assert_allclose(interp[n, :ok[0]], exact[n, ok[0]])
+        np.testing.assert_allclose(interp[n, ok[-1] + 1:], exact[n, ok[-1]])
+    np.testing.assert_allclose(interp[inner], exact[inner])
+    # the same as reading the scans with no-return = max range, as track does
+    read, _ = s.read_scans(np.where(dropped, np.inf, exact), start_rad=-math.pi / 2, step_rad=math.radians(1.0),
+                           no_return_m=30.0, no_return="interpolate")
+    np.testing.assert_allclose(interp, read)
+    with pytest.raises(ValueError, match="no_return"):
+        s.degrade(exact, np.random.default_rng(9), no_return="zero")
+
+
 # ------------------------------------------------------------------ settings and models
 
 

@@ -82,7 +82,7 @@ class TrainingSettings:
     min_class_share: float = 0.05  # proportional: every class gets at least this share of samples
     seed: int = 0
     noise_std_m: float = 0.0  # Gaussian range noise on training scans (metres)
-    dropout_prob: float = 0.0  # share of training beams with no return (read as max range)
+    dropout_prob: float = 0.0  # share of training beams with no return (read as track.no_return reads them)
     short_return_prob: float = 0.0  # share of training beams stopped early by people or clutter
     short_return_mean_m: float = 1.0  # mean of their exponential distance (metres), cut at the true range
     hmm_observations: int = 50  # h: observations per class averaged into z̄(l)
@@ -96,7 +96,11 @@ class TrainingSettings:
     hmm_walk_step_edges_m: tuple[float, ...] = (0.05, 0.2, 0.5, 1.5)
     hmm_walk_poses: int = 300  # poses of each walk
     hmm_loss_weight: float = 3.0  # choosing β, a map's loss of rate counts this many times a gain
-    hmm_kl_weights: tuple[float, ...] = (0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0)  # candidates for β
+    # β must keep every training map within hmm_max_loss_points of its raw rate (all but a share
+    # hmm_max_losing_share of the maps); among those candidates the best score wins
+    hmm_max_loss_points: float = 1.0
+    hmm_max_losing_share: float = 0.0
+    hmm_kl_weights: tuple[float, ...] = (0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0, 5.0)  # candidates for β
 
 
 @dataclass(frozen=True)
@@ -237,6 +241,8 @@ _NON_NEGATIVE = {
     ("hmm", "stay_below_m"),
     ("hmm", "lag_m"),
     ("training", "hmm_kl_weights"),
+    ("training", "hmm_max_loss_points"),
+    ("training", "hmm_max_losing_share"),
     ("region_classes", "max_maps"),
     ("doors", "min_width_m"),
     ("doors", "max_depth_m"),

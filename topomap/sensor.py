@@ -23,8 +23,10 @@ independently; :meth:`Sensor.degrade`):
 * range noise: Gaussian, standard deviation ``range_noise_m``, ranges clipped to
   ``[0, max_range_m]``;
 * dropouts: with probability ``dropout_prob`` a beam has no return (glass, black or
-  grazing surfaces); it reads as ``max_range_m``, which is what real lasers and CARMEN logs
-  write for "no return".
+  grazing surfaces). It is then read the way ``track`` reads a recorded no-return
+  (``no_return``, the setting ``track.no_return``): as its valid neighbours interpolated along
+  the scan (``interpolate``), or as ``max_range_m`` (``max_range``), which is what real lasers
+  and CARMEN logs write for "no return". Training thus sees what ``track`` will feed the model.
 
 Only the geometry decides whether a model serves a scan (:meth:`Sensor.check_serves`); the
 realism is recorded with the model so that one can see what it was trained for.
@@ -224,7 +226,7 @@ class Sensor:
         """True when any realism setting is not zero."""
         return self.range_noise_m > 0 or self.dropout_prob > 0 or self.short_return_prob > 0
 
-    def degrade(self, ranges: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    def degrade(self, ranges: np.ndarray, rng: np.random.Generator, *, no_return: str = "max_range") -> np.ndarray:
         """Short returns, range noise and dropouts on exact ranges (module docstring).
 
         Parameters
@@ -232,6 +234,10 @@ class Sensor:
         ranges : (N, M) ndarray of float
             Exact ranges in metres, at most ``max_range_m``. Not modified.
         rng : numpy.random.Generator
+        no_return : {"max_range", "interpolate"}, keyword-only
+            How a dropout is read, as :meth:`read_scans` reads a recorded no-return: as
+            ``max_range_m``, or the linear interpolation (in beam index) of the nearest beams
+            of the same scan that returned (the nearest one at an end).
 
         Returns
         -------
@@ -250,20 +256,27 @@ class Sensor:
             out += rng.normal(0.0, self.range_noise_m, size=out.shape)
         np.clip(out, 0.0, self.max_range_m, out=out)
         if self.dropout_prob > 0:
-            out[rng.random(out.shape) < self.dropout_prob] = self.max_range_m
+            drop = rng.random(out.shape) < self.dropout_prob
+            if no_return == "interpolate":
+                if drop.any():
+                    out = _interpolate_invalid(out, ~drop, self.max_range_m)
+            elif no_return == "max_range":
+                out[drop] = self.max_range_m
+            else:
+                raise ValueError(f"degrade: no_return must be interpolate or max_range, found {no_return!r}")
         return out
 
-    def simulate(self, ranges360: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    def simulate(self, ranges360: np.ndarray, rng: np.random.Generator, *, no_return: str = "max_range") -> np.ndarray:
         """Scans of this sensor at random headings from exact simulated 360° scans, degraded.
 
         A 360° sensor keeps its scans as they are (the features do not depend on the
         heading); a partial one takes the sector at a heading drawn uniformly from the
-        ``n_cast`` beam directions for each scan. Then :meth:`degrade`.
+        ``n_cast`` beam directions for each scan. Then :meth:`degrade` (``no_return`` there).
         """
         r = np.asarray(ranges360, dtype=np.float64)
         if not self.full:
             r = self.sector(r, rng.integers(0, self.n_cast, size=r.shape[0]))
-        return self.degrade(r, rng) if self.realistic else np.array(r)
+        return self.degrade(r, rng, no_return=no_return) if self.realistic else np.array(r)
 
     def cast(self, blocking: np.ndarray, rows: np.ndarray, cols: np.ndarray, heading_rad: np.ndarray, *,
              resolution: float) -> np.ndarray:

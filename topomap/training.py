@@ -182,7 +182,7 @@ def map_features(free: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, resolu
     for start, ranges in iter_scan_blocks(~free, rows, cols, resolution=resolution, n_beams=sensor.n_cast,
                                           max_range=sensor.max_range_m, block_size=config.scan.block_size,
                                           reuse=True):
-        scans = sensor.simulate(ranges, gen)
+        scans = sensor.simulate(ranges, gen, no_return=config.track.no_return)
         X[start:start + len(scans)] = compute_features(scans, spec=spec)
     return X
 
@@ -342,12 +342,13 @@ def _walk_cells(m: LabelledMap, *, length_m: float, step_min_m: float, step_max_
 
 
 def trajectory_scans(free: np.ndarray, rows: np.ndarray, cols: np.ndarray, xy: np.ndarray, *, resolution: float,
-                     sensor, rng: np.random.Generator | None = None) -> np.ndarray:
+                     sensor, rng: np.random.Generator | None = None, no_return: str = "max_range") -> np.ndarray:
     """Scans (T, sensor.n_beams) that ``sensor`` takes along a trajectory through free cells.
 
     A partial sensor faces the direction of travel (towards the next pose; the last pose keeps
     the previous heading), as a front laser on a robot that drives forwards; with ``rng`` the
-    sensor's realism (noise, dropouts, short returns) is applied, without it the scans are exact.
+    sensor's realism (noise, dropouts read as ``no_return`` says, short returns) is applied,
+    without it the scans are exact.
     """
     from topomap.raycast import cast_scans
 
@@ -361,7 +362,7 @@ def trajectory_scans(free: np.ndarray, rows: np.ndarray, cols: np.ndarray, xy: n
         beam = np.rint(np.degrees(heading) / sensor.step_deg).astype(np.int64) % sensor.n_cast
         ranges = sensor.sector(ranges, beam)
     if rng is not None and sensor.realistic:
-        ranges = sensor.degrade(ranges, rng)
+        ranges = sensor.degrade(ranges, rng, no_return=no_return)
     return ranges
 
 
@@ -373,10 +374,11 @@ def learn_evidence_weights(maps: list[LabelledMap], dl, classes, spec, zbar, mov
     ``training.hmm_walk_poses`` poses per map with steps uniform in the band; scans simulated at
     the poses by the configured sensor facing the direction of travel, with its realism
     (:func:`trajectory_scans`), classified by ``dl``; β is the candidate of
-    ``training.hmm_kl_weights`` with the best mean per-map change of the rate by the HMM (the
-    ``hmm:`` settings' stay_below_m and lag_m), a loss counting ``training.hmm_loss_weight``
-    times a gain (filtering must not make any map worse), placed at the band's mean step. Returns
-    ``(EvidenceWeights or None, report)``; the report holds the rates per band and candidate.
+    ``training.hmm_kl_weights`` chosen by :func:`choose_evidence_weight` from the per-map changes
+    of the rate by the HMM (the ``hmm:`` settings' stay_below_m and lag_m): filtering must not
+    make any map worse by more than ``training.hmm_max_loss_points``, and must raise the mean.
+    Placed at the band's mean step. Returns ``(EvidenceWeights or None, report)``; the report
+    holds the rates per band and candidate.
     """
     from topomap.errors import TrajectoryError
     from topomap.features import compute_features
@@ -396,7 +398,8 @@ def learn_evidence_weights(maps: list[LabelledMap], dl, classes, spec, zbar, mov
                 xy, rows, cols = _walk_cells(m, length_m=length_m, step_min_m=lo, step_max_m=hi, rng=rng)
             except (TrajectoryError, ValueError):
                 continue  # no room for such a walk
-            scans = trajectory_scans(m.free, rows, cols, xy, resolution=m.resolution, sensor=sensor, rng=rng)
+            scans = trajectory_scans(m.free, rows, cols, xy, resolution=m.resolution, sensor=sensor, rng=rng,
+                                     no_return=config.track.no_return)
             walks.append((xy, dl.histogram(compute_features(scans, spec=spec), classes=classes), m.labels[rows, cols]))
         if not walks:
             continue
@@ -405,16 +408,37 @@ def learn_evidence_weights(maps: list[LabelledMap], dl, classes, spec, zbar, mov
             z, xy, zbar=zbar, move=move, stay=stay, stay_below_m=config.hmm.stay_below_m, kl_weight=beta,
             lag_m=config.hmm.lag_m), axis=1) == t) for xy, z, t in walks] for beta in candidates])
         gain = rates - raw[None, :]
-        score = np.where(gain >= 0, gain, tc.hmm_loss_weight * gain).mean(axis=1)
-        best = int(np.argmax(score))
+        best = choose_evidence_weight(gain, loss_weight=tc.hmm_loss_weight, max_loss=tc.hmm_max_loss_points / 100.0,
+                                      max_losing_share=tc.hmm_max_losing_share)
         dists.append(0.5 * (lo + hi))
         weights.append(candidates[best])
         report.append({"step_m": [float(lo), float(hi)], "walks": len(walks),
                        "poses": int(sum(len(t) for _xy, _z, t in walks)), "raw_rate": float(raw.mean()),
                        "hmm_rates": {f"{b:g}": float(r) for b, r in zip(candidates, rates.mean(axis=1))},
                        "worst_map_gain": {f"{b:g}": float(g) for b, g in zip(candidates, gain.min(axis=1))},
+                       "maps_losing": {f"{b:g}": int(n) for b, n in
+                                       zip(candidates, np.sum(gain < -tc.hmm_max_loss_points / 100.0 - 1e-12, axis=1))},
                        "kl_weight": candidates[best]})
     return (EvidenceWeights(dists, weights) if dists else None), report
+
+
+def choose_evidence_weight(gain: np.ndarray, *, loss_weight: float, max_loss: float,
+                           max_losing_share: float = 0.0) -> int:
+    """Index of the β candidate to keep, from the per-map changes of the rate by the HMM.
+
+    ``gain[c, m]`` is the change (a fraction) of map m's per-pose rate with candidate c. A
+    candidate is admissible when at most ``max_losing_share`` of the maps lose more than
+    ``max_loss``; if none is, the candidates with the fewest such maps are. Among the
+    admissible ones the best score wins: the mean over the maps of the gain, a loss counting
+    ``loss_weight`` times (the first candidate on ties).
+    """
+    gain = np.asarray(gain, dtype=np.float64)
+    losing = np.sum(gain < -max_loss - 1e-12, axis=1)
+    ok = losing <= max_losing_share * gain.shape[1]
+    if not ok.any():
+        ok = losing == losing.min()
+    score = np.where(gain >= 0, gain, loss_weight * gain).mean(axis=1)
+    return int(np.argmax(np.where(ok, score, -np.inf)))
 
 
 def refit_hmm(model, maps: list[LabelledMap], config: Config, *, decision_list=None, seed: int | None = None):
