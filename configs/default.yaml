@@ -72,6 +72,9 @@ training:
 relaxation:
   iterations: 50             # at most this many updates
   tolerance: 0.0001          # stop when no probability changes by more than this
+  freeze: 0.000001           # local convergence: a block of cells (a row of 16) whose own and
+                             # neighbouring probabilities all changed less than this in the last
+                             # update is not updated again until a neighbour changes (0: off)
 
 regions:
   min_room_area_m2: 1.0      # smaller room/corridor regions take their main neighbour's label

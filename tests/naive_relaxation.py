@@ -77,3 +77,27 @@ def naive_compatibility(p_l, p_l_given):
     if p_l < p_l_given:
         return (1.0 - p_l / p_l_given) / (1.0 - p_l)
     return p_l_given / p_l - 1.0
+
+
+def naive_relax_frozen(z, free, R, *, n_iter, freeze, block_w=16):
+    """``relax(..., freeze=freeze, tol=0)`` for a map whose free cells reach all four borders
+    (so the kernel's blocks are columns (c + 1) // block_w of each row): a block whose 3 x 3
+    neighbourhood of blocks all changed by less than ``freeze`` in the last step keeps its p."""
+    H, W = free.shape
+    nb = (W + 2 + block_w - 1) // block_w
+    p = naive_initial(z, free)
+    active = np.ones((H + 2, nb), bool)
+    for _ in range(n_iter):
+        new = naive_relax_step(p, free, R)
+        change = np.zeros((H + 2, nb))
+        for i in range(H):
+            for j in range(W):
+                b = (j + 1) // block_w
+                if not active[i + 1, b]:
+                    new[i, j] = p[i, j]
+                change[i + 1, b] = max(change[i + 1, b], float(np.abs(new[i, j] - p[i, j]).max()))
+        for i in range(H + 2):
+            for b in range(nb):
+                active[i, b] = bool((change[max(0, i - 1):i + 2, max(0, b - 1):b + 2] >= freeze).any())
+        p = new
+    return p

@@ -269,6 +269,35 @@ def test_node_segments_nearest_rule():
     assert out.tolist() == [[1, 1, 1, 2, 2, 2], [1, 1, 1, 2, 2, 2]]
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_node_segments_take_a_nearest_kept_cell(seed):
+    # random regions on a grid, some of them no node: every cell of those takes the id of a
+    # kept cell at the smallest Euclidean distance (brute force over all kept cells)
+    import networkx as nx
+
+    from topomap.pipeline import node_segments
+
+    rng = np.random.default_rng(seed)
+    H, W = 40, 57
+    ids = np.zeros((H, W), np.int32)
+    n = 0
+    for _ in range(14):
+        r, c = rng.integers(0, H - 3), rng.integers(0, W - 3)
+        h, w = rng.integers(2, 12), rng.integers(2, 12)
+        n += 1
+        ids[r:r + h, c:c + w] = n
+    present = sorted(set(np.unique(ids)) - {0})
+    G = nx.Graph()
+    G.add_nodes_from([v for v in present if v % 3])
+    out = node_segments(ids, G)
+    keep = np.isin(ids, list(G.nodes))
+    kr, kc = np.nonzero(keep)
+    for r, c in zip(*np.nonzero((ids > 0) & ~keep)):
+        d = (kr - r) ** 2 + (kc - c) ** 2
+        assert d[(ids[kr, kc] == out[r, c])].min() == d.min()
+    assert (out[keep] == ids[keep]).all() and (out[ids == 0] == 0).all()
+
+
 def test_build_paints_geometric_doors(tiny_model_path, monkeypatch):
     """Two 4 m rooms joined by a 0.9 m gap in a wall, and a classifier that calls every cell
     room: the gap becomes a doorway between two room regions; with doors off the whole

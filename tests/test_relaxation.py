@@ -7,6 +7,7 @@ from tests.naive_relaxation import (
     naive_compatibility,
     naive_initial,
     naive_pair_counts,
+    naive_relax_frozen,
     naive_relax_step,
 )
 from topomap.errors import LabelError
@@ -323,3 +324,31 @@ def test_wall_neighbours_count_the_eight_neighbours():
     expect = ndimage.convolve((~free).astype(int), kernel, mode="constant")
     np.testing.assert_array_equal(out[1:-1, 1:-1], expect[1:-1, 1:-1])
     assert (out[0] == 99).all() and (out[:, 0] == 99).all()  # the ring is not written
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_freeze_matches_naive_and_barely_moves_the_result(seed):
+    # a calm half (one class, decisively) where blocks freeze, and a noisy half where they do not
+    rng = np.random.default_rng(seed)
+    H, W, K = 12, 70, 3
+    free = rng.random((H, W)) < 0.9
+    free[:, :40] = True
+    free[0, :] = free[-1, :] = free[:, 0] = free[:, -1] = True  # the box is the whole map
+    z = rng.dirichlet(np.ones(K), size=(H, W))
+    z[:, :40] = (0.998, 0.001, 0.001)
+    R = np.full((K + 1, K + 1), -0.2)
+    np.fill_diagonal(R, 0.6)
+    R[K, :] = R[:, K] = 0.0
+    res = relax(z, free, R, n_iter=16, tol=0.0, freeze=1e-5)
+    expect = naive_relax_frozen(z, free, R, n_iter=16, freeze=1e-5)
+    np.testing.assert_allclose(res.p, expect, rtol=1e-12, atol=1e-12)
+    full = relax(z, free, R, n_iter=16, tol=0.0)
+    diff = np.abs(res.p - full.p).max()
+    assert 0 < diff < 1e-4  # blocks did freeze, and it moved nothing that matters
+    assert np.array_equal(res.p[free].argmax(axis=1), full.p[free].argmax(axis=1))
+
+
+def test_freeze_must_be_non_negative():
+    z, free, R = _random_case(np.random.default_rng(0), 4, 4, 2)
+    with pytest.raises(ValueError, match="freeze"):
+        relax(z, free, R, freeze=-1.0)

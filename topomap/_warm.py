@@ -34,7 +34,7 @@ GROUPS: dict[str, list[tuple[str, str, str]]] = {
         ("relaxation", "_row_runs", "(A(bool, 2), int64, A(int64, 1), A(int64, 1), A(int64, 1), bool)"),
         ("relaxation", "_wall_neighbours", "(A(bool, 2), A(uint8, 2))"),
         ("relaxation", "_relax_step", "(A(float64, 3), A(float64, 3), A(bool, 2), A(uint8, 2), A(float64, 2), "
-         "A(float64, 1), A(int64, 1), A(int64, 1), A(int64, 1), int64, int64, int64)"),
+         "A(float64, 2), A(bool, 2), A(int64, 1), A(int64, 1), A(int64, 1), int64, int64, int64, int64)"),
     ],
     "graph": [
         ("regions", "_label_components", "(A(int64, 2),)"),

@@ -109,6 +109,7 @@ class RelaxationSettings:
 
     iterations: int = 50  # at most this many updates
     tolerance: float = 1e-4  # stop when no probability changes by more than this
+    freeze: float = 1e-6  # cells whose neighbourhood changed less than this stop being updated (0: off)
 
 
 @dataclass(frozen=True)
@@ -234,6 +235,7 @@ _NON_NEGATIVE = {
     ("scan", "lattice_margin"),
     ("relaxation", "iterations"),
     ("relaxation", "tolerance"),
+    ("relaxation", "freeze"),
     ("regions", "min_room_area_m2"),
     ("regions", "min_door_area_m2"),
     ("regions", "max_door_area_m2"),

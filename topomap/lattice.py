@@ -19,14 +19,22 @@ cell takes their mean z *without* a scan when
 
 Every other new cell is computed exactly, and the next level reads it like a lattice cell.
 Means of histograms with a common argmax keep that argmax (z_a ≥ z_b holds for each of them,
-so for their mean), so a filled cell never takes a class its neighbours did not show. On the
-shared benchmark maps about a fifth to a third of the free cells are computed exactly with
-the defaults (0.2 m, margin 0.1; benchmarks/speed.py prints the share), and the segmentation and
-per-cell rates of benchmarks/segmentation.py stay within a few tenths of a point of the exact
-path. Alternatives measured and not taken: sharing work between neighbouring cells' scans
-(the caster is already a sphere-traced template walk, ~30 ns a beam; scans of neighbours
-differ in every beam near walls) and early-exit beams (a beam's length is needed exactly for
-the features). The exact path (every cell cast) is ``scan.exact: true``.
+so for their mean), so a filled cell never takes a class its neighbours did not show.
+
+Measured (the exact z of the shared benchmark maps, refined with the rule above): with L = 2 and
+margin 0.1, 10.4 % of the free cells of Freiburg79_scan and 23.0 % of lab_ipa_furnitures are
+computed exactly; the most likely class of 99.6 % / 97.4 % of the cells equals the exact one
+(L = 1: 28.5 % / 40.1 % computed, 99.7 % / 98.6 % equal; L = 3: 6.0 % / 17.3 %, 99.5 % / 96.4 %).
+What is left of the difference after the relaxation and the regions: benchmarks/segmentation.py
+against ``--set scan.exact=true`` (figures in the README). On office_c (510,018 free cells) classification took
+1.8 s instead of 7.2 s (in one process, load ~11 on 2 cores).
+
+Chosen over the other ideas of issue 17, which were not built: sharing work between
+neighbouring cells' scans and early-exit beams would cut only the cast (~36 ns a beam on
+office_c under load, already a sphere-traced template walk; the features need every beam's
+exact length), and fusing the cast with the features only the ranges' round trip through memory
+(the features took 37 % of the cast's time there); the lattice skips both for most cells. The exact path (every cell cast) is
+``scan.exact: true``.
 
 The result depends only on the map, the model and the settings (not on block sizes or the
 number of threads): each level decides from the finished coarser levels only.

@@ -147,7 +147,8 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
 
     t = time.perf_counter()
     R = compatibilities(model.p_label, model.p_cond)
-    relaxation = relax_field(z, free, R, n_iter=config.relaxation.iterations, tol=config.relaxation.tolerance)
+    relaxation = relax_field(z, free, R, n_iter=config.relaxation.iterations, tol=config.relaxation.tolerance,
+                             freeze=config.relaxation.freeze)
     iterations = relaxation.n_iter
     # The wall label never wins on a free cell: argmax over the classes only.
     relaxed = relaxation.argmax(len(model.classes))
@@ -216,23 +217,33 @@ def node_segments(ids: np.ndarray, graph) -> np.ndarray:
     keep = (ids > 0) & is_node[ids]
     if not keep.any():
         return ids
-    rows, cols = np.nonzero(gone)
-    r0, r1 = rows.min(), rows.max() + 1
-    c0, c1 = cols.min(), cols.max() + 1
-    # Nearest kept cell, searched in the box around the doorways grown by their size.
-    pad = max(r1 - r0, c1 - c0) + 2
-    R0, R1 = max(0, r0 - pad), min(ids.shape[0], r1 + pad)
-    C0, C1 = max(0, c0 - pad), min(ids.shape[1], c1 + pad)
-    sub_keep = keep[R0:R1, C0:C1]
-    if not sub_keep.any():
-        sub_keep, (R0, R1, C0, C1) = keep, (0, ids.shape[0], 0, ids.shape[1])
     from scipy import ndimage  # here: a build without doors as edges never imports scipy
 
-    _, (ri, ci) = ndimage.distance_transform_edt(~sub_keep, return_indices=True)
+    H, W = ids.shape
     out = ids.copy()
-    sub = out[R0:R1, C0:C1]
-    g = gone[R0:R1, C0:C1]
-    sub[g] = ids[R0:R1, C0:C1][ri[g], ci[g]]
+    # One small distance transform per region that went: its box grown by its own size holds
+    # every kept cell within that distance of it (a doorway touches the regions it joins), so
+    # a nearest kept cell found within the growth is a nearest one of the whole map.
+    for i, box in enumerate(ndimage.find_objects(np.where(gone, ids, 0))):
+        if box is None:
+            continue
+        r0, r1, c0, c1 = box[0].start, box[0].stop, box[1].start, box[1].stop
+        pad = max(r1 - r0, c1 - c0) + 2
+        R0, R1, C0, C1 = max(0, r0 - pad), min(H, r1 + pad), max(0, c0 - pad), min(W, c1 + pad)
+        sub_keep = keep[R0:R1, C0:C1]
+        g = ids[R0:R1, C0:C1] == i + 1
+        if sub_keep.any():
+            dist, (ri, ci) = ndimage.distance_transform_edt(~sub_keep, return_indices=True)
+            if dist[g].max() > pad:
+                sub_keep = None
+        else:
+            sub_keep = None
+        if sub_keep is None:  # nothing near enough in the box: the whole map
+            R0, R1, C0, C1 = 0, H, 0, W
+            g = ids == i + 1
+            _, (ri, ci) = ndimage.distance_transform_edt(~keep, return_indices=True)
+        sub = out[R0:R1, C0:C1]
+        sub[g] = ids[R0:R1, C0:C1][ri[g], ci[g]]
     return out
 
 

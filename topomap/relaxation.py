@@ -38,6 +38,8 @@ __all__ = [
 _ROWS_PER_CHUNK = 32
 # Runs of free cells closer than this many wall cells are swept as one.
 _MERGE_GAP = 8
+# Columns per block of the local convergence test (relax_field's freeze).
+_BLOCK_W = 16
 
 # The eight neighbours of eq. (1.10) as (row, column) offsets.
 _OFFSETS = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
@@ -306,14 +308,17 @@ def _max_abs_diff(a, b, n):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, fastmath=True)
-def _relax_step(src, dst, free, n_wall, R, rowmax, run_ptr, run_lo, run_hi, i_lo, i_hi,
-                max_run):  # pragma: no cover - compiled
+def _relax_step(src, dst, free, n_wall, R, change, active, piece_ptr, piece_lo, piece_hi, block_w, i_lo, i_hi,
+                max_piece):  # pragma: no cover - compiled
     # src, dst: (L, h+2, w+2) label planes padded with the wall one-hot; free: (h+2, w+2).
     # Planar layout so that every inner loop runs along a row and vectorises (measured
     # ~3x faster than a cell-by-cell loop over interleaved (h, w, L) data).
-    # Row i is swept only over its runs r = run_ptr[i] .. run_ptr[i+1] - 1, padded columns
-    # run_lo[r] <= j < run_hi[r] (runs of free cells, merged across short wall gaps); all
-    # other cells are walls, whose value is the same in src and dst, so they are skipped.
+    # Row i is swept only over its pieces p = piece_ptr[i] .. piece_ptr[i+1] - 1, padded
+    # columns piece_lo[p] <= j < piece_hi[p]: the runs of free cells (merged across short wall
+    # gaps) cut at the column blocks of block_w cells; all other cells are walls, whose value
+    # is the same in src and dst, so they are skipped. A piece of a block that is not
+    # active[i, block] is copied (src -> dst) instead of updated; change[i, block] becomes the
+    # largest change of the block's cells (0 if it was copied).
     # The wall plane (the last) never changes: 1 on walls, and 0 on free cells, where
     # p(wall) (1 + q(wall)) stays 0. So it is neither swept nor written, and its neighbour
     # sum is the cell's count of wall neighbours, n_wall (the same value the sum of eight
@@ -324,15 +329,24 @@ def _relax_step(src, dst, free, n_wall, R, rowmax, run_ptr, run_lo, run_hi, i_lo
     # vectorise (~20 % faster; results move by ~1e-14).
     n_labels, h2, w2 = src.shape
     K = n_labels - 1  # the wall label
-    s = np.empty((n_labels, max_run))
-    new = np.empty((K, max_run))
-    tot = np.empty(max_run)
-    acc = np.empty(max_run)
+    s = np.empty((n_labels, max_piece))
+    new = np.empty((K, max_piece))
+    tot = np.empty(max_piece)
+    acc = np.empty(max_piece)
     for i in range(i_lo, i_hi):
-        m = 0.0
-        for r in range(run_ptr[i], run_ptr[i + 1]):
-            j0 = run_lo[r] - 1
-            n = run_hi[r] - run_lo[r]
+        for bb in range(change.shape[1]):
+            change[i, bb] = 0.0
+        for r in range(piece_ptr[i], piece_ptr[i + 1]):
+            j0 = piece_lo[r] - 1
+            n = piece_hi[r] - piece_lo[r]
+            blk = piece_lo[r] // block_w
+            if not active[i, blk]:
+                for k in range(K):
+                    b = src[k, i, j0:]
+                    d = dst[k, i, j0:]
+                    for j in range(n):
+                        d[j + 1] = b[j + 1]
+                continue
             # s[k, j]: sum of label k over the 8 neighbours of cell (i, j0 + j + 1).
             for k in range(K):
                 a = src[k, i - 1, j0:]
@@ -364,6 +378,7 @@ def _relax_step(src, dst, free, n_wall, R, rowmax, run_ptr, run_lo, run_hi, i_lo
             for j in range(n):
                 if not f[j + 1] or tot[j] <= 0.0:
                     tot[j] = -1.0
+            m = change[i, blk]
             for k in range(K):
                 b = src[k, i, j0:]
                 d = dst[k, i, j0:]
@@ -372,7 +387,33 @@ def _relax_step(src, dst, free, n_wall, R, rowmax, run_ptr, run_lo, run_hi, i_lo
                     v = new[k, j] / t
                     d[j + 1] = v if t > 0.0 else b[j + 1]
                 m = max(m, _max_abs_diff(d[1:], b[1:], n))
-        rowmax[i] = m
+            change[i, blk] = m
+
+
+def _pieces(run_ptr, run_lo, run_hi, block_w):
+    """The runs cut at multiples of ``block_w`` columns: (piece_ptr (h2 + 1,), lo, hi)."""
+    b0 = run_lo // block_w
+    cnt = (run_hi - 1) // block_w - b0 + 1
+    total = int(cnt.sum())
+    run = np.repeat(np.arange(len(run_lo)), cnt)
+    first = np.cumsum(cnt) - cnt
+    blk = b0[run] + (np.arange(total) - first[run])
+    lo = np.maximum(run_lo[run], blk * block_w)
+    hi = np.minimum(run_hi[run], (blk + 1) * block_w)
+    cs = np.zeros(len(cnt) + 1, dtype=np.int64)
+    np.cumsum(cnt, out=cs[1:])
+    return cs[run_ptr], lo.astype(np.int64), hi.astype(np.int64)
+
+
+def _grow_active(change, eps, out):
+    """out[i, b] = some block of the 3 x 3 around (i, b) changed by at least ``eps``."""
+    a = change >= eps
+    out[...] = a
+    out[1:] |= a[:-1]
+    out[:-1] |= a[1:]
+    rows = out.copy()
+    out[:, 1:] |= rows[:, :-1]
+    out[:, :-1] |= rows[:, 1:]
 
 
 @njit(cache=True)  # serial: once per map (see topomap/_jit.py)
@@ -457,7 +498,7 @@ def _unpad_planes(src, out, r0, r1, c0, c1):  # pragma: no cover - compiled
                 out[r, c, L - 1] = 1.0
 
 
-def relax(z, free, R, *, n_iter=50, tol=1e-4):
+def relax(z, free, R, *, n_iter=50, tol=1e-4, freeze=0.0):
     """Probabilistic relaxation labelling of a class-probability field (eqs. 1.7, 1.8, 1.10).
 
     Parameters
@@ -475,6 +516,11 @@ def relax(z, free, R, *, n_iter=50, tol=1e-4):
     tol : float, keyword-only
         Stop early once the largest absolute change of any probability in one iteration is
         below ``tol``.
+    freeze : float, keyword-only
+        Local convergence: a block of cells (one row, 16 columns) is no longer updated while
+        no probability in it and in the eight blocks around it changed by ``freeze`` or more
+        in the last iteration (it resumes when a neighbour changes again). 0 (the default)
+        updates every free cell in every iteration.
 
     Returns
     -------
@@ -495,10 +541,10 @@ def relax(z, free, R, *, n_iter=50, tol=1e-4):
     ----------
     Martínez Mozos et al., eqs. (1.7)–(1.10).
     """
-    return relax_field(z, free, R, n_iter=n_iter, tol=tol).to_result()
+    return relax_field(z, free, R, n_iter=n_iter, tol=tol, freeze=freeze).to_result()
 
 
-def relax_field(z, free, R, *, n_iter=50, tol=1e-4) -> RelaxedField:
+def relax_field(z, free, R, *, n_iter=50, tol=1e-4, freeze=0.0) -> RelaxedField:
     """:func:`relax`, with the result left in the kernel's layout (see :class:`RelaxedField`).
 
     Parameters and errors are those of :func:`relax`.
@@ -523,6 +569,8 @@ def relax_field(z, free, R, *, n_iter=50, tol=1e-4) -> RelaxedField:
         raise ValueError(f"n_iter must be >= 0, got {n_iter}")
     if not (tol >= 0):
         raise ValueError(f"tol must be >= 0, got {tol}")
+    if not (freeze >= 0):
+        raise ValueError(f"freeze must be >= 0, got {freeze}")
 
     rows = np.flatnonzero(free.any(axis=1))
     if rows.size == 0:  # all wall
@@ -546,23 +594,29 @@ def relax_field(z, free, R, *, n_iter=50, tol=1e-4) -> RelaxedField:
         raise ValueError("z of free cells must be finite and non-negative")
     if (status == 2).any():
         raise ValueError("z of a free cell sums to 0")
-    rowmax = np.zeros(h + 2, dtype=np.float64)
     run_ptr, run_lo, run_hi = _free_runs(free_pad, _MERGE_GAP)
-    max_run = int((run_hi - run_lo).max())
+    piece_ptr, piece_lo, piece_hi = _pieces(run_ptr, run_lo, run_hi, _BLOCK_W)
+    max_piece = int((piece_hi - piece_lo).max())
     n_wall = np.zeros((h + 2, w + 2), dtype=np.uint8)
     _wall_neighbours(free_pad, n_wall)
+    n_blocks = (w + 2 + _BLOCK_W - 1) // _BLOCK_W
+    block_change = np.zeros((h + 2, n_blocks), dtype=np.float64)
+    active = np.ones((h + 2, n_blocks), dtype=np.bool_)
 
     done = 0
     change = 0.0
     for _ in range(n_iter):
         # chunks of rows handed out one by one to the threads: load balance
-        run_chunks(lambda lo, hi, a=src, b=dst: _relax_step(a, b, free_pad, n_wall, R, rowmax, run_ptr, run_lo,
-                                                            run_hi, 1 + lo, 1 + hi, max_run), h, _ROWS_PER_CHUNK)
+        run_chunks(lambda lo, hi, a=src, b=dst: _relax_step(a, b, free_pad, n_wall, R, block_change, active, piece_ptr,
+                                                            piece_lo, piece_hi, _BLOCK_W, 1 + lo, 1 + hi, max_piece),
+                   h, _ROWS_PER_CHUNK)
         src, dst = dst, src
         done += 1
-        change = float(rowmax.max())
+        change = float(block_change.max())
         if change < tol:
             break
+        if freeze > 0:
+            _grow_active(block_change, freeze, active)
     return RelaxedField(src, free_pad, r0, c0, (H, W), done, change)
 
 
