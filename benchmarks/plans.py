@@ -30,7 +30,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.common import IPA_LEGEND, LABELED, PLANS, load  # noqa: E402
+from benchmarks.common import IPA_LEGEND, LABELED, PLANS, RateTable, load, paint_errors  # noqa: E402
 
 
 def plan_maps():
@@ -66,40 +66,21 @@ def score_set(name, maps, model, config, classes, *, paint=None):
     """Build every map, print per-map lines, return (mean final rate, pooled confusion)."""
     from PIL import Image
 
-    from benchmarks.real_rates import paint_errors
-    from topomap.evaluate import label_rates
     from topomap.pipeline import build
 
-    k = len(classes)
-    total = np.zeros((k, k), dtype=np.int64)
-    rates = []
     print(f"\n## {name}")
-    print(f"{'map':22s} {'cells':>8s} {'raw':>6s} {'relax':>6s} {'corr':>6s} {'final':>6s} "
-          + " ".join(f"{c[:8]:>8s}" for c in classes) + "   (final recall % per class)   s")
+    table = RateTable(classes, name_width=22, stages=("raw", "relax", "corr"), suffix="   s")
     for map_name, grid, truth in maps:
         t = time.perf_counter()
         r = build(grid, model, config)
         sec = time.perf_counter() - t
-        stages = [label_rates(x, truth, n_classes=k).rate for x in (r.raw_labels, r.relaxed_labels)]
         corrected = getattr(r, "corrected_labels", r.labels)
-        stages.append(label_rates(corrected, truth, n_classes=k).rate)
-        final = label_rates(r.labels, truth, n_classes=k)
-        total += final.confusion
-        rates.append(final.rate)
-        rec = [final.confusion[c, c] / max(final.confusion[c].sum(), 1) for c in range(k)]
-        print(f"{map_name:22s} {final.n_cells:8d} " + " ".join(f"{100 * s:6.1f}" for s in stages)
-              + f" {100 * final.rate:6.1f} " + " ".join(f"{100 * x:8.1f}" for x in rec) + f"   {sec:5.1f}", flush=True)
+        table.add(map_name, r.labels, truth, stages=(r.raw_labels, r.relaxed_labels, corrected),
+                  suffix=f"   {sec:5.1f}")
         if paint is not None:
             paint.mkdir(parents=True, exist_ok=True)
             Image.fromarray(paint_errors(r.labels, truth)).save(paint / f"{name}__{map_name}.png")
-    mean = float(np.mean(rates))
-    pooled = np.trace(total) / max(total.sum(), 1)
-    print(f"{'mean over maps':22s} {'':8s} {'':6s} {'':6s} {'':6s} {100 * mean:6.1f}   (pooled over cells {100 * pooled:.1f})")
-    print("confusion summed over maps (rows truth, columns predicted):", ", ".join(classes))
-    for c, row in zip(classes, total):
-        recall = row[classes.index(c)] / max(row.sum(), 1)
-        print(f"  {c:10s} " + " ".join(f"{v:9d}" for v in row) + f"   recall {100 * recall:.1f} %")
-    return mean, total
+    return table.summary()
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -24,23 +24,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.common import IPA_LEGEND, LABELED, load  # noqa: E402
+from benchmarks.common import IPA_LEGEND, LABELED, RateTable, load, paint_errors  # noqa: E402
 from benchmarks.loo import classify_labelled  # noqa: E402
-
-# Predicted-class colours for the error pictures (room, corridor, doorway).
-_WRONG = np.array([[31, 119, 180], [255, 127, 14], [214, 39, 40]], dtype=np.uint8)
-_RIGHT = np.array([[190, 210, 235], [255, 220, 180], [250, 190, 190]], dtype=np.uint8)
-
-
-def paint_errors(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """RGB (H, W, 3): correct cells in a light tint of their class, errors in the predicted class."""
-    out = np.zeros(truth.shape + (3,), dtype=np.uint8)
-    ok = (truth >= 0) & (pred == truth)
-    bad = (truth >= 0) & (pred != truth) & (pred >= 0)
-    out[ok] = _RIGHT[truth[ok]]
-    out[bad] = _WRONG[pred[bad]]
-    return out
-
 
 def classify_some(m, model, config, fraction: float, *, seed: int = 0) -> np.ndarray:
     """``classify_labelled`` on a random ``fraction`` of the free cells (−1 on the others)."""
@@ -54,7 +39,6 @@ def main(argv: list[str] | None = None) -> None:
     from PIL import Image
 
     from topomap.config import load_config
-    from topomap.evaluate import label_rates
     from topomap.legend import load_legend
     from topomap.model import load_model
     from topomap.training import read_labelled_map
@@ -84,32 +68,19 @@ def main(argv: list[str] | None = None) -> None:
         # Scan settings come from the model; features are the model's own spec.
         config = load_config(None, [f"scan.n_beams={model.scan['n_beams']}",
                                     f"scan.max_range_m={model.scan['max_range_m']}"])
-        total = np.zeros((k, k), dtype=np.int64)
-        rates = []
         t0 = time.perf_counter()
         print(f"\n## {mp}")
-        print(f"{'map':28s} {'cells':>8s} {'rate %':>7s} " + " ".join(f"{c[:8]:>8s}" for c in classes)
-              + "   (recall % per class)")
+        table = RateTable(classes, name_width=28)
         for m in maps:
             pred = classify_labelled(m, model, config) if args.fraction >= 1.0 else \
                 classify_some(m, model, config, args.fraction)
             truth = m.labels if args.fraction >= 1.0 else np.where(pred >= 0, m.labels, -1).astype(np.int16)
-            score = label_rates(pred, truth, n_classes=k)
-            total += score.confusion
-            rates.append(score.rate)
-            rec = [score.confusion[c, c] / max(score.confusion[c].sum(), 1) for c in range(k)]
-            print(f"{m.name:28s} {score.n_cells:8d} {100 * score.rate:7.2f} "
-                  + " ".join(f"{100 * r:8.1f}" for r in rec), flush=True)
+            table.add(m.name, pred, truth)
             if args.paint:
                 args.paint.mkdir(parents=True, exist_ok=True)
                 Image.fromarray(paint_errors(pred, truth)).save(args.paint / f"{mp.stem}__{m.name}.png")
-        mean = float(np.mean(rates))
-        pooled = np.trace(total) / max(total.sum(), 1)
-        print(f"{'mean over maps':28s} {'':8s} {100 * mean:7.2f}   (pooled over cells {100 * pooled:.2f})")
-        print("confusion summed over maps (rows truth, columns predicted):", ", ".join(classes))
-        for c, row in zip(classes, total):
-            recall = row[classes.index(c)] / max(row.sum(), 1)
-            print(f"  {c:10s} " + " ".join(f"{v:9d}" for v in row) + f"   recall {100 * recall:.1f} %")
+        mean, _total = table.summary()
+        rates = table.rates
         print(f"# {time.perf_counter() - t0:.1f} s; {load()}")
         summary.append((mp, mean, rates))
     if len(summary) > 1:

@@ -107,6 +107,9 @@ region_classes:              # each region's class from its cells' votes and its
   n_rounds: 100              # T of each region classifier
   max_maps: 0                # train: at most this many training maps (drawn with training.seed;
                              # each is built whole, which takes seconds); 0: all of them
+  cross_fit: true            # train: those maps' cell votes come from a decision list boosted
+                             # without them (the other maps; two halves when all maps are used),
+                             # as noisy as on a new building; false: the model's own votes
 
 hmm:
   stay_below_m: 0.05         # a step shorter than this is the action Stay

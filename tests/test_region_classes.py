@@ -229,3 +229,53 @@ def test_build_applies_region_classes_and_a_setting_turns_them_off(trained, buil
     # The graph follows the final labels: node labels are the regions' classes.
     final = find_regions(on.labels)
     assert on.graph.number_of_nodes() == final.n
+
+
+def test_region_folds_draw_maps_or_split_them_in_halves():
+    from topomap.config import load_config
+    from topomap.training import region_folds
+
+    some = region_folds(10, load_config(None, ["region_classes.max_maps=4"]))
+    assert len(some) == 1 and len(some[0]) == 4 and len(set(some[0].tolist())) == 4
+    assert np.array_equal(some[0], np.sort(some[0])) and some[0].max() < 10
+    halves = region_folds(9, load_config())
+    assert [len(f) for f in halves] == [4, 5]
+    assert sorted(np.concatenate(halves).tolist()) == list(range(9))
+    own = region_folds(9, load_config(None, ["region_classes.cross_fit=false"]))
+    assert [f.tolist() for f in own] == [list(range(9))]
+
+
+def test_cross_fitted_votes_come_from_a_list_that_never_saw_the_map(building_dir, tiny_model_path, trained):
+    """Each fold's regions are built with the decision list ``held_out`` gives for that fold;
+    the region samples are those of region_samples with that list, not with the model's own."""
+    import dataclasses
+
+    from topomap.config import load_config
+    from topomap.legend import load_legend
+    from topomap.model import load_model
+    from topomap.training import read_labelled_map, region_samples, train_region_classes
+
+    model = load_model(tiny_model_path)
+    legend = load_legend(None)
+    maps = [read_labelled_map(p, legend) for p in sorted(building_dir.glob("*_labels.png"))]
+    assert len(maps) == 2
+    # Stand-in for "a list boosted without map i": the model's list with its first element
+    # made to fire everywhere, so its votes clearly differ from the model's own.
+    biased = dataclasses.replace(model.decision_list, offsets=(50.0,) + (0.0,) * (len(model.decision_list.boosts) - 1))
+    calls = []
+
+    def held_out(without):
+        calls.append(list(without))
+        return biased
+
+    config = load_config(None, ["region_classes.n_rounds=5"])
+    clf = train_region_classes(maps, model, config, held_out=held_out)
+    assert sorted(calls) == [[0], [1]]
+    assert clf.report["votes"] == "held_out"
+    assert sorted(len(f) for f in clf.report["vote_folds"]) == [1, 1]
+    voter = dataclasses.replace(model, decision_list=biased)
+    assert clf.report["rate_before_cells_mean"] == pytest.approx(
+        np.mean([region_samples(m, voter, config)[3] for m in maps]))
+    # The model's own votes (the fixture, without held_out) gave other regions' rates.
+    assert trained.region_classifier.report["votes"] == "model"
+    assert trained.region_classifier.report["rate_before_cells_mean"] != clf.report["rate_before_cells_mean"]

@@ -131,6 +131,7 @@ class RegionClassSettings:
     train: bool = True  # train: learn it (runs the pipeline on every training map)
     n_rounds: int = 100  # T of each region classifier
     max_maps: int = 0  # train: learn from at most this many training maps, drawn at random (0: all)
+    cross_fit: bool = True  # train: those maps' cell votes from a decision list boosted without them
 
 
 @dataclass(frozen=True)

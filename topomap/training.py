@@ -224,13 +224,17 @@ def train_model(maps: list[LabelledMap], legend: Legend, config: Config, *,
     say(f"{len(y)} samples ({', '.join(f'{c} {n}' for c, n in zip(classes, counts))}); "
         f"boosting T={config.boosting.n_rounds}, order {config.boosting.order}")
     t1 = time.perf_counter()
-    dl, report = fit_decision_list(
-        X, y, classes, n_rounds=config.boosting.n_rounds, order=config.boosting.order,
-        validation_fraction=config.boosting.validation_fraction, seed=tc.seed,
-        weak=tuple(config.boosting.weak), class_priors=class_priors,
-        order_rate=config.boosting.order_rate, prior_correction=config.boosting.prior_correction,
-        progress=detail,
-    )
+
+    def boost(X, y):
+        return fit_decision_list(
+            X, y, classes, n_rounds=config.boosting.n_rounds, order=config.boosting.order,
+            validation_fraction=config.boosting.validation_fraction, seed=tc.seed,
+            weak=tuple(config.boosting.weak), class_priors=class_priors,
+            order_rate=config.boosting.order_rate, prior_correction=config.boosting.prior_correction,
+            progress=detail,
+        )
+
+    dl, report = boost(X, y)
     t2 = time.perf_counter()
     # z̄(l): the mean histogram of h training observations of class l (DESIGN §9).
     z = dl.histogram(X, classes=classes)
@@ -297,7 +301,12 @@ def train_model(maps: list[LabelledMap], legend: Legend, config: Config, *,
         # (A partial-sensor model serves ``track`` only: ``build`` casts full scans, so there are
         # no pipeline regions to learn from.)
         t4 = time.perf_counter()
-        clf = train_region_classes(maps, model, config, progress=say)
+        def held_out(without):
+            # A decision list boosted on the samples of every map but ``without`` (indices).
+            keep = [i for i in range(len(maps)) if i not in set(without)]
+            return boost(np.concatenate([Xs[i] for i in keep]), np.concatenate([ys[i] for i in keep]))[0]
+
+        clf = train_region_classes(maps, model, config, held_out=held_out, progress=say)
         seconds["region_classes"] = round(time.perf_counter() - t4, 2)
         provenance["region_classes"] = clf.report
         model = dataclasses.replace(model, region_classifier=clf, provenance=provenance)
@@ -490,34 +499,66 @@ def region_samples(m: LabelledMap, model, config: Config):
     return X[keep], y[keep], r.regions.n_cells[keep].astype(np.float64), rate
 
 
-def train_region_classes(maps: list[LabelledMap], model, config: Config, *,
+def region_folds(n_maps: int, config: Config) -> list[np.ndarray]:
+    """The training maps whose regions teach the region classes, as lists of map indices
+    whose cell votes come from one decision list (:func:`train_region_classes`).
+
+    With ``region_classes.max_maps`` below the number of maps, the maps drawn (with
+    ``training.seed``) are one fold: their votes come from a decision list boosted on the
+    other maps. Otherwise (all maps) two random halves, each voted on by the other's list.
+    Without ``region_classes.cross_fit``, one fold of the maps drawn (votes of the model itself)."""
+    rc = config.region_classes
+    rng = np.random.default_rng([config.training.seed, 19])
+    if 0 < rc.max_maps < n_maps:
+        return [np.sort(rng.choice(n_maps, rc.max_maps, replace=False))]
+    if not rc.cross_fit or n_maps < 2:
+        return [np.arange(n_maps)]
+    perm = rng.permutation(n_maps)
+    return [np.sort(perm[: n_maps // 2]), np.sort(perm[n_maps // 2:])]
+
+
+def train_region_classes(maps: list[LabelledMap], model, config: Config, *, held_out=None,
                          progress: Callable[[str], None] | None = None):
     """Learn the region classes (issue 19) from the pipeline's own regions on ``maps``.
 
-    Every map is built with ``model`` (relaxation, correction, geometric doors), so the
-    training regions carry the errors the step must fix; each non-doorway region is one
-    sample, its target the majority true class of its cells, its weight its cell count.
+    Every map is built (relaxation, correction, geometric doors), so the training regions
+    carry the errors the step must fix; each non-doorway region is one sample, its target the
+    majority true class of its cells, its weight its cell count. With
+    ``region_classes.cross_fit`` and ``held_out`` (a function: map indices -> a decision list
+    boosted without those maps), a map's cell votes come from a classifier that never saw it,
+    as noisy as on a new building: votes of the model that was trained on the same map are
+    too clean, and the step would learn to trust them (:func:`region_folds`).
     """
+    import dataclasses as dc
+
     from topomap.region_classes import fit_region_classifier
 
     say = progress or (lambda _m: None)
     rc = config.region_classes
-    if 0 < rc.max_maps < len(maps):
-        pick = np.sort(np.random.default_rng([config.training.seed, 19]).choice(len(maps), rc.max_maps,
-                                                                                replace=False))
-        maps = [maps[i] for i in pick]
-        say(f"region classes: learning from {len(maps)} of the training maps (region_classes.max_maps)")
+    folds = region_folds(len(maps), config)
+    n_used = sum(len(f) for f in folds)
+    if n_used < len(maps):
+        say(f"region classes: learning from {n_used} of the training maps (region_classes.max_maps)")
     Xs, ys, ws, rates = [], [], [], []
-    for m in maps:
-        X, y, w, rate = region_samples(m, model, config)
-        say(f"{m.path}: {len(y)} regions for the region classes (per-cell rate before them {100 * rate:.1f} %)")
-        Xs.append(X)
-        ys.append(y)
-        ws.append(w)
-        rates.append(rate)
+    held = bool(rc.cross_fit and held_out is not None)
+    for fold in folds:
+        voter = model
+        if held and len(fold) < len(maps):
+            say(f"region classes: cell votes from a decision list boosted without these {len(fold)} maps")
+            voter = dc.replace(model, decision_list=held_out(fold.tolist()))
+        for i in fold.tolist():
+            m = maps[i]
+            X, y, w, rate = region_samples(m, voter, config)
+            say(f"{m.path}: {len(y)} regions for the region classes (per-cell rate before them {100 * rate:.1f} %)")
+            Xs.append(X)
+            ys.append(y)
+            ws.append(w)
+            rates.append(rate)
     X, y, w = np.concatenate(Xs), np.concatenate(ys), np.concatenate(ws)
     clf = fit_region_classifier(X, y, w, classes=model.classes, n_rounds=config.region_classes.n_rounds)
-    report = dict(clf.report, rate_before_cells_mean=float(np.mean(rates)))
+    report = dict(clf.report, rate_before_cells_mean=float(np.mean(rates)),
+                  vote_folds=[[maps[i].path.name for i in f.tolist()] for f in folds],
+                  votes="held_out" if held and all(len(f) < len(maps) for f in folds) else "model")
     say(f"region classes: {report['regions']} regions, training rate {100 * report['training_rate_cells']:.1f} % "
         f"of their cells (before: {100 * report['rate_before_cells_mean']:.1f} % of all cells, mean over maps)")
     return dataclasses.replace(clf, report=report)
