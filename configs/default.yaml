@@ -110,6 +110,10 @@ region_classes:              # each region's class from its cells' votes and its
   cross_fit: true            # train: those maps' cell votes come from a decision list boosted
                              # without them (the other maps; two halves when all maps are used),
                              # as noisy as on a new building; false: the model's own votes
+  weighting: cells           # train: each region weighs its cells; balanced: each class's regions
+                             # together weigh the same
+  keep_margin: 0.0           # train (recorded in the model): a region keeps its label unless another
+                             # class's region score beats that label's by more than this
 
 hmm:
   stay_below_m: 0.05         # a step shorter than this is the action Stay

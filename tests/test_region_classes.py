@@ -279,3 +279,58 @@ def test_cross_fitted_votes_come_from_a_list_that_never_saw_the_map(building_dir
     # The model's own votes (the fixture, without held_out) gave other regions' rates.
     assert trained.region_classifier.report["votes"] == "model"
     assert trained.region_classifier.report["rate_before_cells_mean"] != clf.report["rate_before_cells_mean"]
+
+
+def test_keep_margin_keeps_the_votes_unless_the_shape_is_sure():
+    rng = np.random.default_rng(3)
+    n = 200
+    X = rng.normal(size=(n, len(FEATURE_NAMES))).astype(np.float32)
+    y = np.where(X[:, 0] > 0.0, ROOM, CORRIDOR)
+    w = np.ones(n)
+    free = fit_region_classifier(X, y, w, classes=CLASSES, n_rounds=10)
+    sure = fit_region_classifier(X, y, w, classes=CLASSES, n_rounds=10, keep_margin=1e6)
+    assert sure.keep_margin == 1e6 and sure.report["keep_margin"] == 1e6
+    current = np.where(y == ROOM, CORRIDOR, ROOM)  # every region's votes are wrong
+    assert np.array_equal(free.predict(X, current=current), y)
+    assert np.array_equal(sure.predict(X, current=current), current)
+    # Without current labels, the margin has nothing to keep.
+    assert np.array_equal(sure.predict(X), y)
+    # The margin: a region changes exactly when the best score beats its label's by more.
+    s = free.scores(X)
+    gap = s.max(axis=1) - s[np.arange(n), current]
+    m = float(np.median(gap))
+    mid = fit_region_classifier(X, y, w, classes=CLASSES, n_rounds=10, keep_margin=m)
+    assert np.array_equal(mid.predict(X, current=current), np.where(gap > m, y, current))
+
+
+def test_balanced_weighting_gives_each_class_the_same_weight():
+    # One feature value holds 100 room cells and 1 corridor region of one cell; per cell it is a
+    # room, with the classes balanced the lone corridor weighs as much as half the rooms.
+    X = np.zeros((3, len(FEATURE_NAMES)), dtype=np.float32)
+    X[:, 0] = (0.0, 1.0, 1.0)
+    y = np.array([ROOM, ROOM, CORRIDOR])
+    w = np.array([100.0, 100.0, 1.0])
+    cells = fit_region_classifier(X, y, w, classes=CLASSES, n_rounds=5)
+    balanced = fit_region_classifier(X, y, w, classes=CLASSES, n_rounds=5, weighting="balanced")
+    assert cells.predict(X[1:2])[0] == ROOM
+    assert balanced.predict(X[1:2])[0] == CORRIDOR
+    assert balanced.report["weighting"] == "balanced"
+    with pytest.raises(ValueError, match="weighting"):
+        fit_region_classifier(X, y, w, classes=CLASSES, n_rounds=5, weighting="nope")
+
+
+def test_keep_margin_round_trips_and_a_bad_one_is_refused(trained, tmp_path):
+    import dataclasses
+
+    from topomap.model import load_model
+
+    model = dataclasses.replace(trained, region_classifier=dataclasses.replace(trained.region_classifier,
+                                                                               keep_margin=2.5))
+    path = tmp_path / "m.json"
+    path.write_bytes(model.to_bytes())
+    assert load_model(path).region_classifier.keep_margin == 2.5
+    doc = json.loads(model.to_bytes())
+    doc["region_classes"]["keep_margin"] = -1
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ModelError, match=f"{path}.*keep_margin"):
+        load_model(path)

@@ -132,6 +132,8 @@ class RegionClassSettings:
     n_rounds: int = 100  # T of each region classifier
     max_maps: int = 0  # train: learn from at most this many training maps, drawn at random (0: all)
     cross_fit: bool = True  # train: those maps' cell votes from a decision list boosted without them
+    weighting: str = "cells"  # train: region weights: cells | balanced (each class the same total)
+    keep_margin: float = 0.0  # train: a region keeps its label unless another class scores this much more
 
 
 @dataclass(frozen=True)
@@ -203,6 +205,7 @@ _CHOICES = {
     ("training", "sampling"): ("equal", "proportional"),
     ("sensor", "beam_order"): ("ccw", "cw"),
     ("track", "no_return"): ("interpolate", "max_range"),
+    ("region_classes", "weighting"): ("cells", "balanced"),
 }
 _POSITIVE = {
     ("map", "max_cells"),
@@ -247,6 +250,7 @@ _NON_NEGATIVE = {
     ("training", "hmm_max_loss_points"),
     ("training", "hmm_max_losing_share"),
     ("region_classes", "max_maps"),
+    ("region_classes", "keep_margin"),
     ("doors", "min_width_m"),
     ("doors", "max_depth_m"),
     ("doors", "open_margin_m"),

@@ -332,13 +332,26 @@ class RegionClassifier:
     feature_names: tuple[str, ...]
     boosts: tuple  # BinaryBoost per target (one when there are two targets)
     report: dict
+    keep_margin: float = 0.0  # a region keeps its label unless another class scores this much higher
 
-    def predict(self, X: np.ndarray) -> np.ndarray:
-        """``(n,) int64`` class indices (into ``classes``) for region features ``X (n, F)``."""
+    def predict(self, X: np.ndarray, current: np.ndarray | None = None) -> np.ndarray:
+        """``(n,) int64`` class indices (into ``classes``) for region features ``X (n, F)``.
+
+        With ``current`` (the regions' labels before the step, class indices), a region keeps
+        its label unless the best class's score beats that label's by more than
+        :attr:`keep_margin` (the prior that the cells' votes are right)."""
         scores = self.scores(X)
         pick = np.argmax(scores, axis=1)
         idx = np.array([self.classes.index(c) for c in self.targets], dtype=np.int64)
-        return idx[pick]
+        out = idx[pick]
+        if current is not None and len(out):
+            current = np.asarray(current, dtype=np.int64)
+            pos = {int(c): j for j, c in enumerate(idx)}
+            cur = np.array([pos.get(int(c), -1) for c in current], dtype=np.int64)
+            ok = cur >= 0
+            gap = np.where(ok, scores[np.arange(len(out)), pick] - scores[np.arange(len(out)), np.maximum(cur, 0)], np.inf)
+            out = np.where(gap > self.keep_margin, out, current)
+        return out
 
     def scores(self, X: np.ndarray) -> np.ndarray:
         X = np.asarray(X, dtype=np.float32)
@@ -355,6 +368,7 @@ class RegionClassifier:
             "targets": list(self.targets),
             "features": list(self.feature_names),
             "boosts": [b.to_dict() for b in self.boosts],
+            "keep_margin": self.keep_margin,
             "report": self.report,
         }
 
@@ -369,6 +383,7 @@ class RegionClassifier:
             targets = tuple(str(c) for c in d["targets"])
             names = tuple(str(c) for c in d["features"])
             boosts = tuple(BinaryBoost.from_dict(b) for b in d["boosts"])
+            keep_margin = float(d.get("keep_margin", 0.0))
         except ModelError as exc:
             raise ModelError(f"{where}: region_classes: {exc}") from None
         except (KeyError, TypeError, ValueError) as exc:
@@ -384,14 +399,17 @@ class RegionClassifier:
         for b in boosts:
             if b.n_weak and int(b.feature.max()) >= len(names):
                 raise ModelError(f"{where}: region_classes uses a feature index outside 0..{len(names) - 1}")
+        if not (keep_margin >= 0.0 and np.isfinite(keep_margin)):
+            raise ModelError(f"{where}: region_classes.keep_margin must be a finite number >= 0")
         report = d.get("report", {})
-        return cls(mine, targets, names, boosts, report if isinstance(report, dict) else {})
+        return cls(mine, targets, names, boosts, report if isinstance(report, dict) else {}, keep_margin)
 
 
 def fit_region_classifier(X: np.ndarray, y: np.ndarray, weight: np.ndarray, *, classes, n_rounds: int,
-                          progress=None) -> RegionClassifier:
+                          weighting: str = "cells", keep_margin: float = 0.0, progress=None) -> RegionClassifier:
     """Boost region classifiers on samples ``X (n, F)`` with targets ``y`` (class indices,
-    non-doorway) and weights ``weight`` (cells per region)."""
+    non-doorway) and weights ``weight`` (cells per region). ``weighting="balanced"`` gives
+    each target class the same total weight (cells within a class)."""
     from topomap.boosting import fit_adaboost
 
     classes = tuple(str(c) for c in classes)
@@ -404,13 +422,20 @@ def fit_region_classifier(X: np.ndarray, y: np.ndarray, weight: np.ndarray, *, c
     if len(present) < 2:
         raise ModelError("region classes: the training regions hold only one class; "
                          "turn region_classes.train off or add maps with rooms and corridors")
+    w_fit = weight.copy()
+    if weighting == "balanced":
+        for t in present:
+            w_fit[y == t] /= w_fit[y == t].sum()
+    elif weighting != "cells":
+        raise ValueError(f"weighting must be cells or balanced, found {weighting!r}")
     fit_for = t_idx[:1] if len(targets) == 2 else t_idx
     boosts = []
     for t in fit_for:
         yt = np.where(y == t, 1, -1)
-        boosts.append(fit_adaboost(X, yt, n_rounds=n_rounds, sample_weight=weight, progress=progress))
-    clf = RegionClassifier(classes, targets, feature_names(classes), tuple(boosts), {})
-    pred = clf.predict(X)
+        boosts.append(fit_adaboost(X, yt, n_rounds=n_rounds, sample_weight=w_fit, progress=progress))
+    clf = RegionClassifier(classes, targets, feature_names(classes), tuple(boosts), {}, float(keep_margin))
+    label_col = feature_names(classes).index("label")
+    pred = clf.predict(X, current=X[:, label_col].astype(np.int64))
     w_ok = float(weight[pred == y].sum() / max(weight.sum(), 1e-12))
     report = {
         "regions": int(len(y)),
@@ -419,8 +444,10 @@ def fit_region_classifier(X: np.ndarray, y: np.ndarray, weight: np.ndarray, *, c
         "training_rate_cells": w_ok,
         "training_rate_regions": float(np.mean(pred == y)),
         "n_rounds": int(n_rounds),
+        "weighting": weighting,
+        "keep_margin": float(keep_margin),
     }
-    return RegionClassifier(classes, targets, feature_names(classes), tuple(boosts), report)
+    return RegionClassifier(classes, targets, feature_names(classes), tuple(boosts), report, float(keep_margin))
 
 
 def apply_region_classes(regions, labels: np.ndarray, z: np.ndarray, classifier: RegionClassifier, *,
@@ -435,7 +462,7 @@ def apply_region_classes(regions, labels: np.ndarray, z: np.ndarray, classifier:
     new = np.asarray(regions.label, dtype=np.int64).copy()
     change = new != door
     if change.any():
-        new[change] = classifier.predict(X[change])
+        new[change] = classifier.predict(X[change], current=new[change])
     lut = np.concatenate([[-1], new]).astype(np.int16)
     out = lut[regions.ids]
     return np.where(regions.ids > 0, out, np.asarray(labels)).astype(np.int16)

@@ -555,7 +555,8 @@ def train_region_classes(maps: list[LabelledMap], model, config: Config, *, held
             ws.append(w)
             rates.append(rate)
     X, y, w = np.concatenate(Xs), np.concatenate(ys), np.concatenate(ws)
-    clf = fit_region_classifier(X, y, w, classes=model.classes, n_rounds=config.region_classes.n_rounds)
+    clf = fit_region_classifier(X, y, w, classes=model.classes, n_rounds=rc.n_rounds, weighting=rc.weighting,
+                                keep_margin=rc.keep_margin)
     report = dict(clf.report, rate_before_cells_mean=float(np.mean(rates)),
                   vote_folds=[[maps[i].path.name for i in f.tolist()] for f in folds],
                   votes="held_out" if held and all(len(f) < len(maps) for f in folds) else "model")
