@@ -81,8 +81,9 @@ regions:
   min_door_area_m2: 0.1      # smaller doorway regions do the same
   max_door_area_m2: 3.0      # larger doorway regions are clutter between furniture, not doors,
                              # and do the same (topomap's addition to the paper; 0: no bound)
-  max_enclosed_area_m2: 5.0  # a region up to this size whose only neighbour is one room or
-                             # corridor region (no door of its own) joins it (addition; 0: off)
+  max_enclosed_area_m2: 5.0  # a region up to this size whose only neighbour besides doorways
+                             # is one room or corridor region, open to it along more border
+                             # than its doorways, joins it (addition; 0: off)
   join_enclosed_corridors: true  # a corridor region whose only neighbours besides doorways are
                              # one larger room, sharing more border with it than with its
                              # doorways, joins the room: a corridor is a passage between

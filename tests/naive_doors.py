@@ -252,6 +252,16 @@ def naive_door_lines_any(b, near_r, near_c, wall_y, wall_x, *, resolution, min_w
                     break
     out = line.copy()
     for (r, c), (py, px) in across.items():
+        for s in (1.0, -1.0):  # the whole chord from jamb to jamb
+            rr, cc = r, c
+            for t, kind in _crossings(r + 0.5, c + 0.5, -s * px, s * py, cap):
+                if kind == 0:
+                    rr += 1 if -s * px > 0 else -1
+                else:
+                    cc += 1 if s * py > 0 else -1
+                if t >= cap or _blocked(b, rr, cc):
+                    break
+                out[rr, cc] = True
         for s in (1.0, -1.0):
             for i in range(1, band + 1):
                 rr, cc = math.floor(r + 0.5 + s * i * py), math.floor(c + 0.5 + s * i * px)

@@ -130,12 +130,12 @@ def naive_correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
             n_nb = len(nbs[i])
             bad = area < (min_door_area_m2 if is_door else min_room_area_m2)
             bad |= is_door and max_door_area_m2 is not None and area > max_door_area_m2
-            if max_enclosed_area_m2 > 0 and not is_door and n_nb == 1:
-                bad |= reg.label[best(i) - 1] != door and area <= max_enclosed_area_m2
+            others = [t for t in nbs[i] if reg.label[t[0] - 1] != door]
+            door_border = sum(t[1] for t in nbs[i] if reg.label[t[0] - 1] == door)
+            if max_enclosed_area_m2 > 0 and not is_door and len(others) == 1:
+                bad |= area <= max_enclosed_area_m2 and (n_nb == 1 or others[0][1] > door_border)
             bad |= is_door and n_nb < 2
             if join_enclosed_corridors and classes[reg.label[i - 1]] == "corridor":
-                others = [t for t in nbs[i] if reg.label[t[0] - 1] != door]
-                door_border = sum(t[1] for t in nbs[i] if reg.label[t[0] - 1] == door)
                 if len(others) == 1:
                     j, bo, _ = others[0]
                     bad |= (classes[reg.label[j - 1]] == "room" and reg.n_cells[j - 1] > reg.n_cells[i - 1]

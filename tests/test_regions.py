@@ -165,10 +165,21 @@ def test_enclosed_pocket_joins_its_only_neighbour():
     assert np.array_equal(correct(lab), lab)  # off by default
     assert np.all(correct(lab, max_enclosed_area_m2=1.5) == ROOM)
     assert np.array_equal(correct(lab, max_enclosed_area_m2=0.5), lab)  # larger than the bound
-    lab[10:20, 9] = DOOR  # with a doorway of its own it has a door as neighbour: stays
-    lab[10:20, 8] = ROOM
+    # A doorway on one side that leads into the same room: the pocket is open to the room
+    # along its other three sides (30 cell edges against 10), so it joins; then the doorway
+    # leads from the room to itself and joins too (rule 2).
+    lab[10:20, 9] = DOOR
+    assert np.array_equal(correct(lab, min_door_area_m2=0.05), lab)
+    assert np.all(correct(lab, max_enclosed_area_m2=1.5, min_door_area_m2=0.05) == ROOM)
+    # A small room walled off from the corridor around it except for its doorway and a gap of
+    # one cell: more doorway border than corridor border, so it is a room of its own.
+    lab = np.full((30, 30), CORR)
+    lab[9:21, 9:21] = -1
+    lab[10:20, 10:20] = ROOM
+    lab[10:20, 9] = DOOR
+    lab[9, 15] = ROOM
     out = correct(lab, max_enclosed_area_m2=1.5, min_door_area_m2=0.05)
-    assert np.array_equal(out[10:20, 10:20], lab[10:20, 10:20])
+    assert np.array_equal(out, lab)
 
 
 def test_corridor_piece_by_a_rooms_door_joins_the_room():

@@ -45,8 +45,8 @@ GROUPS: dict[str, list[tuple[str, str, str]]] = {
         ("doors", "_wall_axes", "(A(bool, 2), int64)"),
         ("doors", "_door_lines_any", "(A(bool, 2), A(int32, 2), A(int32, 2), A(float64, 2), A(float64, 2), "
          "float64, float64, float64, int64, float64, A(bool, 2), A(float64, 2), A(float64, 2), int64, int64)"),
-        ("doors", "_door_band", "(A(bool, 2), A(bool, 2), A(float64, 2), A(float64, 2), int64, A(bool, 2), "
-         "int64, int64)"),
+        ("doors", "_door_band", "(A(bool, 2), A(bool, 2), A(float64, 2), A(float64, 2), int64, float64, "
+         "A(bool, 2), int64, int64)"),
         ("doors", "_bands_to_keep", "(A(int32, 2), int64, A(int32, 2), A(bool, 1))"),
         ("graph", "_region_sums", "(A(int32, 2), A(float64, 2), int64)"),
         ("graph", "_border_distance_sq", "(A(int32, 2),)"),

@@ -119,8 +119,8 @@ class RegionSettings:
     min_room_area_m2: float = 1.0  # smaller room/corridor regions take a neighbour's label
     min_door_area_m2: float = 0.1  # smaller doorway regions do the same
     max_door_area_m2: float = 3.0  # larger doorway regions are clutter, not doors (0: no bound)
-    max_enclosed_area_m2: float = 5.0  # smaller pockets with one non-door neighbour join it (0: off)
-    join_enclosed_corridors: bool = True  # a corridor piece leading only into one larger room joins it
+    max_enclosed_area_m2: float = 5.0  # smaller pockets open to one non-door neighbour join it (0: off)
+    join_enclosed_corridors: bool = True  # a corridor piece leading only into one room joins it
 
 
 @dataclass(frozen=True)

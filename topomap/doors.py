@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from topomap._cells import neighbour8
 from topomap._jit import njit, prange, run_chunks
 from topomap.errors import ConfigError, MapError
 
@@ -196,7 +197,10 @@ def _door_lines(blocking, widths, steps, step_len, w_min, w_max, margin, depth, 
 # corner. The runs along a line are measured with exact ray traversal instead of digital
 # steps. Everything else (width, jambs, opening on both sides, band) is the test of the
 # fixed directions in the line's own direction; the jamb test allows one cell of slack
-# across the line, as a wall drawn at an angle zigzags about it. Only cells within half
+# across the line, as a wall drawn at an angle zigzags about it. An accepted line paints its
+# whole chord from jamb to jamb (exact traversal), not only the cells that passed: near a
+# slanted jamb's tip the cells' own lines point elsewhere, and the gap they left would keep the
+# two spaces one, so that the area test dropped the door. Only cells within half
 # the widest door (plus a cell) of a wall are tried. Cost: O(cells) for the transforms and
 # the wall axes, then a few rays of at most ``max_width_m + open_margin_m`` per candidate.
 
@@ -326,6 +330,35 @@ def _ray(blocking, y, x, dy, dx, cap, stop_free=False):  # pragma: no cover - co
 
 
 @njit(cache=True)
+def _paint_ray(blocking, out, y, x, dy, dx, cap):  # pragma: no cover - compiled
+    """Set ``out`` on every cell the ray from (y, x) along (dy, dx) passes through before it
+    first enters a blocking cell or leaves the map (at most ``cap``; traversal as
+    :func:`_ray`)."""
+    h, w = blocking.shape
+    r = np.int64(np.floor(y))
+    c = np.int64(np.floor(x))
+    sr = 1 if dy > 0 else -1
+    sc = 1 if dx > 0 else -1
+    inf = 1e300
+    br = r + 1 if dy > 0 else r
+    bc = c + 1 if dx > 0 else c
+    while True:
+        t_r = (br - y) / dy if dy != 0 else inf
+        t_c = (bc - x) / dx if dx != 0 else inf
+        if t_r <= t_c:
+            t = t_r
+            r += sr
+            br += sr
+        else:
+            t = t_c
+            c += sc
+            bc += sc
+        if t >= cap or not (0 <= r < h and 0 <= c < w) or blocking[r, c]:
+            return
+        out[r, c] = True
+
+
+@njit(cache=True)
 def _blocked_run(blocking, y, x, dy, dx, need):  # pragma: no cover - compiled
     """True when the wall goes on beyond an opening: from the point (y, x) where the ray
     along (dy, dx) enters a blocking cell, at every whole cell step up to ``need`` along
@@ -371,11 +404,10 @@ def _wall_axes(blocking, half):  # pragma: no cover - compiled
             if not blocking[r, c]:
                 continue
             edge = False
-            for dr in range(-1, 2):
-                for dc in range(-1, 2):
-                    rr, cc = r + dr, c + dc
-                    if 0 <= rr < h and 0 <= cc < w and not blocking[rr, cc]:
-                        edge = True
+            for k in range(8):
+                rr, cc, inside = neighbour8(r, c, k, h, w)
+                if inside and not blocking[rr, cc]:
+                    edge = True
             if not edge:
                 continue
             n = 0.0
@@ -476,15 +508,21 @@ def _door_lines_any(blocking, near_r, near_c, wall_y, wall_x, w_min, w_max, marg
 
 
 @njit(cache=True, nogil=True)
-def _door_band(blocking, line, uy, ux, band, out, r_lo, r_hi):  # pragma: no cover - compiled
-    """The door lines of rows ``r_lo .. r_hi - 1`` thickened by ``band`` one-cell steps on both
-    sides across the line into ``out`` (a copy of ``line``); threads may set the same cell
-    True, the result does not depend on the order."""
+def _door_band(blocking, line, uy, ux, band, cap, out, r_lo, r_hi):  # pragma: no cover - compiled
+    """The door lines of rows ``r_lo .. r_hi - 1`` into ``out`` (a copy of ``line``): each
+    line's whole chord from jamb to jamb (at most ``cap`` each way), thickened by ``band``
+    one-cell steps on both sides across the line; threads may set the same cell True, the
+    result does not depend on the order."""
     h, w = blocking.shape
     for r in range(r_lo, r_hi):
         for c in range(w):
             if not line[r, c]:
                 continue
+            # The whole chord from jamb to jamb belongs to the door, also the cells near a
+            # jamb's tip whose own lines point elsewhere: otherwise a slanted opening keeps a
+            # gap beside a jamb through which the two spaces stay one.
+            for sgn in (1.0, -1.0):
+                _paint_ray(blocking, out, r + 0.5, c + 0.5, -sgn * ux[r, c], sgn * uy[r, c], cap)
             for sgn in (1.0, -1.0):
                 for i in range(1, band + 1):
                     rr = np.int64(np.floor(r + 0.5 + sgn * i * uy[r, c]))
@@ -541,10 +579,9 @@ def door_lines(blocking, *, resolution, min_width_m=0.6, max_width_m=1.4, max_de
         jamb = float(min_jamb_m / res)
         run_chunks(lambda lo, hi: _door_lines_any(blk, near_r, near_c, wy, wx, float(w_min), float(w_max),
                                                   float(margin), depth, jamb, line, uy, ux, lo, hi), h, 32)
-        if band == 0:
-            return line
         out = line.copy()
-        run_chunks(lambda lo, hi: _door_band(blk, line, uy, ux, band, out, lo, hi), h, 32)
+        cap = float(w_max + margin + 1.0)
+        run_chunks(lambda lo, hi: _door_band(blk, line, uy, ux, band, cap, out, lo, hi), h, 32)
         return out
     steps = _DIRECTIONS[int(n_directions)]
     step_len = np.sqrt((steps ** 2).sum(axis=1)).astype(np.float64)
@@ -647,16 +684,15 @@ def _bands_to_keep(bands, nb, space, big):
             b = bands[r, c]
             if b == 0 or keep[b]:
                 continue
-            for dr in range(-1, 2):
-                for dc in range(-1, 2):
-                    rr, cc = r + dr, c + dc
-                    if 0 <= rr < h and 0 <= cc < w:
-                        s = space[rr, cc]
-                        if s > 0 and big[s]:
-                            if first[b] == 0:
-                                first[b] = s
-                            elif first[b] != s:
-                                keep[b] = True
+            for k in range(8):
+                rr, cc, inside = neighbour8(r, c, k, h, w)
+                if inside:
+                    s = space[rr, cc]
+                    if s > 0 and big[s]:
+                        if first[b] == 0:
+                            first[b] = s
+                        elif first[b] != s:
+                            keep[b] = True
     keep[0] = True
     return keep
 

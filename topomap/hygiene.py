@@ -55,6 +55,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from topomap._cells import neighbour8
 from topomap._jit import njit, run_chunks
 from topomap.errors import ConfigError, MapError
 from topomap.grid import FREE, UNKNOWN, Grid
@@ -124,18 +125,12 @@ def _grow(owner, allowed):  # pragma: no cover - compiled
         r = i // W
         c = i - r * W
         o = owner[r, c]
-        for dr in (-1, 0, 1):
-            rr = r + dr
-            if rr < 0 or rr >= H:
-                continue
-            for dc in (-1, 0, 1):
-                cc = c + dc
-                if cc < 0 or cc >= W or (dr == 0 and dc == 0):
-                    continue
-                if allowed[rr, cc] and owner[rr, cc] == 0:
-                    owner[rr, cc] = o
-                    queue[tail] = rr * W + cc
-                    tail += 1
+        for k in range(8):
+            rr, cc, inside = neighbour8(r, c, k, H, W)
+            if inside and allowed[rr, cc] and owner[rr, cc] == 0:
+                owner[rr, cc] = o
+                queue[tail] = rr * W + cc
+                tail += 1
 
 
 _INF = 1 << 40
@@ -256,18 +251,12 @@ def _label8(mask):  # pragma: no cover - compiled
                 head += 1
                 r = i // W
                 c = i - r * W
-                for dr in (-1, 0, 1):
-                    rr = r + dr
-                    if rr < 0 or rr >= H:
-                        continue
-                    for dc in (-1, 0, 1):
-                        cc = c + dc
-                        if cc < 0 or cc >= W:
-                            continue
-                        if mask[rr, cc] and ids[rr, cc] == 0:
-                            ids[rr, cc] = n
-                            queue[tail] = rr * W + cc
-                            tail += 1
+                for k in range(8):
+                    rr, cc, inside = neighbour8(r, c, k, H, W)
+                    if inside and mask[rr, cc] and ids[rr, cc] == 0:
+                        ids[rr, cc] = n
+                        queue[tail] = rr * W + cc
+                        tail += 1
     return ids, n
 
 
@@ -338,17 +327,10 @@ def _seam(owner):  # pragma: no cover - compiled
             if o <= 0:
                 continue
             drop = False
-            for dr in (-1, 0, 1):
-                rr = r + dr
-                if rr < 0 or rr >= H:
-                    continue
-                for dc in (-1, 0, 1):
-                    cc = c + dc
-                    if cc < 0 or cc >= W:
-                        continue
-                    p = owner[rr, cc]
-                    if 0 < p < o:
-                        drop = True
+            for k in range(8):
+                rr, cc, inside = neighbour8(r, c, k, H, W)
+                if inside and 0 < owner[rr, cc] < o:
+                    drop = True
             if drop:
                 out[r, c] = 0
     return out

@@ -386,33 +386,50 @@ def _paint(ids, current, label):  # pragma: no cover - compiled
     return out
 
 
-def _enclosed_corridors(reg, door: int, room: int, corridor: int) -> np.ndarray:
-    """Rule 5 of :func:`correct_labels`: (n,) bool, corridor regions whose neighbours other
-    than doorways are one larger room region with which they share more border than with
-    all their doorways together (so that room is also their best neighbour)."""
-    out = np.zeros(reg.n, bool)
+def _sole_neighbours(reg, door: int):
+    """Per region (arrays of n): its number of neighbours that are not ``door`` regions, the
+    id of that neighbour where there is exactly one (0 otherwise), the border shared with it,
+    and the border shared with all its ``door`` neighbours together."""
+    m = reg.n + 1
     if reg.pairs.shape[0] == 0:
-        return out
+        z = np.zeros(reg.n, np.int64)
+        return z, z.copy(), np.zeros(reg.n), np.zeros(reg.n)
     a = reg.pairs[:, 0].astype(np.int64)
     b = reg.pairs[:, 1].astype(np.int64)
     src = np.concatenate([a, b])
     dst = np.concatenate([b, a])
     border = np.concatenate([reg.border, reg.border]).astype(np.float64)
     to_door = reg.label[dst - 1] == door
-    m = reg.n + 1
-    n_other = np.bincount(src[~to_door], minlength=m)
-    other_border = np.bincount(src[~to_door], weights=border[~to_door], minlength=m)
-    door_border = np.bincount(src[to_door], weights=border[to_door], minlength=m)
-    other = np.zeros(m, np.int64)  # the non-door neighbour, where there is exactly one
+    n_other = np.bincount(src[~to_door], minlength=m)[1:]
+    other_border = np.bincount(src[~to_door], weights=border[~to_door], minlength=m)[1:]
+    door_border = np.bincount(src[to_door], weights=border[to_door], minlength=m)[1:]
+    other = np.zeros(m, np.int64)
     np.maximum.at(other, src[~to_door], dst[~to_door])
-    nb = other[1:]
-    ok = (reg.label == corridor) & (n_other[1:] == 1) & (nb > 0)
-    nbi = np.where(ok, nb - 1, 0)
+    other = np.where(n_other == 1, other[1:], 0)
+    return n_other, other, other_border, door_border
+
+
+def _enclosed_pockets(reg, door: int, area: np.ndarray, max_area: float) -> np.ndarray:
+    """Rule 4 of :func:`correct_labels`: (n,) bool, non-door regions of ``area`` at most
+    ``max_area`` whose only neighbour apart from doorways is one non-door region, sharing more
+    border with it than with all their doorways together (or having no other neighbour)."""
+    n_other, other, other_border, door_border = _sole_neighbours(reg, door)
+    n_nb = np.bincount(reg.pairs.ravel(), minlength=reg.n + 1)[1:]
+    ok = (reg.label != door) & (area <= max_area) & (other > 0)
+    return ok & ((other_border > door_border) | (n_nb == 1))
+
+
+def _enclosed_corridors(reg, door: int, room: int, corridor: int) -> np.ndarray:
+    """Rule 5 of :func:`correct_labels`: (n,) bool, corridor regions whose neighbours other
+    than doorways are one larger room region with which they share more border than with
+    all their doorways together (so that room is also their best neighbour)."""
+    _n_other, other, other_border, door_border = _sole_neighbours(reg, door)
+    ok = (reg.label == corridor) & (other > 0)
+    nbi = np.where(ok, other - 1, 0)
     ok &= reg.label[nbi] == room
     ok &= reg.n_cells[nbi] > reg.n_cells
-    ok &= other_border[1:] > door_border[1:]
-    out[ok] = True
-    return out
+    ok &= other_border > door_border
+    return ok
 
 
 def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
@@ -430,8 +447,11 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
     3. (topomap's addition, off with ``None``) so does a ``door_class`` region larger than
        ``max_door_area_m2``: no door opening is that big, it is clutter between furniture;
     4. (topomap's addition, off with 0) so does a non-door region of at most
-       ``max_enclosed_area_m2`` whose only neighbour is one non-door region: a pocket of
-       another class inside a room or corridor, with no door of its own;
+       ``max_enclosed_area_m2`` whose only neighbour apart from doorways is one non-door
+       region, when that is its only neighbour or it shares more border with it than with
+       all its doorways together: a pocket of another class inside a room or corridor (the
+       floor beside a cupboard, the nook by a door), open to that space along most of its
+       border; the doorways it touches stay doors of the space it joins;
     5. (topomap's addition, off with False) so does a ``corridor_class`` region whose only
        neighbours apart from doorways are one ``room_class`` region that is larger than it,
        when it shares more border with that room than with all its doorways together: a
@@ -533,11 +553,7 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
         if max_door_area_m2 is not None:
             small |= is_door & (area > max_door_area_m2)
         if max_enclosed_area_m2 > 0:
-            best0 = _best_neighbour(reg)
-            nb_is_door = np.zeros(reg.n, bool)
-            has = best0[1:] > 0
-            nb_is_door[has] = reg.label[best0[1:][has] - 1] == door
-            small |= (~is_door) & (n_nb == 1) & ~nb_is_door & (area <= max_enclosed_area_m2)
+            small |= _enclosed_pockets(reg, door, area, max_enclosed_area_m2)
         bad = (small | (is_door & (n_nb < 2))) & (n_nb > 0)
         if join_corridors:
             bad |= _enclosed_corridors(reg, door, room, corridor)
