@@ -9,7 +9,8 @@ when the model has them, region classes) against the truth. Two sets:
 * ``painted``: the seven painted maps of ``../shared/data/ipa/labeled/`` (free = painted).
 
 Per map: the rate at each stage (raw classifier, after relaxation, after correction + doors,
-final) and the final per-class recall; per set: the mean over maps, the pooled rate, the
+final), the final per-class recall and the region oracle (each final non-doorway region given
+its majority true class: what a perfect region step would score); per set: the mean over maps, the pooled rate, the
 per-class recall and the confusion matrix summed over the maps (issue 19 targets: plans
 >= 90 % and room recall >= 90 %; painted maps >= 94 %, room recall >= 90 %).
 
@@ -62,21 +63,37 @@ def painted_maps():
 SETS = {"plans": plan_maps, "painted": painted_maps}
 
 
+def region_oracle(regions, labels, truth, classes):
+    """The ceiling of a region step: ``labels`` with every non-doorway region given the majority
+    true non-doorway class of its cells (doorway regions and regions without truth unchanged)."""
+    from topomap.region_classes import DOOR_CLASS, region_targets
+
+    door = list(classes).index(DOOR_CLASS) if DOOR_CLASS in classes else -1
+    target = region_targets(regions, truth, classes=classes)
+    lab = np.asarray(regions.label, dtype=np.int64)
+    new = np.where((lab != door) & (target >= 0), target, lab)
+    lut = np.concatenate([[-1], new]).astype(np.int16)
+    return np.where(regions.ids > 0, lut[regions.ids], labels).astype(np.int16)
+
+
 def score_set(name, maps, model, config, classes, *, paint=None):
     """Build every map, print per-map lines, return (mean final rate, pooled confusion)."""
     from PIL import Image
 
+    from topomap.evaluate import label_rates
     from topomap.pipeline import build
 
     print(f"\n## {name}")
-    table = RateTable(classes, name_width=22, stages=("raw", "relax", "corr"), suffix="   s")
+    table = RateTable(classes, name_width=22, stages=("raw", "relax", "corr"),
+                      suffix="   s  region oracle %")
     for map_name, grid, truth in maps:
         t = time.perf_counter()
         r = build(grid, model, config)
         sec = time.perf_counter() - t
         corrected = getattr(r, "corrected_labels", r.labels)
+        oracle = label_rates(region_oracle(r.regions, r.labels, truth, classes), truth, n_classes=len(classes)).rate
         table.add(map_name, r.labels, truth, stages=(r.raw_labels, r.relaxed_labels, corrected),
-                  suffix=f"   {sec:5.1f}")
+                  suffix=f"   {sec:5.1f}  {100 * oracle:6.1f}")
         if paint is not None:
             paint.mkdir(parents=True, exist_ok=True)
             Image.fromarray(paint_errors(r.labels, truth)).save(paint / f"{name}__{map_name}.png")
