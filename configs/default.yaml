@@ -15,7 +15,7 @@ scan:
   n_beams: 360               # beams per 360° scan, beam k at 2πk/n counter-clockwise from +x
   max_range_m: 30.0          # beam length cap (m)
   block_size: 16384          # scans simulated at once; bounds memory
-  exact: true                # true: cast and classify every free cell; false: classify a coarse
+  exact: false               # true: cast and classify every free cell; false: classify a coarse
                              # lattice and refine it where the class changes (topomap/lattice.py)
   lattice_spacing_m: 0.2     # the coarse lattice holds every 2^L-th row and column, the largest
                              # 2^L cells within this (0.05 m cells: L = 2; 0 or below a cell: exact)

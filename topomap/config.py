@@ -39,7 +39,7 @@ class ScanSettings:
     n_beams: int = 360  # beams per 360° scan
     max_range_m: float = 30.0  # beams longer than this are cut here (metres)
     block_size: int = 16384  # scans simulated at once (bounds memory)
-    exact: bool = True  # cast and classify every free cell (false: a refined coarse lattice)
+    exact: bool = False  # cast and classify every free cell (false: a refined coarse lattice)
     lattice_spacing_m: float = 0.2  # the coarse lattice: every 2^L-th cell, 2^L cells at most this (m)
     lattice_margin: float = 0.1  # a cell is filled from lattice neighbours whose class wins by this
 
