@@ -46,7 +46,8 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-from topomap._jit import njit, prange
+
+from topomap._jit import njit, run_chunks
 
 __all__ = ["refine_lattice", "lattice_cells", "lattice_levels", "EXACT", "FILLED"]
 
@@ -98,13 +99,15 @@ def _margin_class(z, r, c, k):  # pragma: no cover - compiled
     return best, m1 - m2
 
 
-@njit(cache=True, parallel=True)
-def _fill_level(z, state, free, s, margin, min_neighbours, todo):  # pragma: no cover - compiled
-    """Decide the cells new at stride ``s``: fill z from the stride-2s lattice (state FILLED)
-    or mark them ``todo`` (to be computed exactly). Reads only stride-2s cells."""
+@njit(cache=True, nogil=True)
+def _fill_level(z, state, free, s, margin, min_neighbours, todo, lo, hi):  # pragma: no cover - compiled
+    """Decide the cells new at stride ``s`` on lattice rows ``lo..hi`` (row ``r`` is map row
+    ``r * s``): fill z from the stride-2s lattice (state FILLED) or mark them ``todo`` (to be
+    computed exactly). Reads only stride-2s cells and writes only its own rows, so chunks of
+    rows run on threads (:func:`topomap._jit.run_chunks`) with the same result as one pass."""
     H, W, K = z.shape
     s2 = 2 * s
-    for r in prange((H + s - 1) // s):
+    for r in range(lo, hi):
         rr = r * s
         nbr_r = np.empty(4, np.int64)
         nbr_c = np.empty(4, np.int64)
@@ -216,6 +219,7 @@ def refine_lattice(
     for level in range(levels - 1, -1, -1):
         s = 2 ** level
         todo = np.zeros((H, W), dtype=np.bool_)
-        _fill_level(z, state, free, s, float(margin), int(min_neighbours), todo)
+        run_chunks(lambda lo, hi: _fill_level(z, state, free, s, float(margin), int(min_neighbours), todo, lo, hi),
+                   (H + s - 1) // s, 64)
         compute(todo)
     return z, state
