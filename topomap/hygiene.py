@@ -106,19 +106,11 @@ class Places:
 
 
 @njit(cache=True)
-def _grow(owner, allowed):  # pragma: no cover - compiled
-    """Breadth-first growth of the labels in ``owner`` (> 0) into ``allowed`` cells with
-    owner 0, 8-connected; a cell takes the label of the first wave that reaches it (sources
-    are queued in raster order). ``owner`` is updated in place."""
+def _spread(owner, allowed, queue, head, tail):  # pragma: no cover - compiled
+    """Breadth-first spread from the queued cells ``queue[head:tail]`` (flat indices, their
+    ``owner`` set): each cell dequeued gives its label to its 8 neighbours that are
+    ``allowed`` and have owner 0, and queues them. ``owner`` is updated in place."""
     H, W = owner.shape
-    queue = np.empty(H * W, dtype=np.int64)
-    head = 0
-    tail = 0
-    for r in range(H):
-        for c in range(W):
-            if owner[r, c] > 0:
-                queue[tail] = r * W + c
-                tail += 1
     while head < tail:
         i = queue[head]
         head += 1
@@ -131,6 +123,22 @@ def _grow(owner, allowed):  # pragma: no cover - compiled
                 owner[rr, cc] = o
                 queue[tail] = rr * W + cc
                 tail += 1
+
+
+@njit(cache=True)
+def _grow(owner, allowed):  # pragma: no cover - compiled
+    """Breadth-first growth of the labels in ``owner`` (> 0) into ``allowed`` cells with
+    owner 0, 8-connected; a cell takes the label of the first wave that reaches it (sources
+    are queued in raster order). ``owner`` is updated in place."""
+    H, W = owner.shape
+    queue = np.empty(H * W, dtype=np.int64)
+    tail = 0
+    for r in range(H):
+        for c in range(W):
+            if owner[r, c] > 0:
+                queue[tail] = r * W + c
+                tail += 1
+    _spread(owner, allowed, queue, 0, tail)
 
 
 _INF = 1 << 40
@@ -243,20 +251,8 @@ def _label8(mask):  # pragma: no cover - compiled
                 continue
             n += 1
             ids[r0, c0] = n
-            head = 0
-            tail = 1
             queue[0] = r0 * W + c0
-            while head < tail:
-                i = queue[head]
-                head += 1
-                r = i // W
-                c = i - r * W
-                for k in range(8):
-                    rr, cc, inside = neighbour8(r, c, k, H, W)
-                    if inside and mask[rr, cc] and ids[rr, cc] == 0:
-                        ids[rr, cc] = n
-                        queue[tail] = rr * W + cc
-                        tail += 1
+            _spread(ids, mask, queue, 0, 1)
     return ids, n
 
 

@@ -70,55 +70,17 @@ def feature_names(classes) -> tuple[str, ...]:
 FEATURE_NAMES = feature_names(("room", "corridor", "doorway"))
 
 
-@njit(cache=True)
-def _chamfer(mask):  # pragma: no cover - compiled
+def _chamfer(mask):
     """Distance (cells, 1/√2 chamfer) from each cell of ``mask`` to the nearest cell outside
-    it (the map border counts as outside); 0 off the mask."""
-    H, W = mask.shape
-    big = 1e18
-    d = np.empty((H, W), np.float64)
-    s2 = 1.4142135623730951
-    for r in range(H):
-        for c in range(W):
-            if not mask[r, c]:
-                d[r, c] = 0.0
-                continue
-            v = big
-            # Off the map is outside: a border cell is one step from it.
-            if r == 0 or c == 0 or c == W - 1:
-                v = 1.0
-            if r > 0:
-                v = min(v, d[r - 1, c] + 1.0)
-                if c > 0:
-                    v = min(v, d[r - 1, c - 1] + s2)
-                if c + 1 < W:
-                    v = min(v, d[r - 1, c + 1] + s2)
-            if c > 0:
-                v = min(v, d[r, c - 1] + 1.0)
-            d[r, c] = v
-    for r in range(H - 1, -1, -1):
-        for c in range(W - 1, -1, -1):
-            if not mask[r, c]:
-                continue
-            v = d[r, c]
-            if r == H - 1 or c == W - 1:
-                v = min(v, 1.0)
-            if r + 1 < H:
-                v = min(v, d[r + 1, c] + 1.0)
-                if c > 0:
-                    v = min(v, d[r + 1, c - 1] + s2)
-                if c + 1 < W:
-                    v = min(v, d[r + 1, c + 1] + s2)
-            if c + 1 < W:
-                v = min(v, d[r, c + 1] + 1.0)
-            d[r, c] = v
-    return d
+    it (the map border counts as outside); 0 off the mask: :func:`_region_distance` of the
+    mask as ids (1 on it, 0 off it)."""
+    return _region_distance(np.asarray(mask).astype(np.int32))
 
 
 @njit(cache=True)
 def _region_distance(ids):  # pragma: no cover - compiled
     """Chamfer distance (cells) from each cell to the nearest cell of another region or not
-    free, like :func:`_chamfer` with "outside" = a different id."""
+    free (the map border counts as outside); 0 where the id is 0."""
     H, W = ids.shape
     big = 1e18
     s2 = 1.4142135623730951
