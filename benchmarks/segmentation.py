@@ -140,7 +140,7 @@ def main() -> None:
                   f"{b.mcc:6.3f} {b.room_iou:6.1f} {b.segment_iou:6.1f}", flush=True)
     pm, fm = np.mean(plain, axis=0), np.mean(furn, axis=0)
     em = np.mean(extra, axis=0)
-    print(f"{'topomap (mean)':24s} {pm[0]:8.1f} {pm[1]:6.1f} {'':6s} {fm[0]:8.1f} {fm[1]:6.1f}   "
+    print(f"{'topomap (mean)':24s} {pm[0]:8.2f} {pm[1]:6.2f} {'':6s} {fm[0]:8.2f} {fm[1]:6.2f}   "
           f"{np.mean(times):.2f} s per map (median {np.median(times):.2f}, max {np.max(times):.2f})")
     print(f"{'topomap (mean)':24s} plain MCC {em[0]:.3f}, best-match IoU rooms {em[1]:.1f} / segments {em[2]:.1f}; "
           f"furnished MCC {em[3]:.3f}, IoU {em[4]:.1f} / {em[5]:.1f}")

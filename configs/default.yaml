@@ -10,6 +10,11 @@ map:
                              # radius reaches: specks and ray leaks into unknown space are not
                              # (topomap/hygiene.py; 0 with min_place_area_m2 0: every free cell)
   min_place_area_m2: 1.0     # a reachable component whose disc footprint is smaller is no place
+  clutter_max_diameter_m: 0.7  # an occupied or unknown object standing alone (touching no other
+                             # blocking cell and no map edge) that fits in a disc of this diameter
+                             # about its centre (a chair, a stool, a bin, a pillar) does not stop
+                             # simulated beams: walls are joined to the building, and the training
+                             # buildings are unfurnished (0: off; it stays in the map otherwise)
 
 scan:
   n_beams: 360               # beams per 360° scan, beam k at 2πk/n counter-clockwise from +x
@@ -84,6 +89,9 @@ regions:
   max_enclosed_area_m2: 5.0  # a region up to this size whose only neighbour besides doorways
                              # is one room or corridor region, open to it along more border
                              # than its doorways, joins it (addition; 0: off)
+  open_border_m: 1.4         # such a region also joins when it is open to that one region along
+                             # more border than this, wider than a door (doors.max_width_m):
+                             # a nook between two doors of a room (0: off)
   join_enclosed_corridors: true  # a corridor region whose only neighbours besides doorways are
                              # one larger room, sharing more border with it than with its
                              # doorways, joins the room: a corridor is a passage between

@@ -103,7 +103,8 @@ def naive_raster_ids(labels):
 
 def naive_correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
                          min_door_area_m2=0.1, max_door_area_m2=None, max_enclosed_area_m2=0.0,
-                         join_enclosed_corridors=False, door_class="doorway", max_passes=100):
+                         open_border_m=0.0, join_enclosed_corridors=False, door_class="doorway",
+                         max_passes=100):
     """Region correction recomputing the regions from the repainted raster every pass, with
     the candidate rules, visiting order and neighbour choice of correct_labels spelt out."""
     from topomap.regions import find_regions
@@ -133,7 +134,8 @@ def naive_correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
             others = [t for t in nbs[i] if reg.label[t[0] - 1] != door]
             door_border = sum(t[1] for t in nbs[i] if reg.label[t[0] - 1] == door)
             if max_enclosed_area_m2 > 0 and not is_door and len(others) == 1:
-                bad |= area <= max_enclosed_area_m2 and (n_nb == 1 or others[0][1] > door_border)
+                wide = open_border_m > 0 and others[0][1] * resolution > open_border_m
+                bad |= area <= max_enclosed_area_m2 and (n_nb == 1 or others[0][1] > door_border or wide)
             bad |= is_door and n_nb < 2
             if join_enclosed_corridors and classes[reg.label[i - 1]] == "corridor":
                 if len(others) == 1:

@@ -259,3 +259,52 @@ def test_cli_on_a_raw_slam_like_map_gives_places_only_and_a_connected_graph(
 
     seg = np.asarray(Image.open(tmp_path / "s.png"))
     assert not seg[specks].any()  # specks are in no segment
+
+
+# ------------------------------------------------------------------ free-standing objects
+
+
+def free_standing_naive(blocking, resolution, max_diameter_m):
+    """Each 8-connected blocking component, one at a time: off every map edge and every cell
+    centre within max_diameter_m / 2 of the component's centroid."""
+    ids, n = ndimage.label(blocking, structure=EIGHT)
+    out = np.zeros(blocking.shape, bool)
+    if max_diameter_m <= 0:
+        return out
+    for k in range(1, n + 1):
+        rr, cc = np.nonzero(ids == k)
+        h, w = blocking.shape
+        if rr.min() == 0 or cc.min() == 0 or rr.max() == h - 1 or cc.max() == w - 1:
+            continue
+        far = np.sqrt((rr - rr.mean()) ** 2 + (cc - cc.mean()) ** 2).max() * resolution
+        if far <= max_diameter_m / 2 + 1e-9:
+            out[rr, cc] = True
+    return out
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_free_standing_equals_component_by_component_reference(seed):
+    from topomap.hygiene import free_standing
+
+    rng = np.random.default_rng(900 + seed)
+    h, w = rng.integers(1, 40, 2)
+    blk = rng.random((h, w)) < rng.uniform(0.02, 0.5)
+    res, d = float(rng.choice([0.025, 0.05, 0.1])), float(rng.uniform(0.0, 0.8))
+    np.testing.assert_array_equal(free_standing(blk, resolution=res, max_diameter_m=d),
+                                  free_standing_naive(blk, res, d))
+
+
+def test_free_standing_keeps_walls_and_large_objects():
+    from topomap.hygiene import free_standing
+
+    blk = np.zeros((60, 60), bool)
+    blk[0, :] = blk[-1, :] = blk[:, 0] = blk[:, -1] = True  # the outer wall, on the map's edge
+    blk[30, 1:20] = True  # an inner wall joined to it
+    blk[10:13, 40:43] = True  # a 0.15 m chair (0.05 m cells)
+    blk[40:56, 40:44] = True  # a 0.8 m x 0.2 m desk
+    blk[20, 50] = True  # a speck
+    got = free_standing(blk, resolution=0.05, max_diameter_m=0.7)
+    assert got[10:13, 40:43].all() and got[20, 50]
+    assert got.sum() == 10  # not the desk, not the walls
+    assert not free_standing(blk, resolution=0.05, max_diameter_m=0.0).any()
+    assert free_standing(blk, resolution=0.05, max_diameter_m=0.9)[40:56, 40:44].all()

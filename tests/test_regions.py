@@ -182,6 +182,27 @@ def test_enclosed_pocket_joins_its_only_neighbour():
     assert np.array_equal(out, lab)
 
 
+def test_pocket_between_two_doors_joins_when_open_wider_than_a_door():
+    # A room (rows 0-29) with a 2 m x 1 m corridor nook (rows 30-39, cols 10-29) below it,
+    # between two doorways (cols 5-9 and 30-34, rows 30-44) that lead to a corridor and a
+    # room beyond a wall (rows 45-49). The nook shares 20 cell edges (2 m) with the room
+    # and as many with its two doorways.
+    lab = np.full((50, 45), -1)
+    lab[0:30, 0:45] = ROOM
+    lab[30:40, 10:30] = CORR
+    lab[30:45, 5:10] = DOOR
+    lab[30:45, 30:35] = DOOR
+    lab[45:50, 0:20] = CORR
+    lab[45:50, 25:45] = ROOM
+    kw = dict(max_enclosed_area_m2=5.0, min_door_area_m2=0.05)
+    assert np.array_equal(correct(lab, **kw), lab)  # not more room border than doorway border
+    out = correct(lab, open_border_m=1.4, **kw)  # open along 2 m > 1.4 m: part of the room
+    assert np.all(out[30:40, 10:30] == ROOM)
+    assert np.array_equal(out[lab != CORR], lab[lab != CORR])
+    assert np.all(out[45:50, 0:20] == CORR)
+    assert np.array_equal(correct(lab, open_border_m=2.5, **kw), lab)  # 2 m is not above 2.5 m
+
+
 def test_corridor_piece_by_a_rooms_door_joins_the_room():
     # A room (left) and a corridor (right) with a doorway between them; a 2 m² corridor
     # piece inside the room just behind the doorway: it only leads into the room.
@@ -335,6 +356,7 @@ def test_correction_matches_recomputing_regions_every_pass(seed):
                   min_door_area_m2=float(rng.uniform(0, 0.05)),
                   max_door_area_m2=(None, 0.08)[case % 3 == 0],
                   max_enclosed_area_m2=(0.0, 0.2)[case % 4 == 1],
+                  open_border_m=(0.0, 0.5)[case % 3 == 1],
                   join_enclosed_corridors=bool(case % 5 < 3),
                   max_passes=(100, 1, 2)[case % 3])
         expect = naive_correct_labels(lab, classes=CLASSES, resolution=RES, **kw)

@@ -30,6 +30,7 @@ class MapSettings:
     unknown_blocks_beams: bool = True  # unknown cells stop simulated beams like walls
     robot_radius_m: float = 0.2  # places are the free space a disc of this radius reaches (m)
     min_place_area_m2: float = 1.0  # a reachable component smaller than this is no place (m²)
+    clutter_max_diameter_m: float = 0.7  # free-standing objects this small: transparent to scans (m)
 
 
 @dataclass(frozen=True)
@@ -120,6 +121,7 @@ class RegionSettings:
     min_door_area_m2: float = 0.1  # smaller doorway regions do the same
     max_door_area_m2: float = 3.0  # larger doorway regions are clutter, not doors (0: no bound)
     max_enclosed_area_m2: float = 5.0  # smaller pockets open to one non-door neighbour join it (0: off)
+    open_border_m: float = 1.4  # ... also when open to it along more than this, wider than a door (m; 0: off)
     join_enclosed_corridors: bool = True  # a corridor piece leading only into one room joins it
 
 
@@ -231,6 +233,7 @@ _POSITIVE = {
 _NON_NEGATIVE = {
     ("map", "robot_radius_m"),
     ("map", "min_place_area_m2"),
+    ("map", "clutter_max_diameter_m"),
     ("training", "noise_std_m"),
     ("training", "dropout_prob"),
     ("training", "short_return_prob"),
@@ -244,6 +247,7 @@ _NON_NEGATIVE = {
     ("regions", "min_door_area_m2"),
     ("regions", "max_door_area_m2"),
     ("regions", "max_enclosed_area_m2"),
+    ("regions", "open_border_m"),
     ("hmm", "stay_below_m"),
     ("hmm", "lag_m"),
     ("training", "hmm_kl_weights"),

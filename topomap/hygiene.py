@@ -498,3 +498,40 @@ def place_grid(grid: Grid, places: Places) -> Grid:
         return grid
     state = np.where(places.excluded, np.uint8(UNKNOWN), grid.state).astype(np.uint8)
     return Grid(state, grid.meta)
+
+
+def free_standing(blocking, *, resolution: float, max_diameter_m: float) -> np.ndarray:
+    """Blocking cells of small free-standing objects: ``(H, W) bool``.
+
+    An object is an 8-connected component of ``blocking`` that touches no edge of the map and
+    fits in a disc of diameter ``max_diameter_m`` about its centroid (every cell centre within
+    half of it; the test turns with the map). Walls are joined to each other and to the
+    outside of a building, so a component this small that stands alone is furniture, a
+    pillar or clutter inside a space (``max_diameter_m`` 0: none).
+    """
+    blk = np.ascontiguousarray(blocking, dtype=np.bool_)
+    out = np.zeros(blk.shape, dtype=np.bool_)
+    if max_diameter_m <= 0 or not blk.any():
+        return out
+    ids, n = label8(blk)
+    if n == 0:
+        return out
+    flat = ids.ravel()
+    cells = np.flatnonzero(flat)
+    lab = flat[cells].astype(np.int64)
+    h, w = blk.shape
+    r = (cells // w).astype(np.float64)
+    c = (cells % w).astype(np.float64)
+    count = np.bincount(lab, minlength=n + 1).astype(np.float64)
+    count[0] = 1.0
+    rc = np.bincount(lab, weights=r, minlength=n + 1) / count
+    cc = np.bincount(lab, weights=c, minlength=n + 1) / count
+    d2 = (r - rc[lab]) ** 2 + (c - cc[lab]) ** 2
+    far = np.zeros(n + 1)
+    np.maximum.at(far, lab, d2)
+    half = 0.5 * float(max_diameter_m) / float(resolution)
+    small = far <= half * half
+    edge = np.unique(np.concatenate([ids[0], ids[-1], ids[:, 0], ids[:, -1]]))
+    small[edge] = False
+    small[0] = False
+    return small[ids]

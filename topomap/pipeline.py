@@ -98,6 +98,13 @@ def classify_cells(grid: Grid, model, config: Config, *, progress: Callable[[flo
     free = grid.free
     k = len(model.classes)
     blocking = grid.blocking(unknown_blocks=config.map.unknown_blocks_beams)
+    if config.map.clutter_max_diameter_m > 0:
+        # Chairs, bins and pillars standing alone are transparent to the simulated scans: the
+        # training buildings have none, and a room ringed by chairs then scans like the room.
+        from topomap.hygiene import free_standing
+
+        blocking &= ~free_standing(blocking, resolution=grid.resolution,
+                                   max_diameter_m=config.map.clutter_max_diameter_m)
     exact = config.scan.exact if exact is None else bool(exact)
     caster = None
 
@@ -163,6 +170,7 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
             x, classes=model.classes, resolution=grid.resolution,
             min_room_area_m2=rc.min_room_area_m2, min_door_area_m2=rc.min_door_area_m2,
             max_door_area_m2=rc.max_door_area_m2 or None, max_enclosed_area_m2=rc.max_enclosed_area_m2,
+            open_border_m=rc.open_border_m,
             join_enclosed_corridors=rc.join_enclosed_corridors,
         ).astype(np.int16)
 

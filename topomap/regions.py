@@ -409,14 +409,16 @@ def _sole_neighbours(reg, door: int):
     return n_other, other, other_border, door_border
 
 
-def _enclosed_pockets(reg, door: int, area: np.ndarray, max_area: float) -> np.ndarray:
+def _enclosed_pockets(reg, door: int, area: np.ndarray, max_area: float, open_cells: float = 0.0) -> np.ndarray:
     """Rule 4 of :func:`correct_labels`: (n,) bool, non-door regions of ``area`` at most
     ``max_area`` whose only neighbour apart from doorways is one non-door region, sharing more
-    border with it than with all their doorways together (or having no other neighbour)."""
+    border with it than with all their doorways together, or more than ``open_cells`` border
+    cells (0: no such test), or having no other neighbour."""
     n_other, other, other_border, door_border = _sole_neighbours(reg, door)
     n_nb = np.bincount(reg.pairs.ravel(), minlength=reg.n + 1)[1:]
     ok = (reg.label != door) & (area <= max_area) & (other > 0)
-    return ok & ((other_border > door_border) | (n_nb == 1))
+    wide = (other_border > open_cells) if open_cells > 0 else np.zeros(reg.n, bool)
+    return ok & ((other_border > door_border) | wide | (n_nb == 1))
 
 
 def _enclosed_corridors(reg, door: int, room: int, corridor: int) -> np.ndarray:
@@ -434,7 +436,7 @@ def _enclosed_corridors(reg, door: int, room: int, corridor: int) -> np.ndarray:
 
 def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
                    min_door_area_m2=0.1, max_door_area_m2=None, max_enclosed_area_m2=0.0,
-                   join_enclosed_corridors=False, door_class="doorway", room_class="room",
+                   open_border_m=0.0, join_enclosed_corridors=False, door_class="doorway", room_class="room",
                    corridor_class="corridor", max_passes=100) -> np.ndarray:
     """Region correction (paper §1.4.2), repeated until nothing changes.
 
@@ -449,9 +451,10 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
     4. (topomap's addition, off with 0) so does a non-door region of at most
        ``max_enclosed_area_m2`` whose only neighbour apart from doorways is one non-door
        region, when that is its only neighbour or it shares more border with it than with
-       all its doorways together: a pocket of another class inside a room or corridor (the
-       floor beside a cupboard, the nook by a door), open to that space along most of its
-       border; the doorways it touches stay doors of the space it joins;
+       all its doorways together, or more than ``open_border_m`` of border (wider than any
+       door, so no door stands between them): a pocket of another class inside a room or
+       corridor (the floor beside a cupboard, the nook by a door or between two doors),
+       open to that space; the doorways it touches stay doors of the space it joins;
     5. (topomap's addition, off with False) so does a ``corridor_class`` region whose only
        neighbours apart from doorways are one ``room_class`` region that is larger than it,
        when it shares more border with that room than with all its doorways together: a
@@ -486,6 +489,9 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
         Doorway regions larger than this (m²) are absorbed (None: no upper bound).
     max_enclosed_area_m2 : float
         Rule 4's bound (m²; 0: off).
+    open_border_m : float
+        Rule 4: a pocket open to its one neighbour along more border than this (m, border
+        cell edges times the cell size) joins it whatever its doorways (0: no such test).
     join_enclosed_corridors : bool
         Rule 5.
     door_class : str
@@ -514,7 +520,8 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
     for key, val in (("min_room_area_m2", min_room_area_m2),
                      ("min_door_area_m2", min_door_area_m2),
                      ("max_door_area_m2", 0.0 if max_door_area_m2 is None else max_door_area_m2),
-                     ("max_enclosed_area_m2", max_enclosed_area_m2)):
+                     ("max_enclosed_area_m2", max_enclosed_area_m2),
+                     ("open_border_m", open_border_m)):
         if not (np.isfinite(val) and val >= 0):
             raise ConfigError(f"{key} must be a number >= 0, found {val}")
     if int(max_passes) < 1:
@@ -553,7 +560,7 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
         if max_door_area_m2 is not None:
             small |= is_door & (area > max_door_area_m2)
         if max_enclosed_area_m2 > 0:
-            small |= _enclosed_pockets(reg, door, area, max_enclosed_area_m2)
+            small |= _enclosed_pockets(reg, door, area, max_enclosed_area_m2, open_border_m / float(resolution))
         bad = (small | (is_door & (n_nb < 2))) & (n_nb > 0)
         if join_corridors:
             bad |= _enclosed_corridors(reg, door, room, corridor)
