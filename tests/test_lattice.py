@@ -14,7 +14,7 @@ from topomap.features import compute_features
 from topomap.grid import load_map
 from topomap.lattice import EXACT, FILLED, lattice_levels, refine_lattice
 from topomap.model import load_model
-from topomap.pipeline import build, classify_cells
+from topomap.pipeline import build, classify_cells, scan_blocking
 
 
 def _smooth_field(rng, H, W, K):
@@ -103,7 +103,7 @@ def test_exact_path_against_reference_caster(small_map, tiny_model_path):
     rows, cols = np.nonzero(free)
     pick = np.random.default_rng(0).choice(len(rows), size=25, replace=False)
     r, c = rows[pick], cols[pick]
-    ranges = naive_scans(small_map.blocking(unknown_blocks=True), r, c, resolution=small_map.resolution,
+    ranges = naive_scans(scan_blocking(small_map, cfg), r, c, resolution=small_map.resolution,
                          n_beams=cfg.scan.n_beams, max_range=cfg.scan.max_range_m)
     want = model.histogram(compute_features(ranges, spec=model.features))
     np.testing.assert_allclose(z[r, c], want, atol=1e-5)

@@ -83,6 +83,21 @@ def iter_feature_blocks(blocking: np.ndarray, rows: np.ndarray, cols: np.ndarray
         yield start, compute_features(ranges, spec=spec)
 
 
+def scan_blocking(grid: Grid, config: Config) -> np.ndarray:
+    """``(H, W) bool``: the cells that stop a build's simulated beams. Occupied (and, with
+    ``map.unknown_blocks_beams``, unknown) cells, except small free-standing objects
+    (:func:`topomap.hygiene.free_standing`, ``map.clutter_max_diameter_m``): chairs, bins and
+    pillars standing alone are transparent to the scans, since the training buildings have
+    none and a room ringed by chairs should scan like the room."""
+    from topomap.hygiene import free_standing
+
+    blocking = grid.blocking(unknown_blocks=config.map.unknown_blocks_beams)
+    if config.map.clutter_max_diameter_m > 0:
+        blocking &= ~free_standing(blocking, resolution=grid.resolution,
+                                   max_diameter_m=config.map.clutter_max_diameter_m)
+    return blocking
+
+
 def classify_cells(grid: Grid, model, config: Config, *, progress: Callable[[float], None] | None = None,
                    exact: bool | None = None, return_state: bool = False):
     """Class histograms z (H, W, K) float32 for every free cell (eq. 1.5).
@@ -97,14 +112,7 @@ def classify_cells(grid: Grid, model, config: Config, *, progress: Callable[[flo
 
     free = grid.free
     k = len(model.classes)
-    blocking = grid.blocking(unknown_blocks=config.map.unknown_blocks_beams)
-    if config.map.clutter_max_diameter_m > 0:
-        # Chairs, bins and pillars standing alone are transparent to the simulated scans: the
-        # training buildings have none, and a room ringed by chairs then scans like the room.
-        from topomap.hygiene import free_standing
-
-        blocking &= ~free_standing(blocking, resolution=grid.resolution,
-                                   max_diameter_m=config.map.clutter_max_diameter_m)
+    blocking = scan_blocking(grid, config)
     exact = config.scan.exact if exact is None else bool(exact)
     caster = None
 
