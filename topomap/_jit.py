@@ -94,3 +94,41 @@ class _CompileListener(event.Listener):
 
 if not any(isinstance(x, _CompileListener) for x in event._registered.get("numba:compile", ())):
     event.register("numba:compile", _CompileListener())
+
+
+def _import_arraymath_without_blas_probe() -> None:
+    """Import ``numba.np.arraymath`` without its BLAS probe importing ``scipy.linalg``.
+
+    numba loads ``arraymath`` with its typing registries when the first kernel of a process
+    runs (also one loaded from the cache), and ``arraymath`` asks at import whether BLAS is
+    there by importing ``scipy.linalg.cython_blas``: all of ``scipy.linalg``, ~0.2 s of every
+    warm command, for no kernel of topomap's uses ``np.dot``. The answer is the same without
+    the import (scipy is a dependency; a missing one still answers no); numba's linear-algebra
+    implementations import ``scipy.linalg`` themselves when a kernel needs them. Any surprise
+    in numba's internals: the plain import."""
+    import importlib.util
+    import sys
+
+    if "numba.np.arraymath" in sys.modules:
+        return
+    try:
+        from numba.np import linalg
+    except ImportError:  # pragma: no cover - another numba layout
+        return
+    real = getattr(linalg, "ensure_blas", None)
+    if real is None:  # pragma: no cover - another numba layout
+        return
+    have_scipy = importlib.util.find_spec("scipy") is not None
+
+    def probe() -> None:
+        if not have_scipy:
+            raise ImportError("scipy is required for linear algebra")
+
+    linalg.ensure_blas = probe
+    try:
+        import numba.np.arraymath  # noqa: F401 - registers numba's numpy implementations
+    finally:
+        linalg.ensure_blas = real
+
+
+_import_arraymath_without_blas_probe()

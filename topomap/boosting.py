@@ -270,8 +270,18 @@ _SCORE_BLOCK = 128  # samples per block: the block's used columns stay in L1 whi
 _SCORE_CHUNK = 16  # blocks per kernel call handed to a thread (2048 samples)
 
 
+def _score_slots(feature: np.ndarray, n_feat: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(slot, cols)`` of :func:`_score`: the features the stumps use, numbered in the order
+    of their first stump (``slot``, (n_feat,) int64, -1 for unused), and the inverse (``cols``)."""
+    used, first = np.unique(np.asarray(feature, dtype=np.int64), return_index=True)
+    cols = np.ascontiguousarray(used[np.argsort(first, kind="stable")], dtype=np.int64)
+    slot = np.full(int(n_feat), -1, dtype=np.int64)
+    slot[cols] = np.arange(len(cols), dtype=np.int64)
+    return slot, cols
+
+
 @njit(nogil=True, cache=True)
-def _score(x, feature, lo, hi, vote, out, b_lo, b_hi):
+def _score(x, feature, slot, cols, lo, hi, vote, out, xt, acc, b_lo, b_hi):
     """F(x) = Σ_t α_t h_t(x) for the rows of x (N, F) float32 in blocks ``b_lo .. b_hi - 1``
     (of ``_SCORE_BLOCK`` rows); out (N,) float64. Serial, without the GIL: the caller hands
     chunks of blocks to threads (``topomap._jit.run_chunks``).
@@ -281,29 +291,23 @@ def _score(x, feature, lo, hi, vote, out, b_lo, b_hi):
     blocks with the stumps in the outer loop, so the additions of different samples overlap;
     each sample still sums its votes in stump order t = 1…T. Each block's used feature
     columns are first copied out transposed, (n_used, block), so that every stump reads one
-    contiguous row and its loop vectorises.
+    contiguous row and its loop vectorises: ``slot[f]`` is the row of feature ``f`` in the
+    transposed block (-1: unused), ``cols`` the inverse (:func:`_score_slots`); ``xt``
+    ((n_used, _SCORE_BLOCK) float32) and ``acc`` ((_SCORE_BLOCK,) float64) are the chunk's
+    scratch (allocated by the caller: an ``np.empty`` in a kernel is one more function for
+    numba to compile).
     """
-    n, n_feat = x.shape
+    n = x.shape[0]
     n_weak = feature.shape[0]
-    # slot[f]: row of feature f in the transposed block (-1: unused); cols: the inverse.
-    slot = np.full(n_feat, -1, np.int64)
-    n_used = 0
-    for t in range(n_weak):
-        if slot[feature[t]] < 0:
-            slot[feature[t]] = n_used
-            n_used += 1
-    cols = np.empty(n_used, np.int64)
-    for f in range(n_feat):
-        if slot[f] >= 0:
-            cols[slot[f]] = f
+    n_used = cols.shape[0]
     for b in range(b_lo, b_hi):
         i0 = b * _SCORE_BLOCK
         nb = min(i0 + _SCORE_BLOCK, n) - i0
-        xt = np.empty((n_used, _SCORE_BLOCK), np.float32)
         for j in range(nb):
             for u in range(n_used):
                 xt[u, j] = x[i0 + j, cols[u]]
-        acc = np.zeros(_SCORE_BLOCK)
+        for j in range(nb):
+            acc[j] = 0.0
         for t in range(n_weak):
             a = lo[t]
             c = hi[t]
@@ -530,7 +534,10 @@ class BinaryBoost:
         out = np.empty(x.shape[0], dtype=np.float64)
         n_blocks = (x.shape[0] + _SCORE_BLOCK - 1) // _SCORE_BLOCK
         feature = self.feature
-        run_chunks(lambda b0, b1: _score(x, feature, lo, hi, vote, out, b0, b1), n_blocks, _SCORE_CHUNK)
+        slot, cols = _score_slots(feature, x.shape[1])
+        run_chunks(lambda b0, b1: _score(x, feature, slot, cols, lo, hi, vote, out,
+                                         np.empty((len(cols), _SCORE_BLOCK), np.float32), np.empty(_SCORE_BLOCK),
+                                         b0, b1), n_blocks, _SCORE_CHUNK)
         return out
 
     def _interval_form(self):

@@ -755,22 +755,24 @@ def _two_deepest_minima(d, m, alpha, cyclic, mpos, mval):
 
 
 @njit(nogil=True, **_KERNEL_OPTS)
-def _features_rows(ranges, cos_t, sin_t, max_range, alpha, cyclic, clip_th, gap_th, taus, out, bad, lo, hi):
+def _features_rows(ranges, cos_t, sin_t, max_range, alpha, cyclic, clip_th, gap_th, taus, out, bad, work, iwork,
+                   lo, hi):
     """Rows ``lo:hi`` of ``out`` from those of ``ranges``; ``bad[n]`` counts NaN/negative beams.
 
     Serial, without the GIL: :func:`compute_features` hands chunks of rows to threads (a
     ``parallel=True`` kernel computes the same but compiles several times slower).
+    ``work`` ((7, M + 2) float64) and ``iwork`` ((M,) int64) are the chunk's scratch space,
+    reused for every scan in it (allocated by the caller: an ``np.empty`` in a kernel is one
+    more function for numba to compile).
     """
-    m = ranges.shape[1]
-    # Scratch space once per chunk, reused for every scan in it.
-    d = np.empty(m + 2)
-    x = np.empty(m + 2)
-    y = np.empty(m + 2)
-    dl = np.empty(m)
-    rho = np.empty(m)
-    r = np.empty(m)
-    mpos = np.empty(m, dtype=np.int64)
-    mval = np.empty(m)
+    d = work[0]
+    x = work[1]
+    y = work[2]
+    dl = work[3]
+    rho = work[4]
+    r = work[5]
+    mpos = iwork
+    mval = work[6]
     for s in range(lo, hi):
         bad[s] = _scan_features(
             ranges[s], cos_t, sin_t, max_range, alpha, cyclic, clip_th, gap_th, taus, out[s], d, x, y, dl, rho,
@@ -863,7 +865,8 @@ def compute_features(
             np.asarray(spec.relative_gap_taus, dtype=np.float64), out, bad)
     # chunks handed out one at a time (load balance on a shared machine; rows independent)
     size = (n + n_chunks - 1) // n_chunks
-    run_chunks(lambda lo, hi: _features_rows(*args, lo, hi), n, size)
+    m = arr.shape[1]
+    run_chunks(lambda lo, hi: _features_rows(*args, np.empty((7, m + 2)), np.empty(m, np.int64), lo, hi), n, size)
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
         raise ValueError(f"ranges: scan {first} has {int(bad[first])} NaN or negative beam length(s)")

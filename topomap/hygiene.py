@@ -126,12 +126,12 @@ def _spread(owner, allowed, queue, head, tail):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _grow(owner, allowed):  # pragma: no cover - compiled
+def _grow(owner, allowed, queue):  # pragma: no cover - compiled
     """Breadth-first growth of the labels in ``owner`` (> 0) into ``allowed`` cells with
     owner 0, 8-connected; a cell takes the label of the first wave that reaches it (sources
-    are queued in raster order). ``owner`` is updated in place."""
+    are queued in raster order). ``owner`` is updated in place; ``queue`` is int64 scratch of
+    ``owner.size`` (allocated by the caller: see :func:`_scratch`)."""
     H, W = owner.shape
-    queue = np.empty(H * W, dtype=np.int64)
     tail = 0
     for r in range(H):
         for c in range(W):
@@ -178,13 +178,12 @@ def _sq_distance_cols(feature, out, j_lo, j_hi):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _sq_distance_rows(out, r_lo, r_hi):  # pragma: no cover - compiled
-    """Second pass of :func:`_sq_distance_cols` over rows ``r_lo .. r_hi - 1``, in place."""
+def _sq_distance_rows(out, r_lo, r_hi, f, v, z):  # pragma: no cover - compiled
+    """Second pass of :func:`_sq_distance_cols` over rows ``r_lo .. r_hi - 1``, in place.
+    ``f, v`` (int64, W) and ``z`` (float64, W + 1): scratch of the chunk (every row
+    overwrites what it reads)."""
     H, W = out.shape
     big = _INF
-    f = np.empty(W, dtype=np.int64)  # scratch once per chunk: every row overwrites what it reads
-    v = np.empty(W, dtype=np.int64)
-    z = np.empty(W + 1, dtype=np.float64)
     for r in range(r_lo, r_hi):
         for c in range(W):
             g = out[r, c]
@@ -232,18 +231,18 @@ def sq_distance(feature) -> np.ndarray:
     if feat.size:
         H, W = feat.shape
         run_chunks(lambda lo, hi: _sq_distance_cols(feat, out, lo, hi), (W + _SQ_CHUNK - 1) // _SQ_CHUNK, 1)
-        run_chunks(lambda lo, hi: _sq_distance_rows(out, lo, hi), H, 64)
+        run_chunks(lambda lo, hi: _sq_distance_rows(out, lo, hi, np.empty(W, np.int64), np.empty(W, np.int64),
+                                                    np.empty(W + 1, np.float64)), H, 64)
     return out
 
 
 @njit(cache=True)
-def _label8(mask):  # pragma: no cover - compiled
-    """8-connected components of ``mask`` by flood fill: ``(ids (H, W) int32, n)``, ids 1..n
-    in raster order of first cells (the numbering of ``scipy.ndimage.label``). Touches only
-    the mask's cells besides one scan, unlike a union-find over every cell."""
+def _label8(mask, ids, queue):  # pragma: no cover - compiled
+    """8-connected components of ``mask`` by flood fill into ``ids`` ((H, W) int32 zeros):
+    ids 1..n in raster order of first cells (the numbering of ``scipy.ndimage.label``);
+    returns n. ``queue``: int64 scratch of at least the mask's cells. Touches only the
+    mask's cells besides one scan, unlike a union-find over every cell."""
     H, W = mask.shape
-    ids = np.zeros((H, W), dtype=np.int32)
-    queue = np.empty(max(1, np.count_nonzero(mask)), dtype=np.int64)
     n = 0
     for r0 in range(H):
         for c0 in range(W):
@@ -253,27 +252,22 @@ def _label8(mask):  # pragma: no cover - compiled
             ids[r0, c0] = n
             queue[0] = r0 * W + c0
             _spread(ids, mask, queue, 0, 1)
-    return ids, n
+    return n
 
 
 def label8(mask) -> tuple[np.ndarray, int]:
     """8-connected components of a bool mask: ``(ids (H, W) int32, n)``, numbered 1..n in
     raster order of their first cells like ``scipy.ndimage.label`` with a 3 x 3 structure."""
-    ids, n = _label8(np.ascontiguousarray(mask, dtype=np.bool_))
+    m = np.ascontiguousarray(mask, dtype=np.bool_)
+    ids = np.zeros(m.shape, dtype=np.int32)
+    n = _label8(m, ids, np.empty(max(1, int(np.count_nonzero(m))), dtype=np.int64))
     return ids, int(n)
 
 
 @njit(cache=True)
-def _union_cells(comp, k, free, r0, r1, c0, c1, rr2):  # pragma: no cover - compiled
+def _union_cells(comp, k, free, r0, r1, c0, c1, rr2, pr, pc):  # pragma: no cover - compiled
     """Free cells of the box within sqrt(rr2) of a cell of component ``k`` (brute force: the
-    component is small)."""
-    n = 0
-    for r in range(r0, r1):
-        for c in range(c0, c1):
-            if comp[r, c] == k:
-                n += 1
-    pr = np.empty(n, dtype=np.int64)
-    pc = np.empty(n, dtype=np.int64)
+    component is small). ``pr, pc``: int64 scratch of at least the box's cells."""
     n = 0
     for r in range(r0, r1):
         for c in range(c0, c1):
@@ -294,11 +288,10 @@ def _union_cells(comp, k, free, r0, r1, c0, c1, rr2):  # pragma: no cover - comp
 
 
 @njit(cache=True)
-def _renumber(owner, n):  # pragma: no cover - compiled
-    """Labels 1..n renumbered 1..m in raster order of their first cells (m labels occur)."""
+def _renumber(owner, new, out):  # pragma: no cover - compiled
+    """Labels 1..n renumbered 1..m in raster order of their first cells into ``out`` ((H, W)
+    int32 zeros); returns m, the labels that occur. ``new``: (n + 1,) int32 zeros."""
     H, W = owner.shape
-    new = np.zeros(n + 1, dtype=np.int32)
-    out = np.zeros((H, W), dtype=np.int32)
     m = 0
     for r in range(H):
         for c in range(W):
@@ -308,15 +301,14 @@ def _renumber(owner, n):  # pragma: no cover - compiled
                     m += 1
                     new[o] = m
                 out[r, c] = new[o]
-    return out, m
+    return m
 
 
 @njit(cache=True)
-def _seam(owner):  # pragma: no cover - compiled
-    """Copy of ``owner`` without the cells that are 8-adjacent to a cell of a smaller
-    positive label: afterwards no two different labels touch."""
+def _seam(owner, out):  # pragma: no cover - compiled
+    """``out`` (a copy of ``owner``) without the cells that are 8-adjacent to a cell of a
+    smaller positive label: afterwards no two different labels touch."""
     H, W = owner.shape
-    out = owner.copy()
     for r in range(H):
         for c in range(W):
             o = owner[r, c]
@@ -333,14 +325,10 @@ def _seam(owner):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _boxes(ids, n):  # pragma: no cover - compiled
-    """Bounding box ``[r0, r1, c0, c1)`` of each id 1..n, as rows of an (n + 1, 4) array."""
+def _boxes(ids, box):  # pragma: no cover - compiled
+    """Bounding box ``[r0, r1, c0, c1)`` of each id 1..n into the rows of ``box`` ((n + 1, 4)
+    int64, each row (H, 0, W, 0) on entry)."""
     H, W = ids.shape
-    box = np.empty((n + 1, 4), dtype=np.int64)
-    box[:, 0] = H
-    box[:, 1] = 0
-    box[:, 2] = W
-    box[:, 3] = 0
     for r in range(H):
         for c in range(W):
             k = ids[r, c]
@@ -349,7 +337,6 @@ def _boxes(ids, n):  # pragma: no cover - compiled
                 box[k, 1] = max(box[k, 1], r + 1)
                 box[k, 2] = min(box[k, 2], c)
                 box[k, 3] = max(box[k, 3], c + 1)
-    return box
 
 
 def _footprint_cells(comp, n, free, footprint, r_cells, min_cells) -> np.ndarray:
@@ -361,18 +348,22 @@ def _footprint_cells(comp, n, free, footprint, r_cells, min_cells) -> np.ndarray
     # for a component whose footprint overlaps no other one, never more than exact, so a
     # component that reaches the threshold this way needs no more work.
     owner = comp.astype(np.int32)
-    _grow(owner, footprint)
+    _grow(owner, footprint, np.empty(owner.size, np.int64))
     cells = np.bincount(owner[footprint], minlength=n + 1).astype(np.float64)
     small = np.flatnonzero(cells < min_cells)
     small = small[small > 0]
     if small.size:
-        box = _boxes(comp, n)
-        R = int(math.ceil(r_cells)) + 1
         H, W = comp.shape
+        box = np.empty((n + 1, 4), dtype=np.int64)
+        box[:] = (H, 0, W, 0)
+        _boxes(comp, box)
+        R = int(math.ceil(r_cells)) + 1
         for k in small.tolist():
             r0, r1 = max(0, box[k, 0] - R), min(H, box[k, 1] + R)
             c0, c1 = max(0, box[k, 2] - R), min(W, box[k, 3] + R)
-            cells[k] = _union_cells(comp, k, free, r0, r1, c0, c1, r_cells * r_cells + 1e-9)
+            area = (r1 - r0) * (c1 - c0)
+            cells[k] = _union_cells(comp, k, free, r0, r1, c0, c1, r_cells * r_cells + 1e-9,
+                                    np.empty(area, np.int64), np.empty(area, np.int64))
     return cells
 
 
@@ -459,8 +450,9 @@ def find_places(state, *, resolution: float, robot_radius_m: float = 0.2, min_ar
     keep[0] = False
 
     owner = np.where(keep[comp], comp, 0).astype(np.int32)
-    _grow(owner, allowed)
-    seamed = _seam(owner)
+    _grow(owner, allowed, np.empty(owner.size, np.int64))
+    seamed = owner.copy()
+    _seam(owner, seamed)
     if np.array_equal(seamed, owner):
         n_owner = n  # every owner's cells are connected (grown from connected centres)
     else:
@@ -483,7 +475,8 @@ def find_places(state, *, resolution: float, robot_radius_m: float = 0.2, min_ar
         owner = np.where(shut[spaces], spaces + n_owner, owner).astype(np.int32)
         n_owner += n_spaces
     # Number the components 1..n in raster order of their first cells.
-    ids, n_ids = _renumber(owner, n_owner)
+    ids = np.zeros(owner.shape, dtype=np.int32)
+    n_ids = _renumber(owner, np.zeros(n_owner + 1, dtype=np.int32), ids)
     component[r0:r1, c0:c1] = ids[pad:-pad, pad:-pad]
     mask = component > 0
     return Places(mask, component, int(n_ids), free_all & ~mask)

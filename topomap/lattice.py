@@ -100,17 +100,16 @@ def _margin_class(z, r, c, k):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _fill_level(z, state, free, s, margin, min_neighbours, todo, lo, hi):  # pragma: no cover - compiled
+def _fill_level(z, state, free, s, margin, min_neighbours, todo, nbr_r, nbr_c, lo, hi):  # pragma: no cover - compiled
     """Decide the cells new at stride ``s`` on lattice rows ``lo..hi`` (row ``r`` is map row
     ``r * s``): fill z from the stride-2s lattice (state FILLED) or mark them ``todo`` (to be
     computed exactly). Reads only stride-2s cells and writes only its own rows, so chunks of
-    rows run on threads (:func:`topomap._jit.run_chunks`) with the same result as one pass."""
+    rows run on threads (:func:`topomap._jit.run_chunks`) with the same result as one pass.
+    ``nbr_r, nbr_c``: (4,) int64 scratch of the chunk."""
     H, W, K = z.shape
     s2 = 2 * s
     for r in range(lo, hi):
         rr = r * s
-        nbr_r = np.empty(4, np.int64)
-        nbr_c = np.empty(4, np.int64)
         for cc in range(0, W, s):
             if not free[rr, cc] or (rr % s2 == 0 and cc % s2 == 0):
                 continue
@@ -219,7 +218,8 @@ def refine_lattice(
     for level in range(levels - 1, -1, -1):
         s = 2 ** level
         todo = np.zeros((H, W), dtype=np.bool_)
-        run_chunks(lambda lo, hi: _fill_level(z, state, free, s, float(margin), int(min_neighbours), todo, lo, hi),
+        run_chunks(lambda lo, hi: _fill_level(z, state, free, s, float(margin), int(min_neighbours), todo,
+                                              np.empty(4, np.int64), np.empty(4, np.int64), lo, hi),
                    (H + s - 1) // s, 64)
         compute(todo)
     return z, state

@@ -346,12 +346,13 @@ def _quadrant_clearance(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val):
     chunks on threads (the kernels release the GIL)."""
     hp, wp = padded.shape
     run_chunks(lambda lo, hi: _row_gaps(padded, sx, nxt, lo, hi), hp, 64)
-    run_chunks(lambda lo, hi: _qc_columns(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val, lo, hi),
+    run_chunks(lambda lo, hi: _qc_columns(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val,
+                                          np.empty(_QC_BLOCK, np.int64), np.empty(_QC_BLOCK, np.int64), lo, hi),
                (wp + _QC_BLOCK - 1) // _QC_BLOCK, 1)
 
 
 @njit(cache=True, nogil=True)
-def _qc_columns(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val, b_lo, b_hi):
+def _qc_columns(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val, bot, top, b_lo, b_hi):
     """Square clearance towards one quadrant, in whole bins (uint8, 255 = blocking).
 
     ``nxt``, ``cen``, ``val``: (Hp, Wp) int32 scratch, overwritten (the caller reuses them
@@ -386,8 +387,9 @@ def _qc_columns(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val, b_lo, b_
     for bi in range(b_lo, b_hi):
         c0 = bi * _QC_BLOCK
         c1 = min(wp, c0 + _QC_BLOCK)
-        bot = np.zeros(c1 - c0, np.int64)
-        top = np.full(c1 - c0, -1, np.int64)
+        for q in range(c1 - c0):  # bot, top: the caller's scratch of _QC_BLOCK slots
+            bot[q] = 0
+            top[q] = -1
         for i in range(hp):
             r = hp - 1 - i if sy > 0 else i
             s = sy * r
