@@ -88,3 +88,24 @@ def test_helper_signatures_name_real_kernels_with_their_arity():
             argtypes = _warm.parse_signature(sig)
             assert all(isinstance(t, types.Type) for t in argtypes), (name, sig)
             assert len(argtypes) == len(inspect.signature(getattr(kernel, "py_func", kernel)).parameters), (name, sig)
+
+
+def test_helper_signatures_are_the_ones_a_build_calls():
+    """Every signature the helper compiles is the one a build of the demo map calls that kernel
+    with, so that the build loads the helper's code from the cache instead of compiling the
+    kernel again (a stale signature would only slow the first run: nothing else notices)."""
+    import importlib
+    from pathlib import Path
+
+    import pytest
+
+    from topomap import _warm, api
+
+    if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
+        pytest.skip("numba is off: no compiled signatures")
+    api.build(Path(__file__).resolve().parent.parent / "maps" / "synth_000.yaml")
+    for kernels in _warm.GROUPS.values():
+        for module, name, sig in kernels:
+            kernel = getattr(importlib.import_module(f"topomap.{module}"), name)
+            called = [tuple(s) for s in kernel.signatures]
+            assert _warm.parse_signature(sig) in called, (name, sig, called)

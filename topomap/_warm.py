@@ -34,27 +34,34 @@ GROUPS: dict[str, list[tuple[str, str, str]]] = {
         ("relaxation", "_row_runs", "(A(bool, 2), int64, A(int64, 1), A(int64, 1), A(int64, 1), bool)"),
         ("relaxation", "_wall_neighbours", "(A(bool, 2), A(uint8, 2))"),
         ("relaxation", "_relax_step", "(A(float64, 3), A(float64, 3), A(bool, 2), A(uint8, 2), A(float64, 2), "
-         "A(float64, 2), A(bool, 2), A(int64, 1), A(int64, 1), A(int64, 1), int64, int64, int64, int64)"),
+         "A(float64, 2), A(bool, 2), A(int64, 1), A(int64, 1), A(int64, 1), int64, int64, int64, A(float64, 2), "
+         "A(float64, 2), A(float64, 1), A(float64, 1))"),
     ],
     "graph": [
-        ("regions", "_label_components", "(A(int64, 2),)"),
-        ("regions", "_touching_pairs", "(A(int32, 2), int64)"),
-        ("regions", "_merge_roots", "(int64, A(int64, 1), A(int64, 1), A(bool, 1))"),
-        ("regions", "_paint", "(A(int32, 2), A(int64, 1), A(int64, 1))"),
-        ("doors", "_nearest_blocking", "(A(bool, 2),)"),
-        ("doors", "_wall_axes", "(A(bool, 2), int64)"),
+        ("regions", "_label_components_into", "(A(int64, 2), A(int64, 1), A(int32, 2), A(int32, 1), A(int64, 1))"),
+        ("regions", "_touching_pairs_into", "(A(int32, 2), int64, A(int64, 1), A(float64, 1), A(float64, 1), "
+         "A(bool, 1), bool)"),
+        ("regions", "_merge_roots", "(A(int64, 1), A(int64, 1), A(int64, 1), A(bool, 1))"),
+        ("regions", "_paint", "(A(int32, 2), A(int64, 1), A(int64, 1), A(int64, 2))"),
+        ("doors", "_nearest_blocking_into", "(A(bool, 2), A(int64, 2), A(int64, 2), A(int32, 2), A(int32, 2), "
+         "A(int64, 2), A(float64, 1))"),
+        ("doors", "_wall_axes", "(A(bool, 2), int64, A(float64, 2), A(float64, 2))"),
         ("doors", "_door_lines_any", "(A(bool, 2), A(int32, 2), A(int32, 2), A(float64, 2), A(float64, 2), "
          "float64, float64, float64, int64, float64, A(bool, 2), A(float64, 2), A(float64, 2), int64, int64)"),
         ("doors", "_door_band", "(A(bool, 2), A(bool, 2), A(float64, 2), A(float64, 2), int64, float64, "
          "A(bool, 2), int64, int64)"),
-        ("doors", "_bands_to_keep", "(A(int32, 2), int64, A(int32, 2), A(bool, 1))"),
-        ("graph", "_region_sums", "(A(int32, 2), A(float64, 2), int64)"),
-        ("graph", "_border_distance_sq", "(A(int32, 2),)"),
-        ("graph", "_interior_points", "(A(int32, 2), A(int64, 2), A(float64, 1), A(float64, 1), int64)"),
-        ("graph", "_path_lengths", "(A(int32, 2), A(bool, 1), A(int64, 2), A(int64, 2), A(int64, 1), A(int64, 1), "
-         "A(int64, 1), A(int64, 2), A(float64, 2))"),
+        ("doors", "_bands_to_keep", "(A(int32, 2), A(int32, 2), A(bool, 1), A(int64, 1), A(bool, 1))"),
+        ("graph", "_region_sums_into", "(A(int32, 2), A(float64, 2), A(float64, 1), A(float64, 1), A(float64, 1), "
+         "A(int64, 2))"),
+        ("graph", "_border_distance_sq_into", "(A(int32, 2), A(int64, 2), A(int64, 1), A(int64, 1), A(int64, 1), "
+         "A(float64, 1), A(int64, 2))"),
+        ("graph", "_interior_points", "(A(int32, 2), A(int64, 2), A(float64, 1), A(float64, 1), A(int64, 1), "
+         "A(float64, 1), A(int64, 2))"),
+        ("graph", "_path_lengths_into", "(A(int32, 2), A(bool, 1), A(int64, 2), A(int64, 2), A(int64, 1), "
+         "A(int64, 1), A(int64, 1), A(int64, 2), A(float64, 2), A(float64, 1), A(int64, 1), A(float64, 1), "
+         "A(bool, 1), A(bool, 1), A(int32, 1), A(float64, 1))"),
         ("graph", "_dp_split", "(A(float64, 2), A(int64, 1), A(int64, 1), A(float64, 1), A(float64, 1), "
-         "A(float64, 1), float64)"),
+         "A(float64, 1), float64, A(int64, 1))"),
     ],
 }
 

@@ -252,13 +252,28 @@ def _edt_1d(f, n, v, z, best_d, best_q):  # pragma: no cover - compiled
         best_q[q] = p
 
 
-@njit(cache=True)  # serial: once per map (see topomap/_jit.py)
-def _nearest_blocking(blocking):  # pragma: no cover - compiled
+def _nearest_blocking(blocking):
     """Row and column of a nearest blocking cell (Euclidean, cell centres) for every cell;
     -1 when the map has no blocking cell. Blocking cells are their own nearest."""
     h, w = blocking.shape
-    col_d = np.empty((h, w), dtype=np.int64)   # squared vertical distance
-    col_r = np.empty((h, w), dtype=np.int64)   # row of that blocking cell
+    near_r = np.full((h, w), -1, dtype=np.int32)
+    near_c = np.full((h, w), -1, dtype=np.int32)
+    _nearest_blocking_into(blocking, np.empty((h, w), np.int64), np.empty((h, w), np.int64), near_r, near_c,
+                           np.empty((5, w + 1), np.int64), np.empty(w + 1, np.float64))
+    return near_r, near_c
+
+
+@njit(cache=True)  # serial: once per map (see topomap/_jit.py)
+def _nearest_blocking_into(blocking, col_d, col_r, near_r, near_c, iwork, z):  # pragma: no cover - compiled
+    """:func:`_nearest_blocking` into ``near_r, near_c`` ((H, W) int32, -1 on entry).
+    ``col_d`` (squared vertical distance) and ``col_r`` (row of that blocking cell), (H, W)
+    int64, ``iwork`` ((5, W + 1) int64) and ``z`` ((W + 1,) float64): scratch, allocated by
+    the caller (an ``np.empty`` in a kernel is one more function for numba to compile)."""
+    h, w = blocking.shape
+    f = iwork[0]
+    v = iwork[1]
+    bd = iwork[2]
+    bq = iwork[3]
     for c in range(w):
         last = -1
         for r in range(h):
@@ -274,21 +289,15 @@ def _nearest_blocking(blocking):  # pragma: no cover - compiled
                 a = nxt
             col_r[r, c] = a
             col_d[r, c] = _BIG if a < 0 else (r - a) * (r - a)
-    near_r = np.full((h, w), -1, dtype=np.int32)
-    near_c = np.full((h, w), -1, dtype=np.int32)
     for r in range(h):
-        f = col_d[r].copy()
-        v = np.empty(w, dtype=np.int64)
-        z = np.empty(w + 1, dtype=np.float64)
-        bd = np.empty(w, dtype=np.int64)
-        bq = np.empty(w, dtype=np.int64)
+        for c in range(w):
+            f[c] = col_d[r, c]
         _edt_1d(f, w, v, z, bd, bq)
         for c in range(w):
             q = bq[c]
             if q >= 0:
                 near_r[r, c] = col_r[r, q]
                 near_c[r, c] = q
-    return near_r, near_c
 
 
 @njit(cache=True)
@@ -392,13 +401,12 @@ def _chord(blocking, y, x, dy, dx, cap):  # pragma: no cover - compiled
 
 
 @njit(cache=True)  # serial: once per map (see topomap/_jit.py)
-def _wall_axes(blocking, half):  # pragma: no cover - compiled
+def _wall_axes(blocking, half, ay, ax):  # pragma: no cover - compiled
     """Unit vector (row, col) along the wall at every blocking cell that has a free
-    8-neighbour: the principal axis of the blocking cells in the (2 half + 1)² box around it
-    (0, 0 elsewhere, and where the box is round: no axis)."""
+    8-neighbour, into ``ay, ax`` ((H, W) float64 zeros, allocated by the caller): the
+    principal axis of the blocking cells in the (2 half + 1)² box around it (0, 0 elsewhere,
+    and where the box is round: no axis)."""
     h, w = blocking.shape
-    ay = np.zeros((h, w), dtype=np.float64)
-    ax = np.zeros((h, w), dtype=np.float64)
     for r in range(h):
         for c in range(w):
             if not blocking[r, c]:
@@ -435,7 +443,6 @@ def _wall_axes(blocking, half):  # pragma: no cover - compiled
             th = 0.5 * np.arctan2(2.0 * cxy, cxx - cyy)
             ay[r, c] = np.sin(th)
             ax[r, c] = np.cos(th)
-    return ay, ax
 
 
 @njit(cache=True)
@@ -537,7 +544,10 @@ def wall_axes(blocking, *, resolution) -> tuple[np.ndarray, np.ndarray]:
     blocking cell next to a free cell, from the blocking cells within ``WALL_WINDOW_M``."""
     blk = _check_blocking(blocking)
     half = max(1, int(round(WALL_WINDOW_M / float(resolution))))
-    return _wall_axes(blk, half)
+    ay = np.zeros(blk.shape, dtype=np.float64)
+    ax = np.zeros(blk.shape, dtype=np.float64)
+    _wall_axes(blk, half, ay, ax)
+    return ay, ax
 
 
 def nearest_blocking(blocking) -> tuple[np.ndarray, np.ndarray]:
@@ -664,7 +674,8 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
         big = np.bincount(space.ravel()) >= min_cells
         big[0] = False
         bands, nb = label_mask(door)
-        keep = _bands_to_keep(bands, nb, space, big)
+        keep = np.zeros(nb + 1, dtype=np.bool_)
+        _bands_to_keep(bands, space, big, np.zeros(nb + 1, dtype=np.int64), keep)
         if keep[1:].all():
             break
         door = keep[bands] & door
@@ -674,11 +685,11 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
 
 
 @njit(cache=True)
-def _bands_to_keep(bands, nb, space, big):
-    """Bands (ids 1..nb) that 8-touch at least two distinct big spaces."""
+def _bands_to_keep(bands, space, big, first, keep):
+    """Bands (ids 1..nb) that 8-touch at least two distinct big spaces: ``keep`` ((nb + 1,)
+    bool zeros; ``first``, (nb + 1,) int64 zeros: a big space touched, 0 = none yet; both
+    allocated by the caller)."""
     h, w = bands.shape
-    first = np.zeros(nb + 1, dtype=np.int64)  # a big space touched, 0 = none yet
-    keep = np.zeros(nb + 1, dtype=np.bool_)
     for r in range(h):
         for c in range(w):
             b = bands[r, c]
@@ -694,7 +705,6 @@ def _bands_to_keep(bands, nb, space, big):
                         elif first[b] != s:
                             keep[b] = True
     keep[0] = True
-    return keep
 
 
 def _check_blocking(blocking) -> np.ndarray:

@@ -55,19 +55,23 @@ def _world(to_world, rows, cols):
     return np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
 
 
-@njit(cache=True)
 def _region_sums(ids, conf, n):
     """Per region id 1..n: sums of row, column and confidence (raster order, as
     ``np.bincount`` adds them) and the bounding box ``r0, r1, c0, c1`` (stop exclusive)."""
     H, W = ids.shape
-    sr = np.zeros(n + 1)
-    sc = np.zeros(n + 1)
-    sf = np.zeros(n + 1)
+    sums = np.zeros((3, n + 1))
     box = np.empty((n + 1, 4), np.int64)
-    box[:, 0] = H
-    box[:, 1] = -1
-    box[:, 2] = W
-    box[:, 3] = -1
+    box[:] = (H, -1, W, -1)
+    _region_sums_into(ids, conf, sums[0], sums[1], sums[2], box)
+    return sums[0, 1:], sums[1, 1:], sums[2, 1:], box[1:]
+
+
+@njit(cache=True)
+def _region_sums_into(ids, conf, sr, sc, sf, box):
+    """:func:`_region_sums` into ``sr, sc, sf`` ((n + 1,) zeros) and ``box`` (rows (H, -1, W,
+    -1)), allocated by the caller (an ``np.empty`` in a kernel is one more function for numba
+    to compile)."""
+    H, W = ids.shape
     for r in range(H):
         for c in range(W):
             i = ids[r, c]
@@ -80,20 +84,19 @@ def _region_sums(ids, conf, n):
             box[i, 1] = max(box[i, 1], r + 1)
             box[i, 2] = min(box[i, 2], c)
             box[i, 3] = max(box[i, 3], c + 1)
-    return sr[1:], sc[1:], sf[1:], box[1:]
 
 
 @njit(cache=True)
-def _dp_split(coords, starts, ends, cos_a, sin_a, seg_dist, tolerance):
+def _dp_split(coords, starts, ends, cos_a, sin_a, seg_dist, tolerance, out):
     """One Douglas–Peucker round over many chain segments at once.
 
     For segment ``s`` (points ``starts[s] .. ends[s]`` of ``coords``), the index of the
     interior point farthest from it (first one on ties), or -1 if none is farther than
     ``tolerance``. Distances exactly as ``skimage.measure.approximate_polygon`` takes them
     (perpendicular where the point projects inside the segment, else to the nearer end),
-    with the line's angle terms computed by numpy beforehand.
+    with the line's angle terms computed by numpy beforehand. ``out``: (segments,) int64, -1
+    on entry, allocated by the caller.
     """
-    out = np.full(starts.shape[0], -1, np.int64)
     for s in range(starts.shape[0]):
         a = starts[s]
         b = ends[s]
@@ -121,11 +124,19 @@ def _dp_split(coords, starts, ends, cos_a, sin_a, seg_dist, tolerance):
                 at = i
         if best > tolerance:
             out[s] = at
+
+
+def _border_distance_sq(ids):
+    """``(H, W) int64``: :func:`_border_distance_sq_into` of ``ids`` ((H, W) int32)."""
+    H, W = ids.shape
+    out = np.zeros((H, W), np.int64)
+    _border_distance_sq_into(ids, np.empty((H, W), np.int64), np.empty(64, np.int64), np.empty(W + 2, np.int64),
+                             np.empty(W + 2, np.int64), np.empty(W + 3, np.float64), out)
     return out
 
 
 @njit(cache=True)  # serial: once per map (see topomap/_jit.py)
-def _border_distance_sq(ids):  # pragma: no cover - compiled
+def _border_distance_sq_into(ids, g, dn, f, v, z, out):  # pragma: no cover - compiled
     """Squared Euclidean distance (cells²) from each free cell's centre to the nearest centre of
     a cell of another region (id 0 included; cells beyond the map count as another region),
     i.e. the exact distance transform of every region within itself, all regions at once.
@@ -135,12 +146,15 @@ def _border_distance_sq(ids):  # pragma: no cover - compiled
     nearest cell outside the region is just past the end of the cell's run of equal ids; along a
     row, only columns inside the cell's own row run can beat the two cells just past that run
     (whose vertical distance is 0). So each row run gets its own 1-D lower envelope.
+
+    Into ``out`` ((H, W) int64 zeros); ``g`` ((H, W) int64), ``dn`` (64,), ``f, v`` (W + 2,)
+    int64 and ``z`` (W + 3,) float64 are scratch, allocated by the caller (an ``np.empty`` in a
+    kernel is one more function for numba to compile).
     """
     H, W = ids.shape
     big = np.int64(H * H + W * W + 1)
     # Squared vertical distance to the end of each cell's column run, in row-major sweeps
     # (up, then down) over blocks of columns: the rows stay contiguous in memory.
-    g = np.empty((H, W), np.int64)
     nb = (W + 63) // 64
     for b in range(nb):
         c0 = b * 64
@@ -148,7 +162,8 @@ def _border_distance_sq(ids):  # pragma: no cover - compiled
         for r in range(H):
             for c in range(c0, c1):
                 g[r, c] = g[r - 1, c] + 1 if r > 0 and ids[r, c] == ids[r - 1, c] else 1
-        dn = np.ones(c1 - c0, np.int64)  # run length downwards from row r (incl. r)
+        for c in range(c1 - c0):  # dn: run length downwards from row r (incl. r)
+            dn[c] = 1
         for r in range(H - 1, -1, -1):
             for c in range(c0, c1):
                 if r < H - 1 and ids[r, c] == ids[r + 1, c]:
@@ -157,11 +172,7 @@ def _border_distance_sq(ids):  # pragma: no cover - compiled
                     dn[c - c0] = 1
                 d = min(g[r, c], dn[c - c0])
                 g[r, c] = d * d
-    out = np.zeros((H, W), np.int64)
-    for r in range(H):
-        f = np.empty(W + 2, np.int64)
-        v = np.empty(W + 2, np.int64)
-        z = np.empty(W + 3, np.float64)
+    for r in range(H):  # f, v, z: every run writes what it reads
         c = 0
         while c < W:
             i = ids[r, c]
@@ -197,18 +208,15 @@ def _border_distance_sq(ids):  # pragma: no cover - compiled
                     val = d * d + f[v[k]]
                     out[r, c - 1 + t] = val if val < big else big
             c = e
-    return out
 
 
 @njit(cache=True)
-def _interior_points(ids, dist_sq, mean_r, mean_c, n):  # pragma: no cover - compiled
+def _interior_points(ids, dist_sq, mean_r, mean_c, best, best_c, rc):  # pragma: no cover - compiled
     """Per region id 1..n the cell (row, col) farthest from the region's border (largest
-    ``dist_sq``); ties go to the cell nearest the centroid (``mean_r``, ``mean_c``), then to the
-    first in raster order."""
+    ``dist_sq``) into ``rc`` ((n + 1, 2) int64, -1 on entry); ties go to the cell nearest the
+    centroid (``mean_r``, ``mean_c``), then to the first in raster order. ``best`` ((n + 1,)
+    int64, -1) and ``best_c`` ((n + 1,) float64, inf): scratch, allocated by the caller."""
     H, W = ids.shape
-    best = np.full(n + 1, -1, np.int64)
-    best_c = np.full(n + 1, np.inf)
-    rc = np.full((n + 1, 2), -1, np.int64)
     for r in range(H):
         for c in range(W):
             i = ids[r, c]
@@ -225,7 +233,6 @@ def _interior_points(ids, dist_sq, mean_r, mean_c, n):  # pragma: no cover - com
                 best_c[i] = e
                 rc[i, 0] = r
                 rc[i, 1] = c
-    return rc[1:]
 
 
 def interior_points(ids, mean_r, mean_c) -> np.ndarray:
@@ -239,8 +246,11 @@ def interior_points(ids, mean_r, mean_c) -> np.ndarray:
     if n == 0:
         return np.zeros((0, 2), np.int64)
     d2 = _border_distance_sq(ids)
-    return _interior_points(ids, d2, np.ascontiguousarray(mean_r, dtype=np.float64),
-                            np.ascontiguousarray(mean_c, dtype=np.float64), n)
+    rc = np.full((n + 1, 2), -1, np.int64)
+    _interior_points(ids, d2, np.ascontiguousarray(mean_r, dtype=np.float64),
+                     np.ascontiguousarray(mean_c, dtype=np.float64), np.full(n + 1, -1, np.int64),
+                     np.full(n + 1, np.inf), rc)
+    return rc[1:]
 
 
 # 16-neighbourhood of the path search: (drow, dcol, length in cells). Knight moves cut the
@@ -256,8 +266,14 @@ _NB = 8  # circular buckets of width 1 cell: keys in reach span at most 1 + √5
 
 
 @njit(cache=True)
-def _search_one(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves, t, out):  # pragma: no cover
-    """Task ``t`` of :func:`_path_lengths`: writes its targets' lengths into ``out``."""
+def _search_one(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves, t, out, iwork, fwork, ok, done,
+                mark, dist):  # pragma: no cover
+    """Task ``t`` of :func:`_path_lengths`: writes its targets' lengths into ``out``.
+
+    Scratch, allocated by the caller once for all tasks (an ``np.empty`` in a kernel is one
+    more function for numba to compile): ``iwork`` ((3 n_moves + _NB + 2048,) int64),
+    ``fwork`` ((n_moves,) float64), and ``ok, done`` (bool), ``mark`` (int32), ``dist``
+    (float64), each of at least the largest padded box's cells."""
     n_moves = moves.shape[0]
     r0, r1, c0, c1 = box[t, 0], box[t, 1], box[t, 2], box[t, 3]
     h = r1 - r0
@@ -265,11 +281,19 @@ def _search_one(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, mov
     # The box padded by 2 cells of "not allowed", flattened: no bounds checks per step.
     W2 = w + 4
     size = (h + 4) * W2
-    off = np.empty(n_moves, np.int64)
-    cost = moves[:, 2].copy()
-    mid1 = np.zeros(n_moves, np.int64)
-    mid2 = np.zeros(n_moves, np.int64)
+    off = iwork[:n_moves]
+    mid1 = iwork[n_moves:2 * n_moves]
+    mid2 = iwork[2 * n_moves:3 * n_moves]
+    cost = fwork
+    for i in range(size):
+        ok[i] = False
+        done[i] = False
+        mark[i] = 0
+        dist[i] = np.inf
     for m in range(n_moves):
+        cost[m] = moves[m, 2]
+        mid1[m] = 0
+        mid2[m] = 0
         dr = int(moves[m, 0])
         dc = int(moves[m, 1])
         off[m] = dr * W2 + dc
@@ -283,7 +307,6 @@ def _search_one(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, mov
                 mid1[m] = s_ * W2
                 mid2[m] = s_ * W2 + dc
     own = allow_ids[allow_ptr[t]]
-    ok = np.zeros(size, np.bool_)
     for r in range(h):
         for c in range(w):
             i = ids[r0 + r, c0 + c]
@@ -294,7 +317,6 @@ def _search_one(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, mov
                     if allow_ids[k] == i:
                         ok[(r + 2) * W2 + c + 2] = True
                         break
-    mark = np.zeros(size, np.int32)
     left = 0
     for k in range(tgt_ptr[t], tgt_ptr[t + 1]):
         tr = tgt[k, 0] - r0
@@ -302,14 +324,14 @@ def _search_one(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, mov
         if 0 <= tr < h and 0 <= tc < w and ok[(tr + 2) * W2 + tc + 2]:
             mark[(tr + 2) * W2 + tc + 2] += 1
             left += 1
-    dist = np.full(size, np.inf)
-    done = np.zeros(size, np.bool_)
     s0 = (src[t, 0] - r0 + 2) * W2 + src[t, 1] - c0 + 2
     # Dijkstra with a bucket queue of width 1 (the shortest step): two cells in one bucket
     # cannot improve each other, so each bucket is settled in any order, in O(1) per push.
-    head = np.full(_NB, -1, np.int64)
-    nxt = np.empty(1024, np.int64)
-    val = np.empty(1024, np.int64)
+    head = iwork[3 * n_moves:3 * n_moves + _NB]
+    for b in range(_NB):
+        head[b] = -1
+    nxt = iwork[3 * n_moves + _NB:3 * n_moves + _NB + 1024]  # grown below when full
+    val = iwork[3 * n_moves + _NB + 1024:3 * n_moves + _NB + 2048]
     free_p = -1  # head of the list of slots given back by pops
     n = 0
     queued = 0
@@ -372,7 +394,8 @@ def _search_one(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, mov
 
 
 @njit(cache=True)  # serial: once per map (see topomap/_jit.py)
-def _path_lengths(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves):  # pragma: no cover
+def _path_lengths_into(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves, out, iwork, fwork, ok,
+                       done, mark, dist):  # pragma: no cover
     """Shortest path lengths (cells) from each task's source cell to its target cells.
 
     Task t searches the cells of the regions ``allow_ids[allow_ptr[t]:allow_ptr[t+1]]`` (the
@@ -380,11 +403,22 @@ def _path_lengths(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, m
     its box ``box[t] = r0, r1, c0, c1``, on the 16-neighbourhood ``moves``: a step to a 4- or
     8-neighbour needs both end cells allowed, a knight step also the two cells its segment
     crosses. Dijkstra (bucket queue), stopping once every target is settled; unreachable
-    targets get inf.
+    targets get inf. Into ``out`` ((targets,) float64, inf on entry); the rest is
+    :func:`_search_one`'s scratch (:func:`_path_lengths` allocates it).
     """
-    out = np.full(tgt.shape[0], np.inf)
     for t in range(src.shape[0]):
-        _search_one(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves, t, out)
+        _search_one(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves, t, out, iwork, fwork, ok, done,
+                    mark, dist)
+
+
+def _path_lengths(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves) -> np.ndarray:
+    """``(targets,) float64``: :func:`_path_lengths_into` with its scratch allocated here."""
+    out = np.full(tgt.shape[0], np.inf)
+    size = int(((box[:, 1] - box[:, 0] + 4) * (box[:, 3] - box[:, 2] + 4)).max()) if box.shape[0] else 1
+    n_moves = moves.shape[0]
+    _path_lengths_into(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves, out,
+                       np.empty(3 * n_moves + _NB + 2048, np.int64), np.empty(n_moves), np.empty(size, np.bool_),
+                       np.empty(size, np.bool_), np.empty(size, np.int32), np.empty(size))
     return out
 
 
@@ -481,7 +515,8 @@ def _approximate_polygons(rings: list, tolerance: float) -> list:
         angle = -np.arctan2(coords[ends, 0] - r0, coords[ends, 1] - c0)
         sin_a, cos_a = np.sin(angle), np.cos(angle)
         seg_dist = c0 * sin_a + r0 * cos_a
-        at = _dp_split(coords, starts, ends, cos_a, sin_a, seg_dist, float(tolerance))
+        at = np.full(starts.shape[0], -1, np.int64)
+        _dp_split(coords, starts, ends, cos_a, sin_a, seg_dist, float(tolerance), at)
         hit = at >= 0
         at = at[hit]
         chain[at] = True

@@ -104,7 +104,6 @@ def _union(parent, i, j):
             parent[ri] = rj
 
 
-@njit(cache=True)
 def _label_components(labels):
     """8-connected components of equal labels >= 0 (two-pass union-find).
 
@@ -112,7 +111,20 @@ def _label_components(labels):
     flat index (r * W + c) of each id's first cell, (n,) int64.
     """
     H, W = labels.shape
-    parent = np.arange(H * W, dtype=np.int64)
+    ids = np.zeros((H, W), dtype=np.int32)
+    first = np.empty(H * W, dtype=np.int64)
+    n = _label_components_into(labels, np.arange(H * W, dtype=np.int64), ids, np.zeros(H * W, dtype=np.int32),
+                               first)
+    return ids, int(n), first[:n].copy()
+
+
+@njit(cache=True)
+def _label_components_into(labels, parent, ids, comp, first):
+    """:func:`_label_components` into ``ids`` ((H, W) int32 zeros) and ``first`` ((H W,)
+    int64); returns n. ``parent`` (``arange(H W)``) and ``comp`` ((H W,) int32 zeros):
+    scratch (allocated by the caller: an ``np.empty`` in a kernel is one more function for
+    numba to compile)."""
+    H, W = labels.shape
     for r in range(H):
         for c in range(W):
             v = labels[r, c]
@@ -133,9 +145,6 @@ def _label_components(labels):
                 _union(parent, i, i - W - 1)
             if r > 0 and c + 1 < W and labels[r - 1, c + 1] == v:
                 _union(parent, i, i - W + 1)
-    ids = np.zeros((H, W), dtype=np.int32)
-    comp = np.zeros(H * W, dtype=np.int32)
-    first = np.empty(H * W, dtype=np.int64)
     n = 0
     for r in range(H):
         for c in range(W):
@@ -147,7 +156,7 @@ def _label_components(labels):
                 n += 1
                 comp[root] = n
             ids[r, c] = comp[root]
-    return ids, n, first[:n].copy()
+    return n
 
 
 def label_mask(mask) -> tuple[np.ndarray, int]:
@@ -173,7 +182,6 @@ def _check_labels(labels, name="labels") -> np.ndarray:
     return arr
 
 
-@njit(cache=True)
 def _touching_pairs(ids, n):
     """Every 8-adjacent cell pair of two different regions, visited once.
 
@@ -181,40 +189,47 @@ def _touching_pairs(ids, n):
     Returns code ``a (n + 1) + b`` (a < b the two ids) int64, midpoint row and column
     float64, and whether the pair shares an edge (4-adjacent), each of length m.
     """
+    none = np.empty(0, np.int64)
+    m = _touching_pairs_into(ids, n, none, np.empty(0), np.empty(0), np.empty(0, np.bool_), False)
+    code = np.empty(m, np.int64)
+    mr = np.empty(m, np.float64)
+    mc = np.empty(m, np.float64)
+    edge = np.empty(m, np.bool_)
+    _touching_pairs_into(ids, n, code, mr, mc, edge, True)
+    return code, mr, mc, edge
+
+
+@njit(cache=True)
+def _touching_pairs_into(ids, n, code, mr, mc, edge, fill):
+    """The number of pairs of :func:`_touching_pairs`, written into ``code, mr, mc, edge``
+    when ``fill``. The caller counts first, then allocates (an ``np.empty`` in a kernel is
+    one more function for numba to compile)."""
     H, W = ids.shape
     drs = (0, 1, 1, 1)  # _FORWARD
     dcs = (1, -1, 0, 1)
-    total = 0
-    for pas in range(2):
-        if pas == 1:
-            code = np.empty(total, np.int64)
-            mr = np.empty(total, np.float64)
-            mc = np.empty(total, np.float64)
-            edge = np.empty(total, np.bool_)
-        t = 0
-        for k in range(4):
-            dr = drs[k]
-            dc = dcs[k]
-            c0 = max(0, -dc)
-            c1 = W - max(0, dc)
-            for r in range(H - dr):
-                for c in range(c0, c1):
-                    p = ids[r, c]
-                    if p <= 0:
-                        continue
-                    q = ids[r + dr, c + dc]
-                    if q <= 0 or q == p:
-                        continue
-                    if pas == 1:
-                        a = min(p, q)
-                        b = max(p, q)
-                        code[t] = np.int64(a) * (n + 1) + np.int64(b)
-                        mr[t] = r + 0.5 * dr
-                        mc[t] = c + 0.5 * dc
-                        edge[t] = (k & 1) == 0
-                    t += 1
-        total = t
-    return code, mr, mc, edge
+    t = 0
+    for k in range(4):
+        dr = drs[k]
+        dc = dcs[k]
+        c0 = max(0, -dc)
+        c1 = W - max(0, dc)
+        for r in range(H - dr):
+            for c in range(c0, c1):
+                p = ids[r, c]
+                if p <= 0:
+                    continue
+                q = ids[r + dr, c + dc]
+                if q <= 0 or q == p:
+                    continue
+                if fill:
+                    a = min(p, q)
+                    b = max(p, q)
+                    code[t] = np.int64(a) * (n + 1) + np.int64(b)
+                    mr[t] = r + 0.5 * dr
+                    mc[t] = c + 0.5 * dc
+                    edge[t] = (k & 1) == 0
+                t += 1
+    return t
 
 
 def _connections(ids: np.ndarray, n: int, *, contact_points: bool = True):
@@ -302,15 +317,15 @@ class _RegionGraph:
 
 
 @njit(cache=True)
-def _merge_roots(n, a, b, join):
-    """Root (smallest id) of every region id 0..n after joining pairs ``(a, b)`` with ``join``."""
-    parent = np.arange(n + 1, dtype=np.int64)
+def _merge_roots(parent, a, b, join):
+    """Root (smallest id) of every region id 0..n, in place in ``parent`` (``arange(n + 1)`` on
+    entry), after joining pairs ``(a, b)`` with ``join``."""
+    n = parent.shape[0] - 1
     for t in range(a.shape[0]):
         if join[t]:
             _union(parent, a[t], b[t])
     for i in range(n + 1):
         parent[i] = _find(parent, i)
-    return parent
 
 
 def _relabelled_graph(g: _RegionGraph, new_label: np.ndarray):
@@ -327,7 +342,8 @@ def _relabelled_graph(g: _RegionGraph, new_label: np.ndarray):
     n = g.n
     a = g.pairs[:, 0].astype(np.int64)
     b = g.pairs[:, 1].astype(np.int64)
-    root = _merge_roots(n, a, b, new_label[a - 1] == new_label[b - 1])
+    root = np.arange(n + 1, dtype=np.int64)
+    _merge_roots(root, a, b, new_label[a - 1] == new_label[b - 1])
     is_root = root == np.arange(n + 1)
     new_id = np.cumsum(is_root) - 1  # id 0 is its own root and stays 0
     old_to_new = new_id[root]
@@ -373,17 +389,15 @@ def _best_neighbour(reg) -> np.ndarray:
 
 
 @njit(cache=True)
-def _paint(ids, current, label):  # pragma: no cover - compiled
+def _paint(ids, current, label, out):  # pragma: no cover - compiled
     # out[c] = label[current[ids[c]] - 1], -1 where current[ids[c]] == 0 (ids 0: no region):
     # the corrected label of every cell in one pass (two numpy gathers through an int64
-    # temporary took ~3x longer).
-    out = np.empty(ids.shape, dtype=np.int64)
-    flat = ids.ravel()
-    o = out.ravel()
-    for c in range(flat.size):
-        v = current[flat[c]]
-        o[c] = label[v - 1] if v > 0 else -1
-    return out
+    # temporary took ~3x longer). out: (H, W) int64, allocated by the caller.
+    H, W = ids.shape
+    for r in range(H):
+        for c in range(W):
+            v = current[ids[r, c]]
+            out[r, c] = label[v - 1] if v > 0 else -1
 
 
 def _sole_neighbours(reg, door: int):
@@ -548,7 +562,9 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
     current = np.arange(n + 1, dtype=np.int64)
 
     def paint():
-        return _paint(ids, current, reg.label)
+        out = np.empty(ids.shape, dtype=np.int64)
+        _paint(ids, current, reg.label, out)
+        return out
 
     for _ in range(int(max_passes)):
         if reg.n == 0:

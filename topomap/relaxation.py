@@ -309,7 +309,7 @@ def _max_abs_diff(a, b, n):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True, fastmath=True)
 def _relax_step(src, dst, free, n_wall, R, change, active, piece_ptr, piece_lo, piece_hi, block_w, i_lo, i_hi,
-                max_piece):  # pragma: no cover - compiled
+                s, new, tot, acc):  # pragma: no cover - compiled
     # src, dst: (L, h+2, w+2) label planes padded with the wall one-hot; free: (h+2, w+2).
     # Planar layout so that every inner loop runs along a row and vectorises (measured
     # ~3x faster than a cell-by-cell loop over interleaved (h, w, L) data).
@@ -324,15 +324,13 @@ def _relax_step(src, dst, free, n_wall, R, change, active, piece_ptr, piece_lo, 
     # sum is the cell's count of wall neighbours, n_wall (the same value the sum of eight
     # 0.0s and 1.0s gives, added in the same place). Both plane stacks hold it from the start.
     # Padded rows i_lo .. i_hi - 1 only: relax_field hands chunks of rows to threads
-    # (topomap._jit.run_chunks; the kernel releases the GIL). Scratch is allocated per chunk.
+    # (topomap._jit.run_chunks; the kernel releases the GIL). Scratch s (L, max_piece), new
+    # (K, max_piece), tot and acc (max_piece) is the chunk's, allocated by the caller (an
+    # np.empty in a kernel is one more function for numba to compile).
     # fastmath: all values are finite probabilities; it lets the sums and the division
     # vectorise (~20 % faster; results move by ~1e-14).
     n_labels, h2, w2 = src.shape
     K = n_labels - 1  # the wall label
-    s = np.empty((n_labels, max_piece))
-    new = np.empty((K, max_piece))
-    tot = np.empty(max_piece)
-    acc = np.empty(max_piece)
     for i in range(i_lo, i_hi):
         for bb in range(change.shape[1]):
             change[i, bb] = 0.0
@@ -608,7 +606,9 @@ def relax_field(z, free, R, *, n_iter=50, tol=1e-4, freeze=0.0) -> RelaxedField:
     for _ in range(n_iter):
         # chunks of rows handed out one by one to the threads: load balance
         run_chunks(lambda lo, hi, a=src, b=dst: _relax_step(a, b, free_pad, n_wall, R, block_change, active, piece_ptr,
-                                                            piece_lo, piece_hi, _BLOCK_W, 1 + lo, 1 + hi, max_piece),
+                                                            piece_lo, piece_hi, _BLOCK_W, 1 + lo, 1 + hi,
+                                                            np.empty((L, max_piece)), np.empty((L - 1, max_piece)),
+                                                            np.empty(max_piece), np.empty(max_piece)),
                    h, _ROWS_PER_CHUNK)
         src, dst = dst, src
         done += 1
