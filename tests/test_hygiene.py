@@ -308,3 +308,42 @@ def test_free_standing_keeps_walls_and_large_objects():
     assert got.sum() == 10  # not the desk, not the walls
     assert not free_standing(blk, resolution=0.05, max_diameter_m=0.0).any()
     assert free_standing(blk, resolution=0.05, max_diameter_m=0.9)[40:56, 40:44].all()
+
+
+def test_nearest_cells_is_scipys_feature_transform_ties_and_all():
+    """hygiene.nearest_cells picks the very cell scipy.ndimage.distance_transform_edt's
+    indices pick (the reference: node segments of --doors-as-edges used it), also among
+    equally near ones: random masks of every density and regular lattices full of ties."""
+    from scipy import ndimage
+
+    from topomap.hygiene import nearest_cells
+
+    rng = np.random.default_rng(5)
+    masks = []
+    for _ in range(400):
+        h, w = (int(v) for v in rng.integers(1, 24, 2))
+        masks.append(rng.random((h, w)) < rng.choice([0.02, 0.1, 0.3, 0.6, 0.95]))
+    for k in range(2, 7):
+        for h, w in ((30, 41), (64, 17), (5, 90)):
+            m = np.zeros((h, w), bool)
+            m[::k, ::k] = True
+            masks.append(m)
+            m = np.zeros((h, w), bool)
+            m[::k, :] = True
+            m[:, ::k + 1] = True
+            masks.append(m)
+            m = np.zeros((h, w), bool)
+            m[h // 2, w // 2] = m[0, 0] = m[-1, -1] = True
+            masks.append(m)
+    checked = 0
+    for m in masks:
+        if not m.any():
+            continue
+        _, (want_r, want_c) = ndimage.distance_transform_edt(~m, return_indices=True)
+        got_r, got_c = nearest_cells(m)
+        np.testing.assert_array_equal(got_r, want_r)
+        np.testing.assert_array_equal(got_c, want_c)
+        checked += 1
+    assert checked > 400
+    rows, cols = nearest_cells(np.zeros((3, 4), bool))
+    assert (rows == -1).all()

@@ -107,20 +107,23 @@ def test_relaxation_and_correction_agree_with_truth_more(built, building_dir):
     assert final > 0.7
 
 
-def test_a_default_build_imports_neither_scipy_special_nor_ndimage(tiny_model_path, building_dir, tmp_path):
-    # scipy.special + scipy.ndimage cost ~0.35 s at every start of a build process; only
-    # --doors-as-edges (nearest node of a doorway cell) may need ndimage. (numba itself
-    # imports scipy.linalg's BLAS.)
+@pytest.mark.parametrize("extra", [[], ["--doors-as-edges", "--segments"]])
+def test_a_build_imports_neither_scipy_special_nor_ndimage_nor_linalg(tiny_model_path, building_dir, tmp_path, extra):
+    # scipy.special + scipy.ndimage cost ~0.35 s at every start of a build process, and
+    # scipy.linalg (numba's BLAS probe, skipped by topomap._jit) ~0.2 s; --doors-as-edges finds
+    # the nearest node of a doorway cell with topomap's own copy of ndimage's transform.
     import subprocess
     import sys
 
+    more = [str(tmp_path / "s.png") if x == "--segments" else None for x in extra]
+    args = [a for x, m in zip(extra, more) for a in ([x, m] if m else [x])]
     code = (
         "import sys\n"
         "from topomap.cli import main\n"
         f"rc = main(['build', {str(building_dir / 'synth_000.yaml')!r}, '--model', {str(tiny_model_path)!r},"
-        f" '-o', {str(tmp_path / 'g.json')!r}, '--overlay', {str(tmp_path / 'o.png')!r}, '-q'])\n"
+        f" '-o', {str(tmp_path / 'g.json')!r}, '--overlay', {str(tmp_path / 'o.png')!r}, '-q', *{args!r}])\n"
         "assert rc == 0, rc\n"
-        "print(sorted(m for m in sys.modules if m.startswith(('scipy.special', 'scipy.ndimage'))))\n"
+        "print(sorted(m for m in sys.modules if m.startswith(('scipy.special', 'scipy.ndimage', 'scipy.linalg'))))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr

@@ -528,3 +528,100 @@ def free_standing(blocking, *, resolution: float, max_diameter_m: float) -> np.n
     small[edge] = False
     small[0] = False
     return small[ids]
+
+
+@njit(cache=True)
+def _voronoi_line(ri, ci, d, fixed, n, f, g):  # pragma: no cover - compiled
+    """One line of :func:`_feature_transform`: along the rows of column ``fixed`` (``d`` 0) or
+    the columns of row ``fixed`` (``d`` 1), each of the ``n`` cells takes the nearest of the
+    line's current features (``ri >= 0``). ``f`` ((n, 2) int64) and ``g`` ((n,) int64):
+    scratch."""
+    o = 1 - d
+    for ii in range(n):
+        if d == 0:
+            f[ii, 0] = ri[ii, fixed]
+            f[ii, 1] = ci[ii, fixed]
+        else:
+            f[ii, 0] = ri[fixed, ii]
+            f[ii, 1] = ci[fixed, ii]
+    l = -1
+    for ii in range(n):
+        if f[ii, 0] < 0:
+            continue
+        fd = f[ii, d]
+        t = f[ii, o] - fixed
+        wr = t * t
+        while l >= 1:
+            i1 = g[l]
+            i2 = g[l - 1]
+            f1 = f[i1, d]
+            a = f1 - f[i2, d]
+            b = fd - f1
+            c = a + b
+            tu = f[i2, o] - fixed
+            tv = f[i1, o] - fixed
+            if c * (tv * tv) - b * (tu * tu) - a * wr - a * b * c <= 0:
+                break
+            l -= 1
+        l += 1
+        g[l] = ii
+    last = l
+    if last < 0:
+        return
+    l = 0
+    for ii in range(n):
+        t0 = f[g[l], d] - ii
+        t1 = f[g[l], o] - fixed
+        d1 = t0 * t0 + t1 * t1
+        while l < last:
+            s0 = f[g[l + 1], d] - ii
+            s1 = f[g[l + 1], o] - fixed
+            d2 = s0 * s0 + s1 * s1
+            if d1 <= d2:
+                break
+            d1 = d2
+            l += 1
+        k = g[l]
+        if d == 0:
+            ri[ii, fixed] = f[k, 0]
+            ci[ii, fixed] = f[k, 1]
+        else:
+            ri[fixed, ii] = f[k, 0]
+            ci[fixed, ii] = f[k, 1]
+
+
+@njit(cache=True)
+def _feature_transform(feature, ri, ci, f, g):  # pragma: no cover - compiled
+    """Row and column (``ri, ci``, (H, W) int32; ``ci`` zeros on entry) of a nearest
+    ``feature`` cell of every cell. Maurer, Qi and Raghavan's linear-time transform, step for
+    step as ``scipy.ndimage.distance_transform_edt(~feature, return_indices=True)`` runs it
+    (columns first, then rows; ties to the feature first in the line), so that it picks the
+    same cell among equally near ones. ``f`` ((max(H, W), 2) int64), ``g`` ((max(H, W),)
+    int64): scratch. Every quantity is an integer (exact, unlike scipy's doubles, which are
+    exact for these magnitudes too)."""
+    H, W = feature.shape
+    for c in range(W):
+        for r in range(H):
+            if feature[r, c]:
+                ri[r, c] = r
+                ci[r, c] = c
+            else:
+                ri[r, c] = -1
+        _voronoi_line(ri, ci, 0, c, H, f, g)
+    for r in range(H):
+        _voronoi_line(ri, ci, 1, r, W, f, g)
+
+
+def nearest_cells(feature) -> tuple[np.ndarray, np.ndarray]:
+    """``(rows, cols)``, (H, W) int32: a nearest ``feature`` cell (Euclidean, cell centres) of
+    every cell, the one ``scipy.ndimage.distance_transform_edt(~feature, return_indices=True)``
+    returns (ties alike); -1 rows everywhere when there is no feature cell. Without importing
+    ``scipy.ndimage`` (~0.3 s of the command that needs it)."""
+    feat = np.ascontiguousarray(feature, dtype=np.bool_)
+    H, W = feat.shape
+    ri = np.empty((H, W), np.int32)
+    ci = np.zeros((H, W), np.int32)
+    if feat.size:
+        n = max(H, W)
+        _feature_transform(feat, ri, ci, np.empty((n, 2), np.int64), np.empty(n, np.int64))
+    return ri, ci

@@ -233,31 +233,42 @@ def node_segments(ids: np.ndarray, graph) -> np.ndarray:
     keep = (ids > 0) & is_node[ids]
     if not keep.any():
         return ids
-    from scipy import ndimage  # here: a build without doors as edges never imports scipy
+    from topomap.hygiene import nearest_cells  # scipy.ndimage's feature transform, without importing it
 
     H, W = ids.shape
     out = ids.copy()
+    # The bounding box of each region that went, in the order of their ids.
+    rr, cc = np.nonzero(gone)
+    lab = ids[rr, cc]
+    order = np.argsort(lab, kind="stable")
+    lab, rr, cc = lab[order], rr[order], cc[order]
+    starts = np.flatnonzero(np.r_[True, lab[1:] != lab[:-1]])
+    boxes = zip(lab[starts].tolist(), np.minimum.reduceat(rr, starts).tolist(),
+                (np.maximum.reduceat(rr, starts) + 1).tolist(), np.minimum.reduceat(cc, starts).tolist(),
+                (np.maximum.reduceat(cc, starts) + 1).tolist())
+    whole = None
     # One small distance transform per region that went: its box grown by its own size holds
     # every kept cell within that distance of it (a doorway touches the regions it joins), so
     # a nearest kept cell found within the growth is a nearest one of the whole map.
-    for i, box in enumerate(ndimage.find_objects(np.where(gone, ids, 0))):
-        if box is None:
-            continue
-        r0, r1, c0, c1 = box[0].start, box[0].stop, box[1].start, box[1].stop
+    for i, r0, r1, c0, c1 in boxes:
         pad = max(r1 - r0, c1 - c0) + 2
         R0, R1, C0, C1 = max(0, r0 - pad), min(H, r1 + pad), max(0, c0 - pad), min(W, c1 + pad)
         sub_keep = keep[R0:R1, C0:C1]
-        g = ids[R0:R1, C0:C1] == i + 1
+        g = ids[R0:R1, C0:C1] == i
         if sub_keep.any():
-            dist, (ri, ci) = ndimage.distance_transform_edt(~sub_keep, return_indices=True)
-            if dist[g].max() > pad:
+            ri, ci = nearest_cells(sub_keep)
+            gr, gc = np.nonzero(g)
+            d2 = (ri[gr, gc].astype(np.int64) - gr) ** 2 + (ci[gr, gc].astype(np.int64) - gc) ** 2
+            if d2.max() > pad * pad:  # (the distance > pad: integers, so exactly when d² > pad²)
                 sub_keep = None
         else:
             sub_keep = None
         if sub_keep is None:  # nothing near enough in the box: the whole map
             R0, R1, C0, C1 = 0, H, 0, W
-            g = ids == i + 1
-            _, (ri, ci) = ndimage.distance_transform_edt(~keep, return_indices=True)
+            g = ids == i
+            if whole is None:
+                whole = nearest_cells(keep)
+            ri, ci = whole
         sub = out[R0:R1, C0:C1]
         sub[g] = ids[R0:R1, C0:C1][ri[g], ci[g]]
     return out
