@@ -69,14 +69,18 @@ $(TRAIN): $(STAMP) topomap/synth.py
 	$(BIN)/topomap synth -o $(dir $@) --count 96 --seed 2026
 	touch $@
 
-# The shipped default model: synthetic buildings only, reproducible from the seed.
+# The shipped default model: synthetic buildings only, reproducible from the seed. Its scans
+# have the realism of the 180° model's laser (3 cm noise, 2 % dropouts, 5 % short returns of
+# mean 1.5 m): the 360° model is also what `track` uses on real scans (README, issue 15).
 model: $(STAMP)
 	rm -rf build/train
 	$(BIN)/topomap synth -o build/train --count 96 --seed 2026
 	touch $(TRAIN)
 	$(BIN)/topomap train build/train/*_labels.png -o topomap/data/default_model.json --overwrite \
 		--set training.n_samples=150000 --set training.noise_std_m=0.03 \
-		--set training.sampling=equal --set boosting.order_rate=samples --set region_classes.max_maps=48
+		--set training.sampling=equal --set boosting.order_rate=samples --set region_classes.max_maps=48 \
+		--set training.dropout_prob=0.02 --set training.short_return_prob=0.05 \
+		--set training.short_return_mean_m=1.5
 
 # The shipped 180° front-laser model (topomap track picks it for a 180° log with
 # --no-complete-from-map): the same synthetic buildings, scans of a 180° front laser at 1°
