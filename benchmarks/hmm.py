@@ -34,7 +34,7 @@ the test maps. Walks as in ``walks`` on the seven labelled maps. The paper: +5.0
 average.
 
     python benchmarks/hmm.py [walks] [--models DIR | --model default|M] [--length-m 200] [--walks 10]
-                             [--step-min-m 0.5 --step-max-m 1.5] [--set KEY=VALUE]
+                             [--step-min-m 0.5 --step-max-m 1.5] [--realism exact|model] [--set KEY=VALUE]
     python benchmarks/hmm.py log [--model M] [--door-m 0.5]
     python benchmarks/hmm.py strength [--model default] [--fractions 5,10,25,50,100]
                                       [--train-maps 'build/train/*_labels.png'] [--n-train 24]
@@ -69,8 +69,11 @@ F79_MAP = MAPS / "Freiburg79_scan.png"
 # --------------------------------------------------------------------------- walks
 
 
-def walk_rates(m, model, config, *, length_m: float, seed: int, step_min_m: float, step_max_m: float):
-    """One random walk in labelled map ``m``: z, Bel (default settings), Bel (lag 0), truth."""
+def walk_rates(m, model, config, *, length_m: float, seed: int, step_min_m: float, step_max_m: float,
+               realism: str = "exact"):
+    """One random walk in labelled map ``m``: z, Bel (default settings), Bel (lag 0), truth.
+    ``realism="model"``: the scans get the noise, dropouts and short returns the model was
+    trained with (its sensor's realism; dropouts read as ``track`` reads them), else exact."""
     import dataclasses
 
     from topomap.features import compute_features
@@ -82,8 +85,10 @@ def walk_rates(m, model, config, *, length_m: float, seed: int, step_min_m: floa
     xy = random_trajectory(m.free, resolution=m.resolution, to_world=grid.cell_to_world, length_m=length_m,
                            step_min_m=step_min_m, step_max_m=step_max_m, rng=np.random.default_rng(seed))
     rows, cols = grid.world_to_cell(xy[:, 0], xy[:, 1])
-    # the model's own sensor, facing the direction of travel, exact ranges
-    scans = trajectory_scans(m.free, rows, cols, xy, resolution=m.resolution, sensor=model.sensor)
+    # the model's own sensor, facing the direction of travel; exact ranges or the model's realism
+    rng = np.random.default_rng([seed, 15]) if realism == "model" else None
+    scans = trajectory_scans(m.free, rows, cols, xy, resolution=m.resolution, sensor=model.sensor, rng=rng,
+                             no_return=config.track.no_return)
     z = model.histogram(compute_features(scans, spec=model.features))
     bel = model.hmm_belief(z, xy, config.hmm)
     bel0 = model.hmm_belief(z, xy, dataclasses.replace(config.hmm, lag_m=0.0))
@@ -143,13 +148,13 @@ def run_walks(args, config) -> None:
     legend = load_legend(IPA_LEGEND)
     maps = [read_labelled_map(p, legend) for p in sorted(LABELED.glob("*.png"))]
     print(f"# HMM along random walks of {args.length_m:g} m with {args.step_min_m:g}-{args.step_max_m:g} m steps, "
-          f"{args.walks} per map; hmm.lag_m={config.hmm.lag_m:g}; {load()}")
+          f"{args.walks} per map; scans {args.realism}; hmm.lag_m={config.hmm.lag_m:g}; {load()}")
     print(f"{'map':28s} {'poses':>6s} {'raw %':>7s} {'HMM %':>7s} {'gain':>6s} {'lag0 %':>7s} | {'run':>4s} "
           f"{'>5':>4s} {'>20':>4s} | {'fix<5':>6s} {'orHMM':>6s}")
     cols = {k: [] for k in ("raw", "hmm", "hmm0", "fix5", "orh")}
     for i, (m, model) in enumerate(zip(maps, _models_for(maps, args, config, legend))):
         res = [walk_rates(m, model, config, length_m=args.length_m, seed=1000 * i + w, step_min_m=args.step_min_m,
-                          step_max_m=args.step_max_m) for w in range(args.walks)]
+                          step_max_m=args.step_max_m, realism=args.realism) for w in range(args.walks)]
         n = sum(len(t) for *_r, t in res)
         wrong = [np.argmax(z, axis=1) != t for z, _b, _b0, t in res]
         raw = 1.0 - sum(int(w.sum()) for w in wrong) / n
@@ -346,6 +351,8 @@ def main() -> None:
     ap.add_argument("--walks", type=int, default=10, help="random walks per map")
     ap.add_argument("--step-min-m", type=float, default=0.5)
     ap.add_argument("--step-max-m", type=float, default=1.5)
+    ap.add_argument("--realism", default="exact", choices=("exact", "model"),
+                    help="walks: exact simulated ranges, or with the model's sensor realism (noise, dropouts, short returns)")
     ap.add_argument("--door-m", type=float, default=0.5, help="log: doorway truth within this of a door line")
     ap.add_argument("--fractions", default="5,10,25,50,75,100", help="strength: percentages of weak classifiers")
     ap.add_argument("--train-maps", default=str(ROOT / "build" / "train" / "*_labels.png"))

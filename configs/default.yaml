@@ -123,6 +123,12 @@ region_classes:              # each region's class from its cells' votes and its
                              # together weigh the same
   keep_margin: 0.0           # train (recorded in the model): a region keeps its label unless another
                              # class's region score beats that label's by more than this
+  merge: false               # build: two touching regions that the step gives one class become one
+                             # region; false: every region stays what segmentation found, with its new
+                             # class (the step decides classes, not boundaries)
+  merge: false               # build: two touching regions that the step gives one class become one
+                             # region; false: every region stays what segmentation found, with its new
+                             # class (the step decides classes, not boundaries)
 
 hmm:
   stay_below_m: 0.05         # a step shorter than this is the action Stay

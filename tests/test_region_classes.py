@@ -16,6 +16,7 @@ from topomap.region_classes import (
     fit_region_classifier,
     region_features,
     region_targets,
+    relabel_regions,
 )
 from topomap.regions import find_regions
 
@@ -226,9 +227,33 @@ def test_build_applies_region_classes_and_a_setting_turns_them_off(trained, buil
     assert np.array_equal(on.labels, expect)
     assert on.graph.graph["model"]["region_classes"] is True
     assert off.graph.graph["model"]["region_classes"] is False
-    # The graph follows the final labels: node labels are the regions' classes.
+    # The regions stay those segmentation found (region_classes.merge: false), each with its
+    # new class, and the graph has one node per region.
+    assert np.array_equal(on.regions.ids, reg.ids)
+    for i in range(reg.n):
+        assert np.all(on.labels[reg.ids == i + 1] == on.regions.label[i])
+    assert on.graph.number_of_nodes() == reg.n
+    # merge: true: regions of one class that now touch become one.
+    merged = build(grid, trained, load_config(None, ["region_classes.merge=true"]))
     final = find_regions(on.labels)
-    assert on.graph.number_of_nodes() == final.n
+    assert np.array_equal(merged.labels, on.labels)
+    assert np.array_equal(merged.regions.ids, final.ids)
+    assert merged.graph.number_of_nodes() == final.n
+
+
+def test_relabel_keeps_regions_and_find_regions_merges_them():
+    # Two rooms either side of a corridor strip; the step calls the corridor a room.
+    lab = np.full((5, 9), ROOM, dtype=np.int16)
+    lab[:, 4] = CORRIDOR
+    reg = find_regions(lab)
+    assert reg.n == 3
+    new = np.full_like(lab, ROOM)
+    kept = relabel_regions(reg, new)
+    assert kept.n == 3 and np.array_equal(kept.ids, reg.ids)
+    assert list(kept.label) == [ROOM, ROOM, ROOM]
+    assert np.array_equal(kept.pairs, reg.pairs) and np.array_equal(kept.border, reg.border)
+    assert list(reg.label) == [ROOM, CORRIDOR, ROOM]  # the input is not modified
+    assert find_regions(new).n == 1
 
 
 def test_region_folds_draw_maps_or_split_them_in_halves():

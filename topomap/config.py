@@ -136,6 +136,7 @@ class RegionClassSettings:
     cross_fit: bool = True  # train: those maps' cell votes from a decision list boosted without them
     weighting: str = "cells"  # train: region weights: cells | balanced (each class the same total)
     keep_margin: float = 0.0  # train: a region keeps its label unless another class scores this much more
+    merge: bool = False  # build: regions of one class that touch after the step become one (else each stays a node)
 
 
 @dataclass(frozen=True)

@@ -197,14 +197,15 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
     seconds["regions"] = time.perf_counter() - t
     corrected = labels
     if config.region_classes.enabled and model.region_classifier is not None:
-        # Each non-doorway region takes the class its votes and shape say (issue 19); regions
-        # of the same class that now touch become one.
-        from topomap.region_classes import apply_region_classes
+        # Each non-doorway region takes the class its votes and shape say (issue 19). The
+        # regions stay as segmentation found them (region_classes.merge: false), or regions of
+        # the same class that now touch become one.
+        from topomap.region_classes import apply_region_classes, relabel_regions
 
         t = time.perf_counter()
         labels = apply_region_classes(regions, labels, z, model.region_classifier, resolution=grid.resolution)
         if not np.array_equal(labels, corrected):
-            regions = find_regions(labels)
+            regions = find_regions(labels) if config.region_classes.merge else relabel_regions(regions, labels)
         seconds["region_classes"] = time.perf_counter() - t
     conf = relaxation.probability(labels)
 

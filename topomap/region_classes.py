@@ -26,7 +26,7 @@ from topomap._jit import njit
 from topomap.errors import ModelError
 
 __all__ = ["RegionClassifier", "FEATURE_NAMES", "region_features", "region_targets", "fit_region_classifier",
-           "apply_region_classes"]
+           "apply_region_classes", "relabel_regions"]
 
 #: Name of the class whose regions keep their label (doors are decided per cell and by geometry).
 DOOR_CLASS = "doorway"
@@ -428,3 +428,15 @@ def apply_region_classes(regions, labels: np.ndarray, z: np.ndarray, classifier:
     lut = np.concatenate([[-1], new]).astype(np.int16)
     out = lut[regions.ids]
     return np.where(regions.ids > 0, out, np.asarray(labels)).astype(np.int16)
+
+
+def relabel_regions(regions, labels: np.ndarray):
+    """``regions`` with each region's class read from ``labels`` (uniform on every region, as
+    :func:`apply_region_classes` paints them); ids, sizes and connections unchanged."""
+    import dataclasses
+
+    ids = np.asarray(regions.ids)
+    on = ids > 0
+    label = np.asarray(regions.label, dtype=np.int64).copy()
+    label[ids[on] - 1] = np.asarray(labels)[on]
+    return dataclasses.replace(regions, label=label)
