@@ -111,7 +111,8 @@ def test_relaxation_and_correction_agree_with_truth_more(built, building_dir):
 def test_a_build_imports_neither_scipy_special_nor_ndimage_nor_linalg(tiny_model_path, building_dir, tmp_path, extra):
     # scipy.special + scipy.ndimage cost ~0.35 s at every start of a build process, and
     # scipy.linalg (numba's BLAS probe, skipped by topomap._jit) ~0.2 s; --doors-as-edges finds
-    # the nearest node of a doorway cell with topomap's own copy of ndimage's transform.
+    # the nearest node of a doorway cell with topomap's own copy of ndimage's transform; and
+    # numba's threading layer (multiprocessing) stays unlaunched (topomap._jit.num_threads).
     import subprocess
     import sys
 
@@ -123,7 +124,8 @@ def test_a_build_imports_neither_scipy_special_nor_ndimage_nor_linalg(tiny_model
         f"rc = main(['build', {str(building_dir / 'synth_000.yaml')!r}, '--model', {str(tiny_model_path)!r},"
         f" '-o', {str(tmp_path / 'g.json')!r}, '--overlay', {str(tmp_path / 'o.png')!r}, '-q', *{args!r}])\n"
         "assert rc == 0, rc\n"
-        "print(sorted(m for m in sys.modules if m.startswith(('scipy.special', 'scipy.ndimage', 'scipy.linalg'))))\n"
+        "print(sorted(m for m in sys.modules if m.startswith(('scipy.special', 'scipy.ndimage', 'scipy.linalg',\n"
+        "                                                     'multiprocessing'))))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
@@ -375,3 +377,23 @@ def test_relaxed_field_reads_equal_numpy_on_the_full_array(seed):
     assert np.array_equal(field.probability(lab), want)
     with pytest.raises(ValueError, match="labels must lie"):
         field.probability(np.full((H, W), 4))
+
+
+def test_num_threads_is_numbas_number_without_launching_its_threading_layer():
+    import subprocess
+    import sys
+
+    code = (
+        "import numba\n"
+        "from numba.np.ufunc import parallel\n"
+        "from topomap._jit import num_threads\n"
+        "n = num_threads()\n"
+        "assert not parallel._is_initialized\n"
+        "assert n == numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS, n\n"
+        "numba.set_num_threads(1)\n"
+        "assert num_threads() == 1\n"
+        "print('ok')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "ok"

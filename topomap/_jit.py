@@ -23,6 +23,13 @@ written to compile little:
   no unsigned prange indices passed on to callees.
 * No array slice assignment from an array in a kernel (``a[:n] = b``): numba compiles a
   formatted shape-mismatch message for it (str, repr, f-strings; ~10 s once per process).
+* No ``np.empty`` / ``np.zeros`` / ``np.full`` / ``np.count_nonzero`` / ``.copy()`` in a build's
+  kernels: each is an overload that numba compiles once per argument-type combination and
+  process (0.1-0.25 CPU-s each, ~1 s for ``np.count_nonzero``). The Python caller allocates the
+  outputs and the scratch (per chunk for threaded kernels) and passes them in; a kernel whose
+  output size it only knows after a pass counts first (``regions._touching_pairs``). Merging
+  two kernels into one compiled function with a phase flag saved nothing measurable (the
+  callees compile in full either way), so kernels stay separate where they read better.
 * Passes that numpy does as fast are numpy, not kernels (argmax over the classes, the
   relaxed field's argmax and probabilities). Not scipy.ndimage: importing it costs ~0.35 s at
   the start of every build (tests/test_pipeline.py keeps it off the default path), and
@@ -39,17 +46,33 @@ from numba.core import event
 
 from topomap import _notice
 
-__all__ = ["njit", "prange", "run_chunks"]
+__all__ = ["njit", "num_threads", "prange", "run_chunks"]
+
+
+def num_threads() -> int:
+    """``numba.get_num_threads()``, without launching numba's threading layer (a native library
+    and ``multiprocessing``, ~40 ms of every command) while nothing has used or set it: then
+    the number is still numba's configured ``NUMBA_NUM_THREADS``. No kernel of a build runs on
+    that layer (:func:`run_chunks` uses Python threads); ``numba.set_num_threads`` launches it,
+    and from then on its number counts."""
+    try:
+        from numba.np.ufunc import parallel
+
+        if not parallel._is_initialized:
+            return max(1, int(numba.config.NUMBA_NUM_THREADS))
+    except (ImportError, AttributeError):  # pragma: no cover - another numba layout
+        pass
+    return numba.get_num_threads()
 
 
 def run_chunks(fn, n: int, size: int) -> None:
-    """``fn(lo, hi)`` over ``0..n`` in chunks of ``size``, on ``numba.get_num_threads()`` threads
+    """``fn(lo, hi)`` over ``0..n`` in chunks of ``size``, on :func:`num_threads` threads
     that take the next chunk when done (load balance on a shared machine). ``fn`` calls a
     ``nogil=True`` kernel on independent rows: the threads run it in parallel, and the kernel
     compiles as a plain serial one (a ``parallel=True`` kernel compiles several times slower)."""
     size = max(1, int(size))
     starts = list(range(0, n, size))
-    threads = min(numba.get_num_threads(), len(starts))
+    threads = min(num_threads(), len(starts))
     if threads <= 1:
         for lo in starts:
             fn(lo, min(n, lo + size))

@@ -75,10 +75,9 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-import numba
 import numpy as np
 
-from topomap._jit import njit, run_chunks
+from topomap._jit import njit, num_threads, run_chunks
 from topomap.errors import ConfigError, ModelError
 
 __all__ = [
@@ -854,7 +853,7 @@ def compute_features(
     if n == 0:
         return out
     if n_chunks is None:
-        n_chunks = 16 * numba.get_num_threads()
+        n_chunks = 16 * num_threads()
     n_chunks = int(max(1, min(int(n_chunks), n)))
     cos_t, sin_t = _beam_trig(spec.n_beams, spec.fov_deg)
     cyclic = spec.fov_deg >= 360.0
