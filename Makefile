@@ -8,7 +8,7 @@ DEMO    := demo
 MAP     := maps/synth_000.yaml
 TRAIN   := build/train/.done
 
-.PHONY: demo test test-nojit wheel wheel-check bench model model-180 maps clean
+.PHONY: demo test test-nojit wheel wheel-check bench model model-laser model-180 maps clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -69,16 +69,24 @@ $(TRAIN): $(STAMP) topomap/synth.py
 	$(BIN)/topomap synth -o $(dir $@) --count 96 --seed 2026
 	touch $@
 
-# The shipped default model: synthetic buildings only, reproducible from the seed. Its scans
-# have the realism of the 180° model's laser (3 cm noise, 2 % dropouts, 5 % short returns of
-# mean 1.5 m): the 360° model is also what `track` uses on real scans (README, issue 15).
+# The shipped default model: synthetic buildings only, reproducible from the seed. It serves the
+# exact 360° scans that build casts in a map (and track on a poses CSV).
 model: $(STAMP)
 	rm -rf build/train
 	$(BIN)/topomap synth -o build/train --count 96 --seed 2026
 	touch $(TRAIN)
 	$(BIN)/topomap train build/train/*_labels.png -o topomap/data/default_model.json --overwrite \
 		--set training.n_samples=150000 --set training.noise_std_m=0.03 \
-		--set training.sampling=equal --set boosting.order_rate=samples --set region_classes.max_maps=48 \
+		--set training.sampling=equal --set boosting.order_rate=samples --set region_classes.max_maps=48
+
+# The shipped real-laser 360° model (topomap track picks it for recorded scans: a 360° log, or a
+# partial one completed from the map): the same buildings, scans with the realism of the 180°
+# model's laser (3 cm noise, 2 % dropouts, 5 % short returns of mean 1.5 m); no region step
+# (that is build's, which casts exact scans).
+model-laser: $(STAMP) $(TRAIN)
+	$(BIN)/topomap train build/train/*_labels.png -o topomap/data/default_model_laser.json --overwrite \
+		--set training.n_samples=150000 --set training.noise_std_m=0.03 \
+		--set training.sampling=equal --set boosting.order_rate=samples --set region_classes.train=false \
 		--set training.dropout_prob=0.02 --set training.short_return_prob=0.05 \
 		--set training.short_return_mean_m=1.5
 

@@ -18,6 +18,9 @@ per pose comes from ``Freiburg79_scan_gt_segmentation.png``, which separates the
 Rates are reported over all poses with truth and over the non-doorway poses only, raw (the
 classifier's argmax) and after the HMM, with the predicted class shares. Variants:
 
+The 360° model on the recorded scans is the one ``track`` picks for them, the shipped real-laser
+model (trained with range noise, dropouts and short returns), unless ``--model-360`` is given.
+
 * ``360 + max-range fill``: the 360° model on the 180° scan with the unseen half filled with
   the maximum range (what ``track`` did before sensors were modelled);
 * ``360 + complete-from-map``: the 360° model, the unseen half cast in the map from the pose;
@@ -25,7 +28,8 @@ classifier's argmax) and after the HMM, with the predicted class shares. Variant
 * no-return readings (2.1 % of this log's beams) are interpolated from their neighbours along the
   scan (``track.no_return: interpolate``, the default) or read as the maximum range;
 * ``simulated 360 / 180``: scans simulated in the map at the same poses (and headings), with
-  the matching model: the ceiling without real-sensor effects.
+  the matching model (for exact 360° scans the default model, as ``track`` picks for a poses CSV;
+  the real-laser model beside it): the ceiling without real-sensor effects.
 """
 
 from __future__ import annotations
@@ -103,7 +107,8 @@ def main(argv: list[str] | None = None) -> None:
     from topomap.sensor import recorded_scans
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--model-360", type=Path, default=None, help="360° model (default: the shipped one)")
+    ap.add_argument("--model-360", type=Path, default=None,
+                    help="360° model for the recorded scans (default: the shipped real-laser model, as track picks)")
     ap.add_argument("--model-180", type=Path, default=None,
                     help="180° model (default: the shipped topomap/data/default_model_180.json, if any)")
     ap.add_argument("--every", type=int, default=1, help="use every N-th scan (quick look)")
@@ -124,7 +129,10 @@ def main(argv: list[str] | None = None) -> None:
     xy = log.poses[:, :2].copy()
     heading = log.poses[:, 2].copy()
     cfg = load_config(None, args.set)
-    m360 = load_model(args.model_360)
+    from topomap.model import load_shipped_model
+
+    m360 = load_model(args.model_360) if args.model_360 else load_shipped_model("laser")
+    exact = load_model(args.model_360) if args.model_360 else load_model(None)  # for exact simulated scans
     p180 = args.model_180 or ROOT / "topomap" / "data" / "default_model_180.json"
     m180 = load_model(p180) if Path(p180).is_file() else None
     truth, doorway = pose_truth(grid, xy, m360.classes)
@@ -165,8 +173,10 @@ def main(argv: list[str] | None = None) -> None:
 
     rows, cols = grid.world_to_cell(xy[:, 0], xy[:, 1])
     rows, cols = _nearest_free(grid.free, rows, cols)
-    run("simulated 360 scans, 360 model", m360, m360.sensor.cast(blocking, rows, cols, heading,
-                                                                  resolution=grid.resolution))
+    sim = exact.sensor.cast(blocking, rows, cols, heading, resolution=grid.resolution)
+    run("simulated 360 scans, default model", exact, sim)
+    if exact is not m360:
+        run("  the same, real-laser 360 model", m360, sim)
     if m180 is not None:
         run("simulated 180 scans, 180 model", m180, m180.sensor.cast(blocking, rows, cols, heading,
                                                                       resolution=grid.resolution))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -482,3 +483,35 @@ def test_no_return_readings_interpolate():
     out, _ = s.read_scans(np.full((1, 181), np.inf), start_rad=-90 * deg, step_rad=deg, no_return_m=80.0,
                           no_return="interpolate")
     assert (out == 30.0).all()
+
+
+def test_track_picks_the_real_laser_model_for_recorded_scans(tmp_path):
+    from topomap.cli import main
+    from topomap.cli.track import _pick_model
+    from topomap.cli.options import Reporter
+    from topomap.logs import read_recording
+    from topomap.model import load_shipped_model
+
+    grid = _room_grid(tmp_path)
+    rows, cols = np.array([10, 12, 30, 45]), np.array([10, 20, 50, 20])
+    x, y = grid.cell_to_world(rows, cols)
+    heads = np.radians([0.0, 90.0, 180.0, 45.0])
+    scans = Sensor(fov_deg=180.0).cast(grid.blocking(), rows, cols, heads, resolution=grid.resolution)
+    log = tmp_path / "run.clf"
+    _write_flaser(log, scans[:, :180], list(zip(x, y, heads)))
+    rec = read_recording(log)
+    quiet = Reporter(quiet=True)
+    laser, name = _pick_model(None, rec, True, quiet)
+    assert name == "shipped real-laser 360° model" and laser.sensor.full
+    # it is the model trained with the laser's realism; scans cast in MAP get the default model
+    assert laser.provenance["settings"]["training"]["short_return_prob"] > 0
+    csv_model, csv_name = _pick_model(None, None, True, quiet)
+    assert csv_name == "default model" and csv_model.provenance["settings"]["training"]["short_return_prob"] == 0
+    # the whole command: without --model the labels are the real-laser model's
+    m = str(tmp_path / "room.yaml")
+    out_a, out_b = tmp_path / "a.csv", tmp_path / "b.csv"
+    shipped = Path(__import__("topomap").__file__).parent / "data" / "default_model_laser.json"
+    assert CliRunnerLike(main, ["track", m, str(log), "-o", str(out_a), "-q"]).code == 0
+    assert CliRunnerLike(main, ["track", m, str(log), "--model", str(shipped), "-o", str(out_b), "-q"]).code == 0
+    assert out_a.read_text() == out_b.read_text()
+    assert load_shipped_model("laser").sensor.describe() == laser.sensor.describe()

@@ -327,16 +327,22 @@ def _kl_weight(d: Any, where: str):
     return EvidenceWeights(dist, w)
 
 
-#: The models shipped in the package (``topomap/data/``), by the sensor they serve.
-SHIPPED_MODELS = {"360": "default_model.json", "180": "default_model_180.json"}
+#: The models shipped in the package (``topomap/data/``), by the sensor they serve: ``"360"`` the
+#: default model (exact 360° scans, as ``build`` casts them in a map), ``"laser"`` a real 360°
+#: laser (trained with range noise, dropouts and short returns; ``track`` on recorded scans),
+#: ``"180"`` a real 180° front laser (the same realism).
+SHIPPED_MODELS = {"360": "default_model.json", "laser": "default_model_laser.json", "180": "default_model_180.json"}
+
+#: How messages name each shipped model.
+SHIPPED_NAMES = {"360": "default model", "laser": "shipped real-laser 360° model", "180": "shipped 180° model"}
 
 
 def load_shipped_model(name: str) -> Model:
-    """One of :data:`SHIPPED_MODELS` (``"360"``: the default model, ``"180"``: the 180° front laser)."""
+    """One of :data:`SHIPPED_MODELS`."""
     if name == "360":
         return load_model(None)
     res = resources.files("topomap").joinpath(f"data/{SHIPPED_MODELS[name]}")
-    where = f"shipped {name}° model"
+    where = SHIPPED_NAMES[name]
     try:
         text = res.read_text(encoding="utf-8")
     except (OSError, FileNotFoundError):

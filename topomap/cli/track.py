@@ -40,14 +40,18 @@ def _covers(log, sensor) -> bool:
 
 
 def _pick_model(model, log, complete, reporter):
-    """(model, name for messages): --model, or the shipped model that serves the log's laser."""
-    from topomap.model import load_model, load_shipped_model
+    """(model, name for messages): --model, or the shipped model that serves the scans: the
+    default model for scans cast in MAP (a poses CSV), the real-laser 360° model for recorded
+    360° scans or scans completed from MAP, else the shipped model for the log's laser."""
+    from topomap.model import SHIPPED_NAMES, load_model, load_shipped_model
 
     if model is not None:
         return load_model(model), str(model)
-    first = load_model(None)
-    if log is None or complete or _covers(log, first.sensor):
-        return first, "default model"
+    if log is None:
+        return load_model(None), SHIPPED_NAMES["360"]
+    first = load_shipped_model("laser")
+    if complete or _covers(log, first.sensor):
+        return first, SHIPPED_NAMES["laser"]
     m180 = load_shipped_model("180")
     if _covers(log, m180.sensor):
         reporter.info(f"{log.source}: a {_laser_text(log)}; using the shipped 180° front-laser model")
@@ -101,9 +105,10 @@ def track(
     """Label each pose with the classifier and filter the labels with the HMM.
 
     Recorded scans are read onto the beams of the model's sensor; beams the laser did not
-    record are cast in MAP (--complete-from-map, the default). Without --model the default
-    model is used, or with --no-complete-from-map the shipped model that serves the
-    recording's laser (360° scans: the default model; a 180° front laser: the 180° model)."""
+    record are cast in MAP (--complete-from-map, the default). Without --model: for a poses CSV
+    (scans cast in MAP) the default model; for recorded scans the shipped real-laser 360° model
+    (trained with range noise, dropouts and short returns), or with --no-complete-from-map the
+    shipped model that serves the recording's laser (a 180° front laser: the 180° model)."""
     import numpy as np
 
     from topomap.config import load_config
