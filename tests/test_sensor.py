@@ -405,16 +405,24 @@ def _write_flaser(path, ranges, poses):
     path.write_text("\n".join(lines) + "\n")
 
 
-def test_track_log_sensor_choice(tmp_path, tiny_model_path, tiny_180_model):
-    from topomap.cli import main
-
+def _front_log(tmp_path):
+    """A room map and a FLASER 180 log (-90 ... +89 deg) of a 180 deg front laser at four poses:
+    (grid, rows, cols, headings, the 181-beam scans, the log path)."""
     grid = _room_grid(tmp_path)
     rows, cols = np.array([10, 12, 30, 45]), np.array([10, 20, 50, 20])
     x, y = grid.cell_to_world(rows, cols)
     heads = np.radians([0.0, 90.0, 180.0, 45.0])
     scans = Sensor(fov_deg=180.0).cast(grid.blocking(), rows, cols, heads, resolution=grid.resolution)
     log = tmp_path / "run.clf"
-    _write_flaser(log, scans[:, :180], list(zip(x, y, heads)))  # FLASER 180: -90 ... +89
+    _write_flaser(log, scans[:, :180], list(zip(x, y, heads)))
+    return grid, rows, cols, heads, scans, log
+
+
+def test_track_log_sensor_choice(tmp_path, tiny_model_path, tiny_180_model):
+    from topomap.cli import main
+
+    grid, rows, cols, heads, scans, log = _front_log(tmp_path)
+    x, y = grid.cell_to_world(rows, cols)
     m = str(tmp_path / "room.yaml")
     out = tmp_path / "out.csv"
     # the 360° model refuses the 180° log, naming both
@@ -492,13 +500,7 @@ def test_track_picks_the_real_laser_model_for_recorded_scans(tmp_path):
     from topomap.logs import read_recording
     from topomap.model import load_shipped_model
 
-    grid = _room_grid(tmp_path)
-    rows, cols = np.array([10, 12, 30, 45]), np.array([10, 20, 50, 20])
-    x, y = grid.cell_to_world(rows, cols)
-    heads = np.radians([0.0, 90.0, 180.0, 45.0])
-    scans = Sensor(fov_deg=180.0).cast(grid.blocking(), rows, cols, heads, resolution=grid.resolution)
-    log = tmp_path / "run.clf"
-    _write_flaser(log, scans[:, :180], list(zip(x, y, heads)))
+    log = _front_log(tmp_path)[-1]
     rec = read_recording(log)
     quiet = Reporter(quiet=True)
     laser, name = _pick_model(None, rec, True, quiet)
