@@ -132,7 +132,7 @@ def main(argv: list[str] | None = None) -> None:
     from topomap.model import load_shipped_model
 
     m360 = load_model(args.model_360) if args.model_360 else load_shipped_model("laser")
-    exact = load_model(args.model_360) if args.model_360 else load_model(None)  # for exact simulated scans
+    exact = m360 if args.model_360 else load_model(None)  # for exact simulated scans
     p180 = args.model_180 or ROOT / "topomap" / "data" / "default_model_180.json"
     m180 = load_model(p180) if Path(p180).is_file() else None
     truth, doorway = pose_truth(grid, xy, m360.classes)

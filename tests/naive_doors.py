@@ -142,9 +142,9 @@ def _crossings(y, x, dy, dx, cap):
     return ev
 
 
-def naive_ray(b, y, x, dy, dx, cap, stop_free=False):
-    """Distance to the first blocking cell (or off the map; ``stop_free``: the first free cell
-    of the map) along the ray, at most ``cap``: walk the sorted boundary crossings."""
+def naive_ray(b, y, x, dy, dx, cap):
+    """Distance to the first blocking cell (or off the map) along the ray, at most ``cap``:
+    walk the sorted boundary crossings."""
     h, w = b.shape
     r, c = math.floor(y), math.floor(x)
     for t, kind in _crossings(y, x, dy, dx, cap):
@@ -154,11 +154,7 @@ def naive_ray(b, y, x, dy, dx, cap, stop_free=False):
             c += 1 if dx > 0 else -1
         if t >= cap:
             return cap
-        inside = 0 <= r < h and 0 <= c < w
-        if stop_free:
-            if inside and not b[r, c]:
-                return t
-        elif not inside or b[r, c]:
+        if not (0 <= r < h and 0 <= c < w) or b[r, c]:
             return t
     return cap
 

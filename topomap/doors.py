@@ -301,12 +301,12 @@ def _nearest_blocking_into(blocking, col_d, col_r, near_r, near_c, iwork, z):  #
 
 
 @njit(cache=True)
-def _ray(blocking, y, x, dy, dx, cap, stop_free=False):  # pragma: no cover - compiled
+def _ray(blocking, y, x, dy, dx, cap, out=None):  # pragma: no cover - compiled
     """Exact traversal from the point (y, x) (row, col coordinates, cell (r, c) spans
     [r, r + 1) x [c, c + 1)) along the unit vector (dy, dx): the distance to where the ray
-    first enters a blocking cell or leaves the map (``stop_free``: first enters a free cell
-    of the map), at most ``cap``, and that cell (off the map: a cell outside). Ties at a
-    cell corner step along the rows first."""
+    first enters a blocking cell or leaves the map, at most ``cap``, and that cell (off the
+    map: a cell outside). With ``out`` (bool, the map's shape), every cell the ray passes
+    through before that is set True. Ties at a cell corner step along the rows first."""
     h, w = blocking.shape
     r = np.int64(np.floor(y))
     c = np.int64(np.floor(x))
@@ -330,41 +330,10 @@ def _ray(blocking, y, x, dy, dx, cap, stop_free=False):  # pragma: no cover - co
             bc += sc
         if t >= cap:
             return cap, r, c
-        inside = 0 <= r < h and 0 <= c < w
-        if stop_free:
-            if inside and not blocking[r, c]:
-                return t, r, c
-        elif not inside or blocking[r, c]:
+        if not (0 <= r < h and 0 <= c < w) or blocking[r, c]:
             return t, r, c
-
-
-@njit(cache=True)
-def _paint_ray(blocking, out, y, x, dy, dx, cap):  # pragma: no cover - compiled
-    """Set ``out`` on every cell the ray from (y, x) along (dy, dx) passes through before it
-    first enters a blocking cell or leaves the map (at most ``cap``; traversal as
-    :func:`_ray`)."""
-    h, w = blocking.shape
-    r = np.int64(np.floor(y))
-    c = np.int64(np.floor(x))
-    sr = 1 if dy > 0 else -1
-    sc = 1 if dx > 0 else -1
-    inf = 1e300
-    br = r + 1 if dy > 0 else r
-    bc = c + 1 if dx > 0 else c
-    while True:
-        t_r = (br - y) / dy if dy != 0 else inf
-        t_c = (bc - x) / dx if dx != 0 else inf
-        if t_r <= t_c:
-            t = t_r
-            r += sr
-            br += sr
-        else:
-            t = t_c
-            c += sc
-            bc += sc
-        if t >= cap or not (0 <= r < h and 0 <= c < w) or blocking[r, c]:
-            return
-        out[r, c] = True
+        if out is not None:
+            out[r, c] = True
 
 
 @njit(cache=True)
@@ -529,7 +498,7 @@ def _door_band(blocking, line, uy, ux, band, cap, out, r_lo, r_hi):  # pragma: n
             # jamb's tip whose own lines point elsewhere: otherwise a slanted opening keeps a
             # gap beside a jamb through which the two spaces stay one.
             for sgn in (1.0, -1.0):
-                _paint_ray(blocking, out, r + 0.5, c + 0.5, -sgn * ux[r, c], sgn * uy[r, c], cap)
+                _ray(blocking, r + 0.5, c + 0.5, -sgn * ux[r, c], sgn * uy[r, c], cap, out)
             for sgn in (1.0, -1.0):
                 for i in range(1, band + 1):
                     rr = np.int64(np.floor(r + 0.5 + sgn * i * uy[r, c]))
