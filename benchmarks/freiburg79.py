@@ -174,7 +174,7 @@ def main(argv: list[str] | None = None) -> None:
     rows, cols = grid.world_to_cell(xy[:, 0], xy[:, 1])
     rows, cols = _nearest_free(grid.free, rows, cols)
     sim = exact.sensor.cast(blocking, rows, cols, heading, resolution=grid.resolution)
-    run("simulated 360 scans, default model", exact, sim)
+    run("simulated 360 scans, " + ("360 model" if args.model_360 else "default model"), exact, sim)
     if exact is not m360:
         run("  the same, real-laser 360 model", m360, sim)
     if m180 is not None:
