@@ -10,6 +10,7 @@ import pytest
 from topomap.errors import ModelError
 from topomap.region_classes import (
     FEATURE_NAMES,
+    _cell_sums,
     _chamfer,
     _region_distance,
     apply_region_classes,
@@ -19,6 +20,8 @@ from topomap.region_classes import (
     relabel_regions,
 )
 from topomap.regions import find_regions
+
+from .naive_region_classes import naive_cell_sums
 
 ROOM, CORRIDOR, DOOR = 0, 1, 2
 CLASSES = ("room", "corridor", "doorway")
@@ -73,6 +76,27 @@ def _plan():
     lab[3:5, 20:22] = DOOR
     lab[5:11, 18:24] = ROOM
     return lab
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_cell_sums_equal_numpy_bincounts_exactly(seed):
+    rng = np.random.default_rng(seed)
+    H, W = rng.integers(1, 30, size=2)
+    n = int(rng.integers(1, 8))
+    ids = rng.integers(0, n + 1, size=(H, W)).astype(np.int32)
+    if seed == 0:
+        ids[:] = 0  # no region has a cell
+    if seed == 1:
+        ids[:] = 1  # one region, every cell
+    z = rng.choice([0.0, 0.25, 0.5, 1.0], size=(H, W, 3)).astype(np.float32)  # ties and zero sums
+    if seed >= 3:
+        z = rng.random((H, W, 3)).astype(np.float32 if seed < 5 else np.float64)
+    dfree, dreg = rng.random((H, W)) * 5, rng.random((H, W)) * 3
+    cnt = np.maximum(np.bincount(ids.ravel(), minlength=n + 1)[1:].astype(np.float64), 1.0)
+    got = [np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 4)), np.zeros((n, 5)), np.full(n, -1, np.int64)]
+    _cell_sums(ids, z, dfree, dreg, cnt, *got)
+    for mine, ref in zip(got, naive_cell_sums(ids, z, dfree, dreg, n)):
+        assert mine.tobytes() == ref.tobytes()  # the same sums in the same order: bit for bit
 
 
 def test_region_features_of_a_known_plan():

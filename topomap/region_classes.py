@@ -123,6 +123,54 @@ def _region_distance(ids):  # pragma: no cover - compiled
     return d
 
 
+@njit(cache=True, nogil=True)
+def _cell_sums(ids, z, dfree, dreg, cnt, vote, raw, dist, moments, first):  # pragma: no cover - compiled
+    """Per-region sums over the cells of ``ids (H, W) int32`` (region i + 1 → row i), in raster
+    order (``np.bincount``'s): ``vote[i]`` the cells' z normalised to sum 1 (1 / K each where z
+    sums to 0), ``raw[i, c]`` the cells whose normalised z is largest at c (the first on ties),
+    ``dist[i]`` the sum and max (from 0) of ``dfree``, then of ``dreg``; ``moments[i]`` the sums
+    of rows and columns, then, about the region's mean cell (sums / ``cnt``), the sums of
+    squared row and column offsets and of their products; ``first[i]`` the flat index of the
+    region's first cell (−1 unchanged for a region without cells). Outputs zeroed by the caller."""
+    H, W = ids.shape
+    K = z.shape[2]
+    for r in range(H):
+        for c in range(W):
+            i = ids[r, c] - 1
+            if i < 0:
+                continue
+            if first[i] < 0:
+                first[i] = r * W + c
+            tot = 0.0
+            for j in range(K):
+                tot += np.float64(z[r, c, j])
+            best = 0
+            best_v = 0.0
+            for j in range(K):
+                v = np.float64(z[r, c, j]) / tot if tot > 0 else 1.0 / K
+                vote[i, j] += v
+                if j == 0 or v > best_v:
+                    best = j
+                    best_v = v
+            raw[i, best] += 1.0
+            dist[i, 0] += dfree[r, c]
+            dist[i, 1] = max(dist[i, 1], dfree[r, c])
+            dist[i, 2] += dreg[r, c]
+            dist[i, 3] = max(dist[i, 3], dreg[r, c])
+            moments[i, 0] += np.float64(r)
+            moments[i, 1] += np.float64(c)
+    for r in range(H):
+        for c in range(W):
+            i = ids[r, c] - 1
+            if i < 0:
+                continue
+            dr = np.float64(r) - moments[i, 0] / cnt[i]
+            dc = np.float64(c) - moments[i, 1] / cnt[i]
+            moments[i, 2] += dr * dr
+            moments[i, 3] += dc * dc
+            moments[i, 4] += dr * dc
+
+
 def region_features(regions, z: np.ndarray, *, classes, resolution: float) -> np.ndarray:
     """Features of every region, ``(n, F) float32`` in the order of :func:`feature_names`.
 
@@ -162,18 +210,10 @@ def region_features(regions, z: np.ndarray, *, classes, resolution: float) -> np
     label = np.asarray(regions.label, dtype=np.int64)
     n_cells = np.asarray(regions.n_cells, dtype=np.float64)
     area = n_cells * res * res
-    flat = ids.ravel()
-    sel = flat > 0
-    rid = flat[sel] - 1
     cnt = np.maximum(n_cells, 1.0)
 
-    def mean_of(values):
-        return np.bincount(rid, weights=values, minlength=n)[:n] / cnt
-
-    def max_of(values):
-        m = np.zeros(n)
-        np.maximum.at(m, rid, values)
-        return m
+    def mean_of(sums):
+        return sums / cnt
 
     col = iter(range(len(names)))
     nondoor = label != door
@@ -183,27 +223,30 @@ def region_features(regions, z: np.ndarray, *, classes, resolution: float) -> np
     order = np.argsort(np.argsort(np.where(nondoor, area, -1.0), kind="stable"), kind="stable")
     out[:, next(col)] = order / max(n - 1, 1)
     out[:, next(col)] = label
-    zz = np.asarray(z, dtype=np.float64).reshape(-1, z.shape[-1])[sel]
-    zsum = zz.sum(axis=1, keepdims=True)
-    zz = np.where(zsum > 0, zz / np.where(zsum > 0, zsum, 1.0), 1.0 / k)
+    # One pass over the raster for every per-cell sum and maximum (np.bincount / np.maximum.at
+    # on gathered float64 copies took 0.7 s on the 2050 x 2314 benchmark map).
+    z = np.asarray(z)
+    z = np.ascontiguousarray(z, dtype=z.dtype if z.dtype in (np.float32, np.float64) else np.float64)
+    dfree = _chamfer(ids > 0)
+    dreg = _region_distance(ids)
+    vote, raw = np.zeros((n, k)), np.zeros((n, k))
+    dist = np.zeros((n, 4))  # sum and max of dfree, sum and max of dreg
+    moments = np.zeros((n, 5))  # sum of rows, of cols; central sums rr, cc, rc
+    first = np.full(n, -1, dtype=np.int64)  # flat index of each region's first cell
+    _cell_sums(ids, z, dfree, dreg, cnt, vote, raw, dist, moments, first)
     for c in range(k):
-        out[:, next(col)] = mean_of(zz[:, c])
-    raw = np.argmax(zz, axis=1)
+        out[:, next(col)] = mean_of(vote[:, c])
     for c in range(k):
-        out[:, next(col)] = mean_of((raw == c).astype(np.float64))
-    dfree = _chamfer(ids > 0).ravel()[sel]
-    dreg = _region_distance(ids).ravel()[sel]
-    out[:, next(col)] = 2 * max_of(dfree) * res
-    out[:, next(col)] = 2 * mean_of(dfree) * res
-    out[:, next(col)] = 2 * max_of(dreg) * res
-    mean_dreg = mean_of(dreg)
+        out[:, next(col)] = mean_of(raw[:, c])
+    out[:, next(col)] = 2 * dist[:, 1] * res
+    out[:, next(col)] = 2 * mean_of(dist[:, 0]) * res
+    out[:, next(col)] = 2 * dist[:, 3] * res
+    mean_dreg = mean_of(dist[:, 2])
     out[:, next(col)] = 2 * mean_dreg * res
     out[:, next(col)] = area / np.maximum(4 * mean_dreg * res, res) ** 2
-    rows, cols = np.divmod(np.flatnonzero(sel), ids.shape[1])
-    mr, mc = mean_of(rows.astype(np.float64)), mean_of(cols.astype(np.float64))
-    vr = mean_of((rows - mr[rid]) ** 2) + 1.0 / 12
-    vc = mean_of((cols - mc[rid]) ** 2) + 1.0 / 12
-    cv = mean_of((rows - mr[rid]) * (cols - mc[rid]))
+    vr = mean_of(moments[:, 2]) + 1.0 / 12
+    vc = mean_of(moments[:, 3]) + 1.0 / 12
+    cv = mean_of(moments[:, 4])
     tr, det = vr + vc, vr * vc - cv * cv
     disc = np.sqrt(np.maximum(tr * tr / 4 - det, 0.0))
     l1, l2 = tr / 2 + disc, np.maximum(tr / 2 - disc, 1e-12)
@@ -256,10 +299,9 @@ def region_features(regions, z: np.ndarray, *, classes, resolution: float) -> np
     # The space: joined non-doorway cells.
     nd_mask = (ids > 0) & ~is_door[np.maximum(ids - 1, 0)]
     space, n_space = label_mask(nd_mask)
-    sp = space.ravel()[sel]
-    space_cells = np.bincount(sp, minlength=n_space + 1).astype(np.float64)
-    first_space = np.zeros(n, dtype=np.int64)
-    first_space[rid[::-1]] = sp[::-1]  # any cell of a region gives its space
+    space_cells = np.bincount(space.ravel(), minlength=n_space + 1).astype(np.float64)
+    space_cells[0] = 0.0
+    first_space = np.where(first >= 0, space.ravel()[np.maximum(first, 0)], 0)  # any cell gives its space
     sa = space_cells[first_space] * res * res
     sa = np.where(first_space > 0, sa, area)
     out[:, next(col)] = np.log(sa)
