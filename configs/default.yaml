@@ -126,15 +126,15 @@ region_classes:              # each region's class from its cells' votes and its
   merge: false               # build: two touching regions that the step gives one class become one
                              # region; false: every region stays what segmentation found, with its new
                              # class (the step decides classes, not boundaries)
-  merge: false               # build: two touching regions that the step gives one class become one
-                             # region; false: every region stays what segmentation found, with its new
-                             # class (the step decides classes, not boundaries)
 
 hmm:
   stay_below_m: 0.05         # a step shorter than this is the action Stay
   lag_m: 1.0                 # a pose's label also uses the observations up to this far further
                              # along the path (m; fixed-lag smoothing, about one doorway deep);
                              # 0: the paper's filter, observations up to the pose only
+  cap_evidence_per_metre: true  # a metre of path counts at most the evidence of a metre at the
+                             # model's longest learned spacing (β(d) <= β(D)·d/D): scans a few cm
+                             # apart repeat their classification errors rather than add evidence
 
 track:                       # recorded scans: CARMEN logs and ROS bags
   max_pose_gap_s: 0.5        # a scan takes the pose interpolated between the poses around it when both

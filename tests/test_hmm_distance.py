@@ -1,5 +1,6 @@
 """The HMM with distance-dependent transitions: Move by distance, evidence weights, fixed lag."""
 
+import dataclasses
 import json
 import math
 
@@ -158,6 +159,12 @@ def test_lag_ends_against_loops():
 def test_evidence_weights_and_weighted_likelihood():
     ew = EvidenceWeights([0.1, 1.0], [0.5, 2.0])
     np.testing.assert_allclose(ew.at([0.0, 0.1, 0.55, 1.0, 5.0, np.inf]), [0.5, 0.5, 1.25, 2.0, 2.0, 2.0])
+    # capped: the weight at 0.1 m is at most beta(D) * 0.1 / D with D = 1 m, i.e. 0.2, then interpolated
+    np.testing.assert_allclose(ew.at([0.0, 0.1, 0.55, 1.0, 5.0, np.inf], capped=True),
+                               [0.2, 0.2, 1.1, 2.0, 2.0, 2.0])
+    loose = EvidenceWeights([0.1, 0.5, 1.0], [0.1, 3.0, 2.0])  # below the cap at 0.1 m, above it at 0.5 m
+    np.testing.assert_allclose(loose.at([0.05, 0.1, 0.3, 0.5, 0.75, 2.0], capped=True),
+                               [0.1, 0.1, 0.55, 1.0, 1.5, 2.0])
     zbar = np.array([[0.7, 0.2, 0.1], [0.1, 0.8, 0.1], [0.2, 0.2, 0.6]])
     z = np.random.default_rng(7).dirichlet(np.ones(3), size=5)
     w = np.array([0.0, 0.5, 1.0, 2.0, 3.0])
@@ -182,6 +189,11 @@ def test_filter_trajectory_puts_the_pieces_together():
     d = np.concatenate([[np.inf], np.hypot(*np.diff(xy, axis=0).T)])
     lik = observation_likelihood(z, zbar) ** ew.at(d)[:, None]
     trans = step_transitions(xy, move=mv, stay=stay)
+    np.testing.assert_allclose(got, naive_smooth_by_paths(lik, trans, naive_lag_ends(xy, 0.8)), rtol=1e-9)
+    # with the evidence per metre capped at the learned spacings
+    got = filter_trajectory(z, xy, zbar=zbar, move=mv, stay=stay, kl_weight=ew, lag_m=0.8, cap_evidence=True)
+    capped = np.interp(d, [0.1, 1.0], [0.15, 1.5])  # 0.3 at 0.1 m is more than 1.5 per metre
+    lik = observation_likelihood(z, zbar) ** capped[:, None]
     np.testing.assert_allclose(got, naive_smooth_by_paths(lik, trans, naive_lag_ends(xy, 0.8)), rtol=1e-9)
     # a plain Move matrix, beta = 1 and no lag: the paper's filter
     move = random_stochastic(rng, 3)
@@ -235,6 +247,17 @@ def test_model_round_trip_with_distance_statistics(tiny_model_path):
     np.testing.assert_allclose(old.hmm_belief(z, xy, settings),
                                forward_filter(z, moved, zbar=m.zbar, move=m.move, stay=m.stay), rtol=1e-12)
     assert np.allclose(m.hmm_belief(z, xy, load_config(None, ()).hmm).sum(axis=1), 1.0)
+    # the hmm.cap_evidence_per_metre setting (default on) reaches the filter
+    d = np.concatenate([[np.inf], np.hypot(*np.diff(xy, axis=0).T)])
+    for cap in (True, False):
+        settings = load_config(None, [f"hmm.cap_evidence_per_metre={str(cap).lower()}"]).hmm
+        want = filter_trajectory(z, xy, zbar=m.zbar, move=m.move_by_distance, stay=m.stay, kl_weight=m.kl_weight,
+                                 stay_below_m=settings.stay_below_m, lag_m=settings.lag_m, cap_evidence=cap)
+        np.testing.assert_array_equal(m.hmm_belief(z, xy, settings), want)
+    assert load_config(None, ()).hmm.cap_evidence_per_metre is True
+    flat = dataclasses.replace(m, kl_weight=EvidenceWeights([0.1, 1.0], [1.0, 1.0]))  # every step < 1 m is capped
+    assert not np.allclose(flat.hmm_belief(z, xy, load_config(None, ()).hmm),
+                           flat.hmm_belief(z, xy, load_config(None, ["hmm.cap_evidence_per_metre=false"]).hmm))
 
 
 @pytest.mark.parametrize("edit, match", [

@@ -160,6 +160,8 @@ class HmmSettings:
 
     stay_below_m: float = 0.05  # a step shorter than this is the action Stay
     lag_m: float = 1.0  # a pose's label also uses the observations this far further on (m; 0: filter)
+    cap_evidence_per_metre: bool = True  # a metre of path counts at most as much evidence as a metre
+    # at the model's longest learned spacing (scans closer together repeat their errors)
 
 
 @dataclass(frozen=True)

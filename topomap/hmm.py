@@ -581,6 +581,18 @@ class EvidenceWeights:
     with those spacings in the training maps) is interpolated linearly between the learned
     spacings and constant beyond them.
 
+    ``at(d, capped=True)`` first bounds the evidence per metre of path at each learned spacing
+    dᵢ by that of the longest one D: βᵢ ≤ β(D)·dᵢ/D. The classifier's errors come in runs metres
+    long (a hall called the wrong class from end to end), so scans closer together repeat their
+    error rather than add evidence. The per-band choice of β cannot see this: its training walks
+    (300 poses) give per-map rates too noisy for the one-point rule at short steps (with every
+    candidate 2–13 of the 96 training buildings lost more than a point, and the β it chose for
+    0.05–0.2 m steps was 0.7 or 2 on two draws of the walks), while at the longest spacing the
+    rule is informative. Below the shortest learned spacing β stays constant (as uncapped):
+    scaling it down further with d (β(d) ≤ β(D)·d/D for every d) cost the 360° scans cast at the
+    Freiburg 079 log's poses (0.1 m apart) 1.25 points, most of them doorway poses, against
+    0.87 this way (benchmarks/hmm.py log; uncapped −0.06).
+
     Attributes
     ----------
     distances_m : (B,) ndarray of float64
@@ -604,9 +616,14 @@ class EvidenceWeights:
         object.__setattr__(self, "distances_m", d)
         object.__setattr__(self, "weights", w)
 
-    def at(self, distance_m):
-        """β at the given step length(s) in metres (array in, array out)."""
-        return np.interp(np.asarray(distance_m, dtype=np.float64), self.distances_m, self.weights)
+    def at(self, distance_m, *, capped: bool = False):
+        """β at the given step length(s) in metres (array in, array out); ``capped``: the
+        weight learned at each spacing dᵢ is at most β(D)·dᵢ/D, D the longest learned spacing,
+        before the interpolation."""
+        w = self.weights
+        if capped:
+            w = np.minimum(w, w[-1] / self.distances_m[-1] * self.distances_m)
+        return np.interp(np.asarray(distance_m, dtype=np.float64), self.distances_m, w)
 
     def to_dict(self) -> dict:
         return {"distances_m": self.distances_m.tolist(), "weights": self.weights.tolist()}
@@ -690,7 +707,8 @@ def smooth_steps(lik, trans, end):
     return out
 
 
-def filter_trajectory(z_seq, xy, *, zbar, move, stay, stay_below_m=0.05, kl_weight=1.0, lag_m=0.0):
+def filter_trajectory(z_seq, xy, *, zbar, move, stay, stay_below_m=0.05, kl_weight=1.0, lag_m=0.0,
+                      cap_evidence=False):
     """Bel(l_t) along a trajectory of poses: observation model, per-step transitions, filter.
 
     Parameters
@@ -708,6 +726,9 @@ def filter_trajectory(z_seq, xy, *, zbar, move, stay, stay_below_m=0.05, kl_weig
     kl_weight : float or EvidenceWeights, keyword-only
         β of :func:`observation_likelihood`, one for all poses or by the step length (the
         first pose counts as a step of infinite length: its evidence is new).
+    cap_evidence : bool, keyword-only
+        With :class:`EvidenceWeights`: bound the evidence per metre (``EvidenceWeights.at``
+        with ``capped``; the ``hmm.cap_evidence_per_metre`` setting).
     lag_m : float, keyword-only
         0: the paper's filter, Bel(l_t) from z_0 … z_t. > 0: the label of a pose also uses
         the observations up to ``lag_m`` metres further along the path (fixed-lag
@@ -726,7 +747,7 @@ def filter_trajectory(z_seq, xy, *, zbar, move, stay, stay_below_m=0.05, kl_weig
     K = np.shape(zbar)[0]
     if isinstance(kl_weight, EvidenceWeights):
         d = np.concatenate([[np.inf], np.hypot(*(np.diff(xy, axis=0).T))]) if T else np.zeros(0)
-        weight = kl_weight.at(d)
+        weight = kl_weight.at(d, capped=cap_evidence)
     else:
         weight = kl_weight
     lik = observation_likelihood(z_seq, zbar, weight=weight) if T else np.zeros((0, K))

@@ -88,7 +88,8 @@ class Model:
 
     def hmm_belief(self, z: np.ndarray, xy: np.ndarray, settings) -> np.ndarray:
         """Bel(l_t) (T, K) of histograms ``z`` at positions ``xy`` (metres) with this model's
-        HMM statistics and the ``hmm:`` settings (stay_below_m, lag_m); hmm.filter_trajectory."""
+        HMM statistics and the ``hmm:`` settings (stay_below_m, lag_m, cap_evidence_per_metre);
+        hmm.filter_trajectory."""
         from topomap.hmm import filter_trajectory
 
         return filter_trajectory(
@@ -96,6 +97,7 @@ class Model:
             move=self.move if self.move_by_distance is None else self.move_by_distance,
             kl_weight=1.0 if self.kl_weight is None else self.kl_weight,
             stay_below_m=settings.stay_below_m, lag_m=settings.lag_m,
+            cap_evidence=settings.cap_evidence_per_metre,
         )
 
     def to_dict(self) -> dict[str, Any]:
