@@ -96,6 +96,10 @@ regions:
                              # one larger room, sharing more border with it than with its
                              # doorways, joins the room: a corridor is a passage between
                              # places, not a patch inside one room (addition)
+  corridor_open_share: 0.25  # such a corridor region also joins that room when it is open to it along
+                             # more than this share of its whole outline (walls, doorways and the room;
+                             # the same at any angle), whatever its doorways: 1/4 is open along its
+                             # longer side, the strip in front of a room's doors (0: off)
 
 doors:                       # geometric doors between spaces the classifier joined (addition)
   enabled: true
@@ -126,6 +130,13 @@ region_classes:              # each region's class from its cells' votes and its
   merge: false               # build: two touching regions that the step gives one class become one
                              # region; false: every region stays what segmentation found, with its new
                              # class (the step decides classes, not boundaries)
+  merge_open_m: 1.4          # build, merge false: a region open to regions of its own class (not
+                             # doorways) along more than merge_open_share of its outline is a strip of
+                             # their floor, not a place: it joins each larger one it shares more than
+                             # this border with, wider than a door (m; lengths the same at any angle;
+                             # 0: off): the band across a room between its two doors, corridor to the
+                             # scans and room to the region step
+  merge_open_share: 0.667    # that share of the region's whole outline (walls included; 0-1)
 
 hmm:
   stay_below_m: 0.05         # a step shorter than this is the action Stay

@@ -101,10 +101,35 @@ def naive_raster_ids(labels):
     return ids
 
 
+def naive_crofton(ids, i, j=None):
+    """Length (cells) of the outline of region ``i`` of the id raster ``ids`` (with ``j``: of its
+    border with region ``j`` only), by the Cauchy-Crofton estimate pi/8 (n4 + nd / sqrt 2) over
+    the 8-neighbour cell pairs it crosses, counted cell by cell; off the map counts as a wall."""
+    H, W = ids.shape
+    n4 = nd = 0
+    for r in range(H):
+        for c in range(W):
+            if ids[r, c] != i:
+                continue
+            for dr in (-1, 0, 1):
+                for dc in (-1, 0, 1):
+                    if dr == dc == 0:
+                        continue
+                    rr, cc = r + dr, c + dc
+                    other = ids[rr, cc] if 0 <= rr < H and 0 <= cc < W else 0
+                    if other == i or (j is not None and other != j):
+                        continue
+                    if dr == 0 or dc == 0:
+                        n4 += 1
+                    else:
+                        nd += 1
+    return np.pi / 8 * (n4 + nd / np.sqrt(2))
+
+
 def naive_correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
                          min_door_area_m2=0.1, max_door_area_m2=None, max_enclosed_area_m2=0.0,
-                         open_border_m=0.0, join_enclosed_corridors=False, door_class="doorway",
-                         max_passes=100):
+                         open_border_m=0.0, join_enclosed_corridors=False, corridor_open_share=0.0,
+                         door_class="doorway", max_passes=100):
     """Region correction recomputing the regions from the repainted raster every pass, with
     the candidate rules, visiting order and neighbour choice of correct_labels spelt out."""
     from topomap.regions import find_regions
@@ -140,8 +165,10 @@ def naive_correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
             if join_enclosed_corridors and classes[reg.label[i - 1]] == "corridor":
                 if len(others) == 1:
                     j, bo, _ = others[0]
+                    along = (corridor_open_share > 0 and best(i) == j and naive_crofton(reg.ids, i, j)
+                             > corridor_open_share * naive_crofton(reg.ids, i))
                     bad |= (classes[reg.label[j - 1]] == "room" and reg.n_cells[j - 1] > reg.n_cells[i - 1]
-                            and bo > door_border)
+                            and (bo > door_border or along))
             if bad and n_nb > 0:
                 cand.append(i)
         if not cand:

@@ -238,6 +238,48 @@ def test_corridor_that_is_a_passage_stays():
     assert np.array_equal(correct(lab, join_enclosed_corridors=True), lab)
 
 
+def test_corridor_strip_open_along_a_room_joins_it_whatever_its_doors():
+    # A room (rows 0-29) with a corridor strip along its lower side (rows 30-39, 4 m x 1 m),
+    # open to the room along 3 m (a wall closes cols 0-9 of row 29), and three doorways
+    # (rows 40-44; 12, 14 and 12 cells wide) in the wall below, into a room beyond: 38 cell
+    # edges of doorway border against 30 of room border.
+    lab = np.full((60, 40), -1)
+    lab[0:29, :] = ROOM
+    lab[29, 10:] = ROOM
+    lab[30:40, :] = CORR
+    lab[40:45, :] = DOOR
+    lab[40:45, 12] = lab[40:45, 27] = -1
+    lab[45:60, :] = ROOM
+    kw = dict(join_enclosed_corridors=True, min_door_area_m2=0.01)
+    assert np.array_equal(correct(lab, **kw), lab)  # rule 5 by border alone: it stays
+    out = correct(lab, corridor_open_share=0.25, **kw)  # open along its longer side: it joins
+    assert np.all(out[30:40] == ROOM)
+    assert np.array_equal(out[40:], lab[40:])  # the doorways stay doorways, the room beyond too
+    # its outline is about 100 cells (40 + 40 + 10 + 10), 30 of them open to the room: a share
+    # of 0.35 leaves it alone
+    assert np.array_equal(correct(lab, corridor_open_share=0.35, **kw), lab)
+    # a strip larger than the room it opens on stays (a corridor, not a piece of the room)
+    big = lab.copy()
+    big[0:29, :] = -1
+    big[20:29, :] = ROOM
+    assert np.array_equal(correct(big, corridor_open_share=0.25, **kw), big)
+
+
+def test_corridor_with_a_doorless_opening_into_a_room_stays():
+    # A corridor (rows 30-39, 6 m) along the lower side of a room that is walled off from it
+    # except for an opening of 1 m (a missing door), with doorways below into other rooms:
+    # open along 1 m of an outline of ~14 m, far less than a quarter; it stays a corridor.
+    lab = np.full((60, 60), -1)
+    lab[0:29, :] = ROOM
+    lab[29, 20:30] = ROOM          # the opening in the wall (row 29)
+    lab[30:40, :] = CORR
+    for c in (2, 22, 42):
+        lab[40:45, c:c + 14] = DOOR
+        lab[45:60, c - 2:c + 16] = ROOM
+    out = correct(lab, join_enclosed_corridors=True, corridor_open_share=0.25, min_door_area_m2=0.01)
+    assert np.all(out[30:40] == CORR)
+
+
 def test_small_region_takes_label_of_longest_border():
     lab = np.full((10, 10), -1)
     lab[:, :5] = CORR
@@ -358,6 +400,7 @@ def test_correction_matches_recomputing_regions_every_pass(seed):
                   max_enclosed_area_m2=(0.0, 0.2)[case % 4 == 1],
                   open_border_m=(0.0, 0.5)[case % 3 == 1],
                   join_enclosed_corridors=bool(case % 5 < 3),
+                  corridor_open_share=(0.0, 0.25, 0.1)[case % 3],
                   max_passes=(100, 1, 2)[case % 3])
         expect = naive_correct_labels(lab, classes=CLASSES, resolution=RES, **kw)
         out = correct(lab, **kw)
@@ -377,3 +420,94 @@ def test_label_mask_equals_scipy_label_with_eight_connectivity(seed):
     want, n_want = ndimage.label(mask, structure=np.ones((3, 3), bool))
     assert ids.dtype == np.int32 and n == n_want
     assert np.array_equal(ids, want)  # same numbering: raster order of first cells
+
+
+# ------------------------------------------------------------------ lengths and open strips
+
+@pytest.mark.parametrize("angle", [0.0, 10.0, 17.0, 22.5, 30.0, 45.0, 60.0, 80.0])
+def test_border_length_is_nearly_the_same_at_any_angle(angle):
+    from topomap.regions import border_length
+
+    # A disc of radius 150 cells cut by a straight line through its centre: the border is a
+    # chord of 300 cells. Shared cell edges count it 300 (|cos| + |sin|), up to 1.41 x at 45°;
+    # the Crofton estimate stays within a few per cent of the true length.
+    H = 400
+    yy, xx = np.mgrid[0:H, 0:H] - H / 2
+    t = np.radians(angle)
+    side = (yy * np.cos(t) - xx * np.sin(t)) > 0.3
+    lab = np.where(yy ** 2 + xx ** 2 < 150 ** 2, side.astype(np.int64), -1)
+    reg = find_regions(lab)
+    assert reg.n == 2 and reg.pairs.shape == (1, 2)
+    length = border_length(reg.border, reg.contacts)[0]
+    assert 0.93 * 300 < length < 1.04 * 300
+    raw = (abs(np.cos(t)) + abs(np.sin(t))) * 300
+    assert abs(reg.border[0] - raw) < 0.02 * raw  # the count it replaces does depend on the angle
+
+
+def test_region_outlines_match_counting_cell_by_cell():
+    from tests.naive_regions import naive_crofton
+    from topomap.regions import region_outlines
+
+    rng = np.random.default_rng(7)
+    for _ in range(6):
+        lab = random_labels(rng, tuple(int(v) for v in rng.integers(3, 20, size=2)))
+        reg = find_regions(lab)
+        want = [naive_crofton(reg.ids, i) for i in range(1, reg.n + 1)]
+        np.testing.assert_allclose(region_outlines(reg), want)
+
+
+def _three_bands(middle_rows=(15, 25), width=60, height=40, middle=CORR):
+    """A room of ``height`` x ``width`` cells cut across by a band of ``middle`` rows."""
+    lab = np.full((height, width), ROOM)
+    lab[middle_rows[0]:middle_rows[1]] = middle
+    return lab
+
+
+def _relabelled(lab, new):
+    from topomap.region_classes import relabel_regions
+
+    return relabel_regions(find_regions(lab), new)
+
+
+def test_strip_across_a_room_joins_the_room_parts_of_its_class():
+    from topomap.regions import merge_open_regions
+
+    # The band across a room between its two doors that the scans called corridor and the
+    # region step room: open along both long sides, 120 of its ~140 cells of outline.
+    lab = _three_bands()
+    reg = _relabelled(lab, np.full(lab.shape, ROOM))
+    assert reg.n == 3
+    out = merge_open_regions(reg, min_border=14.0, exclude_label=DOOR)
+    whole = find_regions(np.full(lab.shape, ROOM))
+    assert out.n == 1
+    for name in ("ids", "label", "n_cells", "pairs", "border", "contacts", "contact_rc"):
+        np.testing.assert_array_equal(getattr(out, name), getattr(whole, name))
+    # off, another class, doorways, or borders no longer than min_border: nothing joins
+    assert merge_open_regions(reg, min_border=61 * 0.95, exclude_label=DOOR) is reg
+    assert merge_open_regions(_relabelled(lab, np.where(lab == CORR, DOOR, ROOM)), min_border=14.0,
+                              exclude_label=DOOR).n == 3
+    reg2 = _relabelled(lab, np.where(lab == CORR, CORR, ROOM))
+    assert merge_open_regions(reg2, min_border=14.0, exclude_label=DOOR) is reg2
+
+
+def test_pieces_that_are_places_do_not_join():
+    from topomap.regions import merge_open_regions
+
+    # A strip larger than the two parts it lies between is no strip of theirs.
+    lab = _three_bands(middle_rows=(5, 35))
+    reg = _relabelled(lab, np.full(lab.shape, ROOM))
+    assert merge_open_regions(reg, min_border=14.0) is reg
+    # A nook between two rooms, walled on two sides, open to each along one side (half of its
+    # outline open: below two thirds): the piece in front of two offices' doors stays.
+    lab = np.full((30, 40), -1)
+    lab[0:30, 0:15] = ROOM       # left room
+    lab[0:30, 25:40] = ROOM      # right room
+    lab[10:20, 15:25] = CORR     # nook between them: open left and right, walls above, below
+    reg = _relabelled(lab, np.where(lab >= 0, ROOM, -1))
+    assert reg.n == 3
+    assert merge_open_regions(reg, min_border=5.0) is reg
+    # open on three sides (a wall above only; the floor below joins the two rooms into one
+    # region): three quarters of its outline, it joins that region
+    lab[20:30, 15:25] = ROOM
+    reg = _relabelled(lab, np.where(lab >= 0, ROOM, -1))
+    assert merge_open_regions(reg, min_border=5.0).n == 1

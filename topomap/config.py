@@ -123,6 +123,7 @@ class RegionSettings:
     max_enclosed_area_m2: float = 5.0  # smaller pockets open to one non-door neighbour join it (0: off)
     open_border_m: float = 1.4  # ... also when open to it along more than this, wider than a door (m; 0: off)
     join_enclosed_corridors: bool = True  # a corridor piece leading only into one room joins it
+    corridor_open_share: float = 0.25  # ... also when open to it along more than this share of its outline
 
 
 @dataclass(frozen=True)
@@ -137,6 +138,9 @@ class RegionClassSettings:
     weighting: str = "cells"  # train: region weights: cells | balanced (each class the same total)
     keep_margin: float = 0.0  # train: a region keeps its label unless another class scores this much more
     merge: bool = False  # build: regions of one class that touch after the step become one (else each stays a node)
+    merge_open_m: float = 1.4  # build, merge false: a strip open to larger regions of its class joins
+    # those it shares more than this border with (m; 0: off) ...
+    merge_open_share: float = 0.667  # ... when that open border is more than this share of its outline
 
 
 @dataclass(frozen=True)
@@ -251,6 +255,7 @@ _NON_NEGATIVE = {
     ("regions", "max_door_area_m2"),
     ("regions", "max_enclosed_area_m2"),
     ("regions", "open_border_m"),
+    ("regions", "corridor_open_share"),
     ("hmm", "stay_below_m"),
     ("hmm", "lag_m"),
     ("training", "hmm_kl_weights"),
@@ -258,6 +263,8 @@ _NON_NEGATIVE = {
     ("training", "hmm_max_losing_share"),
     ("region_classes", "max_maps"),
     ("region_classes", "keep_margin"),
+    ("region_classes", "merge_open_m"),
+    ("region_classes", "merge_open_share"),
     ("doors", "min_width_m"),
     ("doors", "max_depth_m"),
     ("doors", "open_margin_m"),

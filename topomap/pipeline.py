@@ -179,7 +179,7 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
             min_room_area_m2=rc.min_room_area_m2, min_door_area_m2=rc.min_door_area_m2,
             max_door_area_m2=rc.max_door_area_m2 or None, max_enclosed_area_m2=rc.max_enclosed_area_m2,
             open_border_m=rc.open_border_m,
-            join_enclosed_corridors=rc.join_enclosed_corridors,
+            join_enclosed_corridors=rc.join_enclosed_corridors, corridor_open_share=rc.corridor_open_share,
         ).astype(np.int16)
 
     labels = correct(relaxed)
@@ -206,6 +206,12 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
         labels = apply_region_classes(regions, labels, z, model.region_classifier, resolution=grid.resolution)
         if not np.array_equal(labels, corrected):
             regions = find_regions(labels) if config.region_classes.merge else relabel_regions(regions, labels)
+        if not config.region_classes.merge and config.region_classes.merge_open_m > 0:
+            from topomap.regions import merge_open_regions
+
+            door = model.classes.index(DOOR_CLASS) if DOOR_CLASS in model.classes else -1
+            regions = merge_open_regions(regions, min_border=config.region_classes.merge_open_m / grid.resolution,
+                                         min_open_share=config.region_classes.merge_open_share, exclude_label=door)
         seconds["region_classes"] = time.perf_counter() - t
     conf = relaxation.probability(labels)
 

@@ -32,7 +32,7 @@ import numpy as np
 from topomap._jit import njit
 from topomap.errors import ConfigError, LabelError
 
-__all__ = ["Regions", "find_regions", "correct_labels", "label_mask"]
+__all__ = ["Regions", "find_regions", "correct_labels", "label_mask", "border_length", "merge_open_regions"]
 
 logger = logging.getLogger(__name__)
 
@@ -262,6 +262,102 @@ def _connections(ids: np.ndarray, n: int, *, contact_points: bool = True):
     return pairs, border, counts.astype(np.int64), contact
 
 
+def border_length(border, contacts) -> np.ndarray:
+    """Length of region borders in cells, nearly the same at any angle of the map: the
+    Cauchy–Crofton estimate from the 8-adjacent cell pairs across each border,
+    ``π/8 · (n₄ + n_diag / √2)`` with ``n₄ = border`` (shared cell edges) and ``n_diag =
+    contacts − border`` (diagonal pairs). A straight border of length L counts
+    0.95–1.03 L at every angle, where ``border`` alone counts L (|cos θ| + |sin θ|), up to
+    1.41 L at 45°.
+
+    Parameters
+    ----------
+    border, contacts : (m,) array_like of int
+        As in :class:`Regions`.
+
+    Returns
+    -------
+    (m,) ndarray of float64
+    """
+    border = np.asarray(border, dtype=np.float64)
+    diag = np.asarray(contacts, dtype=np.float64) - border
+    return (np.pi / 8.0) * (border + diag / np.sqrt(2.0))
+
+
+def _wall_lengths(ids: np.ndarray, n: int) -> np.ndarray:
+    """``(n,) float64``: per region of ``ids`` the length (:func:`border_length`, cells) of its
+    border with cells that are no region (walls, unknown) and with the map's edge."""
+    padded = np.pad(np.asarray(ids, dtype=np.int32), 1, constant_values=n + 1)
+    padded[padded == 0] = n + 1  # everything that is no region counts as one more "region"
+    pairs, border, contacts, _ = _connections(padded, n + 1, contact_points=False)
+    wall = pairs[:, 1] == n + 1
+    return np.bincount(pairs[wall, 0], weights=border_length(border[wall], contacts[wall]), minlength=n + 1)[1:]
+
+
+def _outlines(reg, wall: np.ndarray) -> np.ndarray:
+    """``(n,) float64``: per region its whole outline (cells): ``wall`` plus its borders with
+    every other region (:func:`border_length`)."""
+    if reg.pairs.shape[0] == 0:
+        return np.asarray(wall, dtype=np.float64).copy()
+    length = border_length(reg.border, reg.contacts)
+    m = reg.n + 1
+    return wall + (np.bincount(reg.pairs[:, 0], weights=length, minlength=m)
+                   + np.bincount(reg.pairs[:, 1], weights=length, minlength=m))[1:]
+
+
+def region_outlines(regions: Regions) -> np.ndarray:
+    """``(n,) float64``: the length of each region's whole outline in cells (borders with other
+    regions, walls and the map's edge), by :func:`border_length`."""
+    return _outlines(regions, _wall_lengths(regions.ids, regions.n))
+
+
+def merge_open_regions(regions: Regions, *, min_border: float, min_open_share: float = 2.0 / 3.0,
+                       exclude_label: int = -1) -> Regions:
+    """Join the strips of a space that segmentation cut into pieces: a region of which more than
+    ``min_open_share`` of the outline (:func:`region_outlines`) is open border with regions of its
+    own class (no wall, no doorway) joins each of those neighbours that is larger than it and
+    shares more than ``min_border`` cells of border with it (:func:`border_length`; wider than a
+    door). A place is mostly enclosed by walls and doors; a piece open on most sides to floor of
+    its own kind (the band across a room between its two doors, which the scans took for a
+    corridor) is part of that floor. Regions of class ``exclude_label`` never join. A joined
+    region takes the place of its smallest id (ids stay in raster order of first cells);
+    connections are recomputed.
+
+    Returns ``regions`` itself when nothing joins.
+    """
+    if regions.pairs.shape[0] == 0:
+        return regions
+    n = regions.n
+    a = regions.pairs[:, 0].astype(np.int64)
+    b = regions.pairs[:, 1].astype(np.int64)
+    la, lb = regions.label[a - 1], regions.label[b - 1]
+    length = border_length(regions.border, regions.contacts)
+    same = (la == lb) & (la != exclude_label)
+    if not (same & (length > min_border)).any():
+        return regions
+    open_len = (np.bincount(a[same], weights=length[same], minlength=n + 1)
+                + np.bincount(b[same], weights=length[same], minlength=n + 1))[1:]
+    strip = open_len > min_open_share * region_outlines(regions)
+    size = regions.n_cells
+    join = same & (length > min_border) & (
+        (strip[a - 1] & (size[b - 1] > size[a - 1])) | (strip[b - 1] & (size[a - 1] > size[b - 1])))
+    if not join.any():
+        return regions
+    root = np.arange(n + 1, dtype=np.int64)
+    _merge_roots(root, a, b, join)
+    is_root = root == np.arange(n + 1)
+    new_id = (np.cumsum(is_root) - 1).astype(np.int32)
+    old_to_new = new_id[root]
+    n2 = int(new_id[-1])
+    ids = old_to_new[regions.ids]
+    roots = np.flatnonzero(is_root[1:]) + 1
+    label = regions.label[roots - 1].astype(np.int64)
+    n_cells = np.bincount(ids.ravel(), minlength=n2 + 1)[1:].astype(np.int64)
+    pairs, border, contacts, contact = _connections(ids, n2)
+    return Regions(ids=ids, label=label, n_cells=n_cells, pairs=pairs, border=border,
+                   contacts=contacts, contact_rc=contact)
+
+
 def find_regions(labels) -> Regions:
     """Split a label raster into regions and find their connections.
 
@@ -310,6 +406,8 @@ class _RegionGraph:
     pairs: np.ndarray
     border: np.ndarray
     contacts: np.ndarray
+    #: (n,) float64 border length with walls and the map's edge (:func:`_wall_lengths`), or None
+    wall: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -359,8 +457,9 @@ def _relabelled_graph(g: _RegionGraph, new_label: np.ndarray):
     border = np.bincount(inv, weights=g.border[keep], minlength=uniq.size)
     contacts = np.bincount(inv, weights=g.contacts[keep], minlength=uniq.size)
     pairs = np.stack([uniq // (n2 + 1), uniq % (n2 + 1)], axis=1).astype(np.int32)
+    wall = None if g.wall is None else np.bincount(old_to_new[1:], weights=g.wall, minlength=n2 + 1)[1:]
     graph = _RegionGraph(label=label, n_cells=n_cells.astype(np.int64), pairs=pairs,
-                         border=border.astype(np.int64), contacts=contacts.astype(np.int64))
+                         border=border.astype(np.int64), contacts=contacts.astype(np.int64), wall=wall)
     return graph, old_to_new
 
 
@@ -423,6 +522,22 @@ def _sole_neighbours(reg, door: int):
     return n_other, other, other_border, door_border
 
 
+def _sole_open_length(reg, door: int) -> np.ndarray:
+    """Per region (n,): the length (:func:`border_length`, cells) of its border with all its
+    neighbours that are not ``door`` regions (with one such neighbour: the border with it)."""
+    m = reg.n + 1
+    if reg.pairs.shape[0] == 0:
+        return np.zeros(reg.n)
+    a = reg.pairs[:, 0].astype(np.int64)
+    b = reg.pairs[:, 1].astype(np.int64)
+    src = np.concatenate([a, b])
+    dst = np.concatenate([b, a])
+    length = border_length(reg.border, reg.contacts)
+    length = np.concatenate([length, length])
+    other = reg.label[dst - 1] != door
+    return np.bincount(src[other], weights=length[other], minlength=m)[1:]
+
+
 def _enclosed_pockets(reg, door: int, area: np.ndarray, max_area: float, open_cells: float = 0.0) -> np.ndarray:
     """Rule 4 of :func:`correct_labels`: (n,) bool, non-door regions of ``area`` at most
     ``max_area`` whose only neighbour apart from doorways is one non-door region, sharing more
@@ -435,23 +550,31 @@ def _enclosed_pockets(reg, door: int, area: np.ndarray, max_area: float, open_ce
     return ok & ((other_border > door_border) | wide | (n_nb == 1))
 
 
-def _enclosed_corridors(reg, door: int, room: int, corridor: int) -> np.ndarray:
+def _enclosed_corridors(reg, door: int, room: int, corridor: int, open_share: float = 0.0,
+                        best: np.ndarray | None = None) -> np.ndarray:
     """Rule 5 of :func:`correct_labels`: (n,) bool, corridor regions whose neighbours other
     than doorways are one larger room region with which they share more border than with
-    all their doorways together (so that room is also their best neighbour)."""
+    all their doorways together (so that room is also their best neighbour), or (with
+    ``open_share`` > 0; needs ``reg.wall`` and ``best``, :func:`_best_neighbour`) with which
+    they share more than ``open_share`` of their whole outline (:func:`_outlines`) when that
+    room is their best neighbour."""
     _n_other, other, other_border, door_border = _sole_neighbours(reg, door)
     ok = (reg.label == corridor) & (other > 0)
     nbi = np.where(ok, other - 1, 0)
     ok &= reg.label[nbi] == room
     ok &= reg.n_cells[nbi] > reg.n_cells
-    ok &= other_border > door_border
-    return ok
+    joins = other_border > door_border
+    if open_share > 0:
+        along = _sole_open_length(reg, door) > open_share * _outlines(reg, reg.wall)
+        joins |= along & (best[1:] == other)
+    return ok & joins
 
 
 def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
                    min_door_area_m2=0.1, max_door_area_m2=None, max_enclosed_area_m2=0.0,
-                   open_border_m=0.0, join_enclosed_corridors=False, door_class="doorway", room_class="room",
-                   corridor_class="corridor", max_passes=100) -> np.ndarray:
+                   open_border_m=0.0, join_enclosed_corridors=False, corridor_open_share=0.0,
+                   door_class="doorway", room_class="room", corridor_class="corridor",
+                   max_passes=100) -> np.ndarray:
     """Region correction (paper §1.4.2), repeated until nothing changes.
 
     In each pass the regions are recomputed from the current labels, then:
@@ -474,7 +597,13 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
        when it shares more border with that room than with all its doorways together: a
        corridor is a passage between places, and such a piece (the nook by a room's door,
        the aisle between a hall's chairs) only leads into that one room. It joins the room
-       even when its doorways lead elsewhere: they stay doors of the room.
+       even when its doorways lead elsewhere: they stay doors of the room. With
+       ``corridor_open_share`` > 0 it also joins when its border with the room is more than
+       that share of its whole outline (walls, doorways and the room; lengths by
+       :func:`border_length`, the same at any angle) and the room is the neighbour it shares
+       most border with: at 1/4, a piece open to the room along its longer side (a rectangle
+       a x b open along a has share a / (2 (a + b))), such as the strip in front of a room's
+       doors that the scans near the doors took for corridor, however many doors it touches.
 
     Same-label neighbours merge because the next pass recomputes the regions. Regions
     without any neighbour keep their label.
@@ -508,6 +637,9 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
         cell edges times the cell size) joins it whatever its doorways (0: no such test).
     join_enclosed_corridors : bool
         Rule 5.
+    corridor_open_share : float
+        Rule 5: the share of its outline along which a corridor piece open to its one room
+        joins it whatever its doorways (0: no such test; below 1).
     door_class : str
         Name of the doorway class; if absent from ``classes``, rule 2 never applies.
     room_class, corridor_class : str
@@ -538,6 +670,8 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
                      ("open_border_m", open_border_m)):
         if not (np.isfinite(val) and val >= 0):
             raise ConfigError(f"{key} must be a number >= 0, found {val}")
+    if not (np.isfinite(corridor_open_share) and 0 <= corridor_open_share < 1):
+        raise ConfigError(f"corridor_open_share must be a number in [0, 1), found {corridor_open_share}")
     if int(max_passes) < 1:
         raise ConfigError(f"max_passes must be >= 1, found {max_passes}")
     if lab.size and lab.max() >= len(classes):
@@ -556,8 +690,9 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
     ids, n, first = _label_components(lab)
     n_cells = np.bincount(ids.ravel(), minlength=n + 1)[1:].astype(np.int64)
     pairs, border, contacts, _ = _connections(ids, n, contact_points=False)
+    wall = _wall_lengths(ids, n) if join_corridors and corridor_open_share > 0 else None
     reg = _RegionGraph(label=lab.ravel()[first].astype(np.int64), n_cells=n_cells,
-                       pairs=pairs, border=border, contacts=contacts)
+                       pairs=pairs, border=border, contacts=contacts, wall=wall)
     # Current region (in reg) of every first-pass region.
     current = np.arange(n + 1, dtype=np.int64)
 
@@ -578,12 +713,12 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
         if max_enclosed_area_m2 > 0:
             small |= _enclosed_pockets(reg, door, area, max_enclosed_area_m2, open_border_m / float(resolution))
         bad = (small | (is_door & (n_nb < 2))) & (n_nb > 0)
+        best = _best_neighbour(reg)
         if join_corridors:
-            bad |= _enclosed_corridors(reg, door, room, corridor)
+            bad |= _enclosed_corridors(reg, door, room, corridor, corridor_open_share, best)
         cand = np.flatnonzero(bad) + 1
         if cand.size == 0:
             return paint()
-        best = _best_neighbour(reg)
         cand = cand[np.lexsort((cand, reg.n_cells[cand - 1]))]
         new_label = reg.label.copy()
         flipped = np.zeros(reg.n + 1, bool)
