@@ -6,13 +6,16 @@
   nearest the centroid, then raster order, by sorting all cells of the region.
 - :func:`naive_shortest_path` / :func:`naive_edge_length` — edge lengths: the whole
   16-neighbour cell graph built explicitly and given to scipy's Dijkstra, one search per leg.
+- :func:`naive_outer_ring` — a region's outline: scikit-image's find_contours on its padded
+  mask, the contour of largest area (then most points).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["naive_border_distance_sq", "naive_interior_points", "naive_shortest_path", "naive_edge_length"]
+__all__ = ["naive_border_distance_sq", "naive_interior_points", "naive_shortest_path", "naive_edge_length",
+           "naive_outer_ring"]
 
 
 def naive_border_distance_sq(ids) -> np.ndarray:
@@ -106,3 +109,17 @@ def naive_edge_length(ids, points, G, u, v, contact_rc=None) -> float:
     b = next(x for x in around if ids[x] == v)
     return (naive_shortest_path(domain(u), points[u], a) + naive_shortest_path(domain(v), points[v], b)
             + float(np.hypot(a[0] - b[0], a[1] - b[1])))
+
+
+def naive_outer_ring(mask):
+    """Outer contour of a bbox mask (padded by one; bbox-local row, col) or None."""
+    from skimage.measure import find_contours
+
+    contours = find_contours(np.pad(np.asarray(mask).astype(np.float64), 1), 0.5, fully_connected="high")
+    if not contours:
+        return None
+
+    def shoelace(c):
+        return 0.5 * float(np.dot(c[:-1, 0], c[1:, 1]) - np.dot(c[1:, 0], c[:-1, 1]))
+
+    return max(contours, key=lambda c: (abs(shoelace(c)), c.shape[0]))

@@ -10,7 +10,7 @@ from topomap.errors import LabelError
 from topomap.graph import (_border_distance_sq, build_graph, interior_points, read_graphml, to_geojson,
                            to_graphml, to_json)
 from topomap.regions import find_regions
-from tests.naive_graph import naive_border_distance_sq, naive_edge_length, naive_interior_points
+from tests.naive_graph import naive_border_distance_sq, naive_edge_length, naive_interior_points, naive_outer_ring
 
 CLASSES = ["room", "corridor", "doorway"]
 ROOM, CORR, DOOR = 0, 1, 2
@@ -431,6 +431,42 @@ def test_empty_map_gives_empty_graph():
     assert json.loads(to_geojson(G))["features"] == []
     assert json.loads(to_json(G))["nodes"] == []
     assert read_graphml(to_graphml(G)).number_of_nodes() == 0
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_outer_ring_equals_skimage_find_contours(seed):
+    """Every region of random rasters (holes, diagonal-only cells, several pieces of one id,
+    the map border) gets scikit-image's outer contour, point for point."""
+    from topomap.graph import _outer_ring
+
+    rng = np.random.default_rng(seed)
+    for _ in range(6):
+        h, w = (int(v) for v in rng.integers(1, 40, size=2))
+        n = int(rng.integers(1, 5))
+        ids = np.where(rng.random((h, w)) < rng.uniform(0.2, 0.9), rng.integers(1, n + 1, size=(h, w)), 0)
+        if seed == 0:
+            ids[:] = 1  # one region covering the box
+        ids = ids.astype(np.int32)
+        for rid in range(1, n + 1):
+            rr, cc = np.nonzero(ids == rid)
+            if not len(rr):
+                continue
+            r0, r1, c0, c1 = rr.min(), rr.max() + 1, cc.min(), cc.max() + 1
+            got = _outer_ring(ids, rid, r0, r1, c0, c1)
+            ref = naive_outer_ring(ids[r0:r1, c0:c1] == rid)
+            assert got.dtype == ref.dtype and got.tobytes() == ref.tobytes()
+
+
+def test_outer_ring_ties_go_to_the_contour_skimage_lists_first():
+    """Pieces of one id whose outlines tie in area and length: the first in scikit-image's
+    order wins, which depends on which of two joined contours keeps its number."""
+    from topomap.graph import _outer_ring
+
+    ids = np.array([[1, 1, 0, 0, 0, 1, 0, 1, 0, 1],
+                    [1, 0, 0, 1, 1, 0, 0, 0, 1, 0],
+                    [0, 0, 1, 0, 1, 0, 0, 0, 1, 1]], dtype=np.int32)
+    got = _outer_ring(ids, 1, 0, 3, 0, 10)
+    assert got.tobytes() == naive_outer_ring(ids == 1).tobytes()
 
 
 def _random_rings(rng, n):

@@ -30,7 +30,6 @@ from typing import Callable
 
 import networkx as nx
 import numpy as np
-from skimage.measure import find_contours
 
 from topomap._jit import njit
 from topomap.errors import LabelError, OutputError
@@ -526,19 +525,199 @@ def _approximate_polygons(rings: list, tolerance: float) -> list:
     return [coords[a:b][chain[a:b]] for a, b in zip(offs[:-1], offs[1:])]
 
 
-def _outer_ring(mask: np.ndarray):
-    """Outer boundary of one region's cells (bbox-local, padded by one), or None."""
-    padded = np.pad(mask.astype(np.float64), 1)
-    # Level 0.5 between cell centres; 'high' keeps diagonal-only cells joined (8-connected).
-    contours = find_contours(padded, 0.5, fully_connected="high")
-    if not contours:
+# (from, to) edge midpoints of the marching-squares segments of each square case (bit 1 upper
+# left, 2 upper right, 4 lower left, 8 lower right set; 0 top, 1 bottom, 2 left, 3 right),
+# the low-valued cells on the left, the saddles 6 and 9 with the set cells joined (8-connected):
+# scikit-image's find_contours(fully_connected="high") of a 0/1 image at level 0.5.
+_SQUARE_SEGMENTS = np.array([
+    [-1, -1, -1, -1], [0, 2, -1, -1], [3, 0, -1, -1], [3, 2, -1, -1], [2, 1, -1, -1], [0, 1, -1, -1],
+    [2, 0, 3, 1], [3, 1, -1, -1], [1, 3, -1, -1], [0, 3, 1, 2], [1, 0, -1, -1], [1, 2, -1, -1],
+    [2, 3, -1, -1], [0, 3, -1, -1], [2, 0, -1, -1], [-1, -1, -1, -1]], dtype=np.int64)
+
+
+@njit(cache=True)  # serial: once per region (see topomap/_jit.py)
+def _outer_ring_into(ids, rid, r0, r1, c0, c1, cases, count_only, slot_key, slot_id, pt, nxt, first, last,
+                     alive, out):  # pragma: no cover - compiled
+    """The outer contour of region ``rid``'s cells in the box ``r0:r1, c0:c1`` of ``ids``, as
+    :func:`_outer_ring` takes it from ``find_contours``: the marching squares of the box padded
+    by one cell of zeros, segments in raster order of their squares, joined as scikit-image's
+    ``_assemble_contours`` joins them (a segment extends the contour ending at its first point
+    or starting at its last, or joins two, the one created first keeping its number), and of
+    the closed contours the first with the largest |area| and then the most points.
+
+    Points are edge midpoints on the doubled grid: ``R = 2 row``, ``C = 2 col`` of the padded
+    box, key ``R (2 wp + 1) + C``. A point is an open end only until the squares on its two
+    sides are done, i.e. within the doubled rows ``2 sr .. 2 sr + 2`` of square row ``sr``, so
+    the two maps point -> contour (starts: slots ``0 ..``, ends: slots ``4 W2 ..``) keep four
+    doubled rows (``R & 3``), each slot with its key. With ``count_only`` returns the number of
+    segments (for the caller to size ``pt``, ``nxt`` (2 segments), ``first``, ``last``,
+    ``alive`` (segments) and ``out`` ((segments + 1, 2) float64, padded row, col)); else the
+    points written to ``out``, or -1 if two open ends met in one slot (never for closed
+    contours). ``slot_key``, ``slot_id``: (8 W2,) int64 scratch, ``slot_id`` all -1."""
+    hp = r1 - r0 + 2
+    wp = c1 - c0 + 2
+    W2 = 2 * wp + 1
+    ends = 4 * W2
+    n_seg = 0
+    n_node = 0
+    n_cont = 0
+    for sr in range(hp - 1):
+        for sc in range(wp - 1):
+            case = 0
+            for q in range(4):
+                pr = sr + q // 2
+                pc = sc + q % 2
+                if 1 <= pr <= hp - 2 and 1 <= pc <= wp - 2 and ids[r0 + pr - 1, c0 + pc - 1] == rid:
+                    case += 1 << q
+            for s in range(0, 4, 2):
+                a = cases[case, s]
+                if a < 0:
+                    break
+                n_seg += 1
+                if count_only:
+                    continue
+                b = cases[case, s + 1]
+                # 0 top, 1 bottom, 2 left, 3 right
+                fr = 2 * sr + (2 if a == 1 else 1 if a >= 2 else 0)
+                fc = 2 * sc + (0 if a == 2 else 2 if a == 3 else 1)
+                tr = 2 * sr + (2 if b == 1 else 1 if b >= 2 else 0)
+                tc = 2 * sc + (0 if b == 2 else 2 if b == 3 else 1)
+                f_key = fr * W2 + fc
+                t_key = tr * W2 + tc
+                # tail: the contour starting at to; head: the contour ending at from (popped)
+                k = (tr & 3) * W2 + tc
+                tail = -1
+                if slot_id[k] >= 0 and slot_key[k] == t_key:
+                    tail = slot_id[k]
+                    slot_id[k] = -1
+                k = ends + (fr & 3) * W2 + fc
+                head = -1
+                if slot_id[k] >= 0 and slot_key[k] == f_key:
+                    head = slot_id[k]
+                    slot_id[k] = -1
+                if tail >= 0 and head >= 0:
+                    if tail == head:  # closes the contour
+                        pt[n_node] = t_key
+                        nxt[n_node] = -1
+                        nxt[last[head]] = n_node
+                        last[head] = n_node
+                        n_node += 1
+                        continue
+                    keep = head if tail > head else tail
+                    gone = tail if tail > head else head
+                    nxt[last[head]] = first[tail]  # head's points, then tail's
+                    first[keep] = first[head]
+                    last[keep] = last[tail]
+                    alive[gone] = False
+                    p = pt[first[keep]]
+                    k = ((p // W2) & 3) * W2 + p % W2
+                    if slot_id[k] >= 0 and slot_key[k] != p:
+                        return -1
+                    slot_key[k] = p
+                    slot_id[k] = keep
+                    p = pt[last[keep]]
+                    k = ends + ((p // W2) & 3) * W2 + p % W2
+                    if slot_id[k] >= 0 and slot_key[k] != p:
+                        return -1
+                    slot_key[k] = p
+                    slot_id[k] = keep
+                elif tail < 0 and head < 0:  # a new contour
+                    pt[n_node] = f_key
+                    nxt[n_node] = n_node + 1
+                    pt[n_node + 1] = t_key
+                    nxt[n_node + 1] = -1
+                    first[n_cont] = n_node
+                    last[n_cont] = n_node + 1
+                    alive[n_cont] = True
+                    n_node += 2
+                    k = (fr & 3) * W2 + fc
+                    if slot_id[k] >= 0:
+                        return -1
+                    slot_key[k] = f_key
+                    slot_id[k] = n_cont
+                    k = ends + (tr & 3) * W2 + tc
+                    if slot_id[k] >= 0:
+                        return -1
+                    slot_key[k] = t_key
+                    slot_id[k] = n_cont
+                    n_cont += 1
+                elif head < 0:  # from goes before the start of tail
+                    pt[n_node] = f_key
+                    nxt[n_node] = first[tail]
+                    first[tail] = n_node
+                    n_node += 1
+                    k = (fr & 3) * W2 + fc
+                    if slot_id[k] >= 0:
+                        return -1
+                    slot_key[k] = f_key
+                    slot_id[k] = tail
+                else:  # to goes after the end of head
+                    pt[n_node] = t_key
+                    nxt[n_node] = -1
+                    nxt[last[head]] = n_node
+                    last[head] = n_node
+                    n_node += 1
+                    k = ends + (tr & 3) * W2 + tc
+                    if slot_id[k] >= 0:
+                        return -1
+                    slot_key[k] = t_key
+                    slot_id[k] = head
+    if count_only:
+        return n_seg
+    # The first contour with the largest |area| (shoelace, exact in integers), then most points.
+    best = -1
+    best_area = np.int64(-1)
+    best_len = 0
+    for ci in range(n_cont):
+        if not alive[ci]:
+            continue
+        area = np.int64(0)
+        m = 0
+        j = first[ci]
+        while j >= 0:
+            k = nxt[j]
+            if k >= 0:
+                p, q = pt[j], pt[k]
+                area += (p // W2) * (q % W2) - (q // W2) * (p % W2)
+            m += 1
+            j = k
+        area = abs(area)
+        if area > best_area or (area == best_area and m > best_len):
+            best, best_area, best_len = ci, area, m
+    if best < 0:
+        return 0
+    m = 0
+    j = first[best]
+    while j >= 0:
+        out[m, 0] = (pt[j] // W2) * 0.5
+        out[m, 1] = (pt[j] % W2) * 0.5
+        m += 1
+        j = nxt[j]
+    return m
+
+
+def _outer_ring(ids: np.ndarray, rid: int, r0: int, r1: int, c0: int, c1: int):
+    """Outer boundary of region ``rid``'s cells in the box ``r0:r1, c0:c1`` of ``ids`` (``(n, 2)
+    float64`` row, col, bbox-local and padded by one), or None: the contour of
+    ``find_contours(pad(mask, 1), 0.5, fully_connected="high")`` (level 0.5 between cell
+    centres; 'high' keeps diagonal-only cells joined, 8-connected) with the largest area, the
+    outer ring enclosing every hole (:func:`_outer_ring_into`; tests/test_graph.py holds it to
+    scikit-image's)."""
+    w2 = 2 * (c1 - c0 + 2) + 1
+    slot_key = np.zeros(8 * w2, np.int64)
+    slot_id = np.full(8 * w2, -1, np.int64)
+    none = np.zeros(0, np.int64)
+    args = (ids, np.int32(rid), int(r0), int(r1), int(c0), int(c1), _SQUARE_SEGMENTS)
+    n_seg = _outer_ring_into(*args, True, slot_key, slot_id, none, none, none, none, np.zeros(0, np.bool_),
+                             np.zeros((0, 2)))
+    if n_seg == 0:
         return None
-
-    def shoelace(c):
-        return 0.5 * float(np.dot(c[:-1, 0], c[1:, 1]) - np.dot(c[1:, 0], c[:-1, 1]))
-
-    # The outer ring encloses every hole, so it has the largest area.
-    return max(contours, key=lambda c: (abs(shoelace(c)), c.shape[0]))
+    out = np.empty((n_seg + 1, 2))
+    m = _outer_ring_into(*args, False, slot_key, slot_id, np.empty(2 * n_seg, np.int64), np.empty(2 * n_seg, np.int64),
+                         np.empty(n_seg, np.int64), np.empty(n_seg, np.int64), np.zeros(n_seg, np.bool_), out)
+    if m < 0:  # pragma: no cover - two open ends in one slot: impossible for closed contours
+        raise AssertionError("graph: outer ring assembly failed")
+    return out[:m].copy() if m else None
 
 
 def _ring_world(ring, r0: int, c0: int, to_world) -> list:
@@ -641,7 +820,8 @@ def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
     px_, py_ = _world(to_world, inner[:, 0], inner[:, 1])
     tol = float(outline_tolerance_m) / res
     # Outlines on each region's bbox slice; all simplified in one batch.
-    rings = [_outer_ring(ids[r0:r1, c0:c1] == i + 1) for i, (r0, r1, c0, c1) in enumerate(box.tolist())]
+    ids32 = np.ascontiguousarray(ids, dtype=np.int32)
+    rings = [_outer_ring(ids32, i + 1, r0, r1, c0, c1) for i, (r0, r1, c0, c1) in enumerate(box.tolist())]
     found = [i for i, ring in enumerate(rings) if ring is not None]
     for i, ring in zip(found, _approximate_polygons([rings[i] for i in found], tol)):
         rings[i] = ring
