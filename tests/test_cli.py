@@ -65,6 +65,23 @@ def test_scan_json_at_room_centre(room_map, capsys):
     assert r[270] == pytest.approx(1.55, abs=1e-6)
 
 
+def test_scan_sees_what_build_sees(room_map, tmp_path, capsys):
+    """A 0.2 m chair 0.35 m east of the point's cell centre: the scan build casts passes through it
+    (map.clutter_max_diameter_m), so `topomap scan` does too; with the setting 0 it stops there."""
+    from topomap.grid import load_map
+
+    state = np.asarray(load_map(room_map).state).copy()
+    state[16:18, 26:28] = OCCUPIED  # rows 16-17, cols 26-27: x 1.6-1.8 m, y 3.6-3.8 m (the point's row is 16)
+    save_map(state, tmp_path / "chair.pgm", resolution=0.1, origin=(-1.0, 2.0, 0.0))
+    code, out, err = run(["scan", tmp_path / "chair.yaml", "--at", "1.2,3.7", "--json"], capsys)
+    assert code == 0, err
+    assert json.loads(out)["ranges"][0] == pytest.approx(1.95, abs=1e-6)  # the wall, through the chair
+    code, out, err = run(["scan", tmp_path / "chair.yaml", "--at", "1.2,3.7", "--json",
+                          "--set", "map.clutter_max_diameter_m=0"], capsys)
+    assert code == 0, err
+    assert json.loads(out)["ranges"][0] == pytest.approx(0.35, abs=1e-6)  # the chair's near side, x = 1.6
+
+
 def test_scan_settings_apply(room_map, capsys):
     code, out, _ = run(["scan", room_map, "--at", "1.2,3.7", "--json", "--set", "scan.n_beams=90",
                         "--set", "scan.max_range_m=1.5"], capsys)

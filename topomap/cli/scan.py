@@ -13,11 +13,13 @@ from topomap.cli.options import ConfigOpt, Reporter, ResolutionOpt, SetOpt, load
 
 
 def scan_at(map_path: Path, at: str, *, resolution, config, set_):
-    """Load the map, find the free cell containing (x, y), simulate its scan."""
+    """Load the map, find the free cell containing (x, y), simulate its scan as ``build`` does
+    (:func:`topomap.pipeline.scan_blocking`: small free-standing objects are transparent)."""
     import numpy as np
 
     from topomap.config import load_config
     from topomap.errors import MapError
+    from topomap.pipeline import scan_blocking
     from topomap.raycast import cast_scans
 
     cfg = load_config(config, set_ or ())
@@ -29,7 +31,7 @@ def scan_at(map_path: Path, at: str, *, resolution, config, set_):
     if not grid.free[row, col]:
         raise MapError(f"{map_path}: point ({x:g}, {y:g}) is in cell (row {row}, col {col}), which is not free")
     ranges = cast_scans(
-        grid.blocking(unknown_blocks=cfg.map.unknown_blocks_beams),
+        scan_blocking(grid, cfg),
         np.array([row]),
         np.array([col]),
         resolution=grid.resolution,
