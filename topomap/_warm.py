@@ -51,6 +51,9 @@ GROUPS: dict[str, list[tuple[str, str, str]]] = {
         ("doors", "_door_band", "(A(bool, 2), A(bool, 2), A(float64, 2), A(float64, 2), int64, float64, "
          "A(bool, 2), int64, int64)"),
         ("doors", "_bands_to_keep", "(A(int32, 2), A(int32, 2), A(bool, 1), A(int64, 1), A(bool, 1))"),
+        ("region_classes", "_region_distance", "(A(int32, 2),)"),
+        ("region_classes", "_cell_sums", "(A(int32, 2), A(float32, 3), A(float64, 2), A(float64, 2), A(float64, 1), "
+         "A(float64, 2), A(float64, 2), A(float64, 2), A(float64, 2), A(int64, 1))"),
         ("graph", "_region_sums_into", "(A(int32, 2), A(float64, 2), A(float64, 1), A(float64, 1), A(float64, 1), "
          "A(int64, 2))"),
         ("graph", "_border_distance_sq_into", "(A(int32, 2), A(int64, 2), A(int64, 1), A(int64, 1), A(int64, 1), "
@@ -60,6 +63,8 @@ GROUPS: dict[str, list[tuple[str, str, str]]] = {
         ("graph", "_path_lengths_into", "(A(int32, 2), A(bool, 1), A(int64, 2), A(int64, 2), A(int64, 1), "
          "A(int64, 1), A(int64, 1), A(int64, 2), A(float64, 2), A(float64, 1), A(int64, 1), A(float64, 1), "
          "A(bool, 1), A(bool, 1), A(int32, 1), A(float64, 1))"),
+        ("graph", "_outer_ring_into", "(A(int32, 2), int32, int64, int64, int64, int64, A(int64, 2), bool, "
+         "A(int64, 1), A(int64, 1), A(int64, 1), A(int64, 1), A(int64, 1), A(int64, 1), A(bool, 1), A(float64, 2))"),
         ("graph", "_dp_split", "(A(float64, 2), A(int64, 1), A(int64, 1), A(float64, 1), A(float64, 1), "
          "A(float64, 1), float64, A(int64, 1))"),
     ],
