@@ -348,6 +348,22 @@ def test_freeze_matches_naive_and_barely_moves_the_result(seed):
     assert np.array_equal(res.p[free].argmax(axis=1), full.p[free].argmax(axis=1))
 
 
+def test_blocks_that_freeze_wake_and_freeze_again_match_naive():
+    # A noisy map and a coarse freeze: blocks stop, a neighbour's change wakes them, they stop
+    # again (a stopped block is copied only in its first update, so this case checks that a
+    # block that woke up is copied again when it stops).
+    rng = np.random.default_rng(19)
+    H, W, K = 6, 50, 3
+    free = rng.random((H, W)) < 0.95
+    free[0, :] = free[-1, :] = free[:, 0] = free[:, -1] = True  # the box is the whole map
+    z = rng.dirichlet(np.ones(K) * 0.5, size=(H, W))
+    R = np.full((K + 1, K + 1), -0.2)
+    np.fill_diagonal(R, 0.6)
+    R[K, :] = R[:, K] = 0.0
+    res = relax(z, free, R, n_iter=30, tol=0.0, freeze=0.03)
+    np.testing.assert_allclose(res.p, naive_relax_frozen(z, free, R, n_iter=30, freeze=0.03), rtol=1e-12, atol=1e-12)
+
+
 def test_freeze_must_be_non_negative():
     z, free, R = _random_case(np.random.default_rng(0), 4, 4, 2)
     with pytest.raises(ValueError, match="freeze"):

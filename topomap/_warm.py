@@ -34,8 +34,8 @@ GROUPS: dict[str, list[tuple[str, str, str]]] = {
         ("relaxation", "_row_runs", "(A(bool, 2), int64, A(int64, 1), A(int64, 1), A(int64, 1), bool)"),
         ("relaxation", "_wall_neighbours", "(A(bool, 2), A(uint8, 2))"),
         ("relaxation", "_relax_step", "(A(float64, 3), A(float64, 3), A(bool, 2), A(uint8, 2), A(float64, 2), "
-         "A(float64, 2), A(bool, 2), A(int64, 1), A(int64, 1), A(int64, 1), int64, int64, int64, A(float64, 2), "
-         "A(float64, 2), A(float64, 1), A(float64, 1))"),
+         "A(float64, 2), A(bool, 2), A(int64, 2), int64, A(int64, 1), A(int64, 1), A(int64, 1), int64, int64, int64, "
+         "A(float64, 2), A(float64, 2), A(float64, 1), A(float64, 1))"),
     ],
     "graph": [
         ("regions", "_label_components_into", "(A(int64, 2), A(int64, 1), A(int32, 2), A(int32, 1), A(int64, 1))"),

@@ -40,6 +40,8 @@ _ROWS_PER_CHUNK = 32
 _MERGE_GAP = 8
 # Columns per block of the local convergence test (relax_field's freeze).
 _BLOCK_W = 16
+#: ``since`` of a block that is active (see :func:`_relax_step`).
+_ACTIVE = 2 ** 62
 
 # The eight neighbours of eq. (1.10) as (row, column) offsets.
 _OFFSETS = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
@@ -308,8 +310,8 @@ def _max_abs_diff(a, b, n):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, fastmath=True)
-def _relax_step(src, dst, free, n_wall, R, change, active, piece_ptr, piece_lo, piece_hi, block_w, i_lo, i_hi,
-                s, new, tot, acc):  # pragma: no cover - compiled
+def _relax_step(src, dst, free, n_wall, R, change, active, since, it, piece_ptr, piece_lo, piece_hi, block_w, i_lo,
+                i_hi, s, new, tot, acc):  # pragma: no cover - compiled
     # src, dst: (L, h+2, w+2) label planes padded with the wall one-hot; free: (h+2, w+2).
     # Planar layout so that every inner loop runs along a row and vectorises (measured
     # ~3x faster than a cell-by-cell loop over interleaved (h, w, L) data).
@@ -318,7 +320,11 @@ def _relax_step(src, dst, free, n_wall, R, change, active, piece_ptr, piece_lo, 
     # gaps) cut at the column blocks of block_w cells; all other cells are walls, whose value
     # is the same in src and dst, so they are skipped. A piece of a block that is not
     # active[i, block] is copied (src -> dst) instead of updated; change[i, block] becomes the
-    # largest change of the block's cells (0 if it was copied).
+    # largest change of the block's cells (0 if it was copied). since[i, block] is the update
+    # ``it`` (0, 1, ...) from which on the block has not been active (a large number while it
+    # is): it is copied only in that first update, after which src and dst hold the same
+    # values for as long as it stays inactive (a copy then moved ~90 MB per update on the
+    # 2050 x 2314 benchmark map, most of the relaxation's time).
     # The wall plane (the last) never changes: 1 on walls, and 0 on free cells, where
     # p(wall) (1 + q(wall)) stays 0. So it is neither swept nor written, and its neighbour
     # sum is the cell's count of wall neighbours, n_wall (the same value the sum of eight
@@ -339,6 +345,8 @@ def _relax_step(src, dst, free, n_wall, R, change, active, piece_ptr, piece_lo, 
             n = piece_hi[r] - piece_lo[r]
             blk = piece_lo[r] // block_w
             if not active[i, blk]:
+                if since[i, blk] < it:
+                    continue  # copied when it stopped: src and dst are the same
                 for k in range(K):
                     b = src[k, i, j0:]
                     d = dst[k, i, j0:]
@@ -386,6 +394,11 @@ def _relax_step(src, dst, free, n_wall, R, change, active, piece_ptr, piece_lo, 
                     d[j + 1] = v if t > 0.0 else b[j + 1]
                 m = max(m, _max_abs_diff(d[1:], b[1:], n))
             change[i, blk] = m
+        for bb in range(change.shape[1]):
+            if active[i, bb]:
+                since[i, bb] = _ACTIVE
+            elif since[i, bb] == _ACTIVE:
+                since[i, bb] = it
 
 
 def _pieces(run_ptr, run_lo, run_hi, block_w):
@@ -600,13 +613,14 @@ def relax_field(z, free, R, *, n_iter=50, tol=1e-4, freeze=0.0) -> RelaxedField:
     n_blocks = (w + 2 + _BLOCK_W - 1) // _BLOCK_W
     block_change = np.zeros((h + 2, n_blocks), dtype=np.float64)
     active = np.ones((h + 2, n_blocks), dtype=np.bool_)
+    since = np.full((h + 2, n_blocks), _ACTIVE, dtype=np.int64)
 
     done = 0
     change = 0.0
-    for _ in range(n_iter):
+    for it in range(n_iter):
         # chunks of rows handed out one by one to the threads: load balance
-        run_chunks(lambda lo, hi, a=src, b=dst: _relax_step(a, b, free_pad, n_wall, R, block_change, active, piece_ptr,
-                                                            piece_lo, piece_hi, _BLOCK_W, 1 + lo, 1 + hi,
+        run_chunks(lambda lo, hi, a=src, b=dst: _relax_step(a, b, free_pad, n_wall, R, block_change, active, since, it,
+                                                            piece_ptr, piece_lo, piece_hi, _BLOCK_W, 1 + lo, 1 + hi,
                                                             np.empty((L, max_piece)), np.empty((L - 1, max_piece)),
                                                             np.empty(max_piece), np.empty(max_piece)),
                    h, _ROWS_PER_CHUNK)
