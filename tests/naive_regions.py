@@ -51,6 +51,20 @@ def naive_connections(ids):
     return out
 
 
+def naive_wall_lengths(ids):
+    """Per region 1..n of ``ids``: the Cauchy–Crofton length of its border with id 0 and the
+    map's edge, from :func:`naive_connections` on the map padded by one ring, with every cell
+    of no region (0) made one more region n + 1."""
+    ids = np.asarray(ids, dtype=np.int64)
+    n = int(ids.max()) if ids.size else 0
+    padded = np.pad(np.where(ids == 0, n + 1, ids), 1, constant_values=n + 1)
+    out = np.zeros(n)
+    for (a, b), (border, contacts, _) in naive_connections(padded).items():
+        if b == n + 1:
+            out[a - 1] = np.pi / 8 * (border + (contacts - border) / np.sqrt(2.0))
+    return out
+
+
 def naive_contact_candidates(mids, tol=1e-9):
     """Midpoints nearest to the mean of ``mids`` (any of them is a valid contact point)."""
     m = np.asarray(mids, dtype=float)

@@ -4,7 +4,7 @@ import pytest
 from topomap.errors import ConfigError, LabelError
 from topomap.regions import correct_labels, find_regions
 from tests.naive_regions import (naive_connections, naive_contact_candidates,
-                                 naive_correct_labels, naive_region_partition)
+                                 naive_correct_labels, naive_region_partition, naive_wall_lengths)
 
 CLASSES = ["room", "corridor", "doorway"]
 ROOM, CORR, DOOR = 0, 1, 2
@@ -511,3 +511,20 @@ def test_pieces_that_are_places_do_not_join():
     lab[20:30, 15:25] = ROOM
     reg = _relabelled(lab, np.where(lab >= 0, ROOM, -1))
     assert merge_open_regions(reg, min_border=5.0).n == 1
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_wall_lengths_match_brute_force_pairs(seed):
+    from topomap.regions import _wall_lengths
+
+    rng = np.random.default_rng(seed)
+    H, W = (int(v) for v in rng.integers(1, 25, size=2))
+    n = int(rng.integers(1, 6))
+    ids = np.where(rng.random((H, W)) < 0.7, rng.integers(1, n + 1, size=(H, W)), 0)
+    if seed == 0:
+        ids[:] = 1  # one region, only the map's edge around it
+    n = int(ids.max())
+    got = _wall_lengths(ids, n)
+    ref = naive_wall_lengths(ids)
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=0)
+    assert got.shape == (n,)

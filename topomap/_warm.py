@@ -43,6 +43,7 @@ GROUPS: dict[str, list[tuple[str, str, str]]] = {
          "A(bool, 1), bool)"),
         ("regions", "_merge_roots", "(A(int64, 1), A(int64, 1), A(int64, 1), A(bool, 1))"),
         ("regions", "_paint", "(A(int32, 2), A(int64, 1), A(int64, 1), A(int64, 2))"),
+        ("regions", "_wall_contacts", "(A(int32, 2), A(int64, 1), A(int64, 1))"),
         ("doors", "_nearest_blocking_into", "(A(bool, 2), A(int64, 2), A(int64, 2), A(int32, 2), A(int32, 2), "
          "A(int64, 2), A(float64, 1))"),
         ("doors", "_wall_axes", "(A(bool, 2), int64, A(float64, 2), A(float64, 2))"),

@@ -286,12 +286,37 @@ def border_length(border, contacts) -> np.ndarray:
 
 def _wall_lengths(ids: np.ndarray, n: int) -> np.ndarray:
     """``(n,) float64``: per region of ``ids`` the length (:func:`border_length`, cells) of its
-    border with cells that are no region (walls, unknown) and with the map's edge."""
-    padded = np.pad(np.asarray(ids, dtype=np.int32), 1, constant_values=n + 1)
-    padded[padded == 0] = n + 1  # everything that is no region counts as one more "region"
-    pairs, border, contacts, _ = _connections(padded, n + 1, contact_points=False)
-    wall = pairs[:, 1] == n + 1
-    return np.bincount(pairs[wall, 0], weights=border_length(border[wall], contacts[wall]), minlength=n + 1)[1:]
+    border with cells that are no region (walls, unknown) and with the map's edge: the
+    touching pairs of :func:`_connections` between each region and everything else (the map
+    padded by such cells), counted per region in one pass (:func:`_wall_contacts`)."""
+    border = np.zeros(n + 1, np.int64)
+    contacts = np.zeros(n + 1, np.int64)
+    _wall_contacts(np.ascontiguousarray(ids, dtype=np.int32), border, contacts)
+    return border_length(border, contacts)[1:]
+
+
+@njit(cache=True)  # serial: once per correction (see topomap/_jit.py)
+def _wall_contacts(ids, border, contacts):  # pragma: no cover - compiled
+    """Per region id i of ``ids`` (> 0): ``border[i]`` += its cells' 4-neighbours that are no
+    region (id 0, or off the map), ``contacts[i]`` += their 8-neighbours that are (a cell and
+    such a neighbour are one touching pair of :func:`_touching_pairs` on the padded map)."""
+    H, W = ids.shape
+    for r in range(H):
+        for c in range(W):
+            i = ids[r, c]
+            if i <= 0:
+                continue
+            for dr in range(-1, 2):
+                for dc in range(-1, 2):
+                    if dr == 0 and dc == 0:
+                        continue
+                    rr = r + dr
+                    cc = c + dc
+                    if 0 <= rr < H and 0 <= cc < W and ids[rr, cc] != 0:
+                        continue
+                    contacts[i] += 1
+                    if dr == 0 or dc == 0:
+                        border[i] += 1
 
 
 def _outlines(reg, wall: np.ndarray) -> np.ndarray:
