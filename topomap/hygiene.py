@@ -493,6 +493,32 @@ def place_grid(grid: Grid, places: Places) -> Grid:
     return Grid(state, grid.meta)
 
 
+@njit(cache=True)  # serial: once per build (see topomap/_jit.py)
+def _extent(ids, count, sum_r, sum_c, far):  # pragma: no cover - compiled
+    """``far[i]``: the largest squared distance (cells²) of a cell of component i of ``ids``
+    (> 0) from the component's centroid (0 from the start); ``count``, ``sum_r``, ``sum_c``:
+    zeroed scratch of the same length (one pass for the centroids, one for the distances,
+    instead of numpy's gathered copies and ``np.maximum.at`` over every blocking cell)."""
+    H, W = ids.shape
+    for r in range(H):
+        for c in range(W):
+            i = ids[r, c]
+            if i > 0:
+                count[i] += 1.0
+                sum_r[i] += np.float64(r)
+                sum_c[i] += np.float64(c)
+    for i in range(1, count.shape[0]):
+        if count[i] > 0:
+            sum_r[i] /= count[i]
+            sum_c[i] /= count[i]
+    for r in range(H):
+        for c in range(W):
+            i = ids[r, c]
+            if i > 0:
+                dr = np.float64(r) - sum_r[i]
+                dc = np.float64(c) - sum_c[i]
+                far[i] = max(far[i], dr * dr + dc * dc)
+
 def free_standing(blocking, *, resolution: float, max_diameter_m: float) -> np.ndarray:
     """Blocking cells of small free-standing objects: ``(H, W) bool``.
 
@@ -509,19 +535,8 @@ def free_standing(blocking, *, resolution: float, max_diameter_m: float) -> np.n
     ids, n = label8(blk)
     if n == 0:
         return out
-    flat = ids.ravel()
-    cells = np.flatnonzero(flat)
-    lab = flat[cells].astype(np.int64)
-    h, w = blk.shape
-    r = (cells // w).astype(np.float64)
-    c = (cells % w).astype(np.float64)
-    count = np.bincount(lab, minlength=n + 1).astype(np.float64)
-    count[0] = 1.0
-    rc = np.bincount(lab, weights=r, minlength=n + 1) / count
-    cc = np.bincount(lab, weights=c, minlength=n + 1) / count
-    d2 = (r - rc[lab]) ** 2 + (c - cc[lab]) ** 2
     far = np.zeros(n + 1)
-    np.maximum.at(far, lab, d2)
+    _extent(ids, np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1), far)
     half = 0.5 * float(max_diameter_m) / float(resolution)
     small = far <= half * half
     edge = np.unique(np.concatenate([ids[0], ids[-1], ids[:, 0], ids[:, -1]]))
