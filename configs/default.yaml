@@ -112,6 +112,9 @@ doors:                       # geometric doors between spaces the classifier joi
   min_side_area_m2: 4.0      # a door must separate two spaces at least this large
   n_directions: 0            # 0: any direction (each cell along the line to its nearest wall);
                              # 2 (0°, 90°) or 4 (also 45°, 135°)
+  robot_sides: true          # those two spaces are where a disc of map.robot_radius_m can go
+                             # (Euclidean clearance): a gap narrower than the robot beside an
+                             # object does not join them (false: any 8-connected free cells)
 
 region_classes:              # each region's class from its cells' votes and its shape (issue 19)
   enabled: true              # build: the model's region classifier decides every non-doorway

@@ -293,3 +293,70 @@ def test_fixed_directions_miss_a_door_in_a_17_degree_wall():
 
 def test_wide_gap_in_a_slanted_wall_is_not_a_door():
     assert not detect_doors(slanted_wall(30.0, 2.5), resolution=RES).any()
+
+
+def wall_with_object(gap_m, angle_deg, *, res=RES):
+    """Blocking of a plan 10 m x 6 m (metres: x right, y down) rotated by ``angle_deg`` about its
+    centre: a 0.1 m wall at x = 5 m with a 0.9 m door at y 1.0-1.9 m and, further along, a
+    second opening at y 3.0 m onwards in which a round object of 0.6 m diameter stands,
+    ``gap_m`` from the wall's end on one side and from the wall going on on the other."""
+    d = 0.6
+    y0 = 3.0
+    y1 = y0 + 2 * gap_m + d
+    cy, cx = y0 + gap_m + d / 2, 5.05
+    side = 12.0  # the rotated plan fits in a 12 m square
+    n = int(round(side / res))
+    yy, xx = (np.mgrid[0:n, 0:n] + 0.5) * res - side / 2
+    th = np.radians(angle_deg)
+    # Cell centre back into the plan (rotation about the plan's centre, 5 m, 3 m).
+    x = np.cos(th) * xx - np.sin(th) * yy + 5.0
+    y = np.sin(th) * xx + np.cos(th) * yy + 3.0
+    outside = (x < 0.05) | (x > 9.95) | (y < 0.05) | (y > 5.95)
+    wall = (np.abs(x - 5.05) <= 0.05) & ~((y >= 1.0) & (y <= 1.9)) & ~((y >= y0) & (y <= y1))
+    obj = (x - cx) ** 2 + (y - cy) ** 2 <= (d / 2) ** 2
+    return outside | wall | obj
+
+
+@pytest.mark.parametrize("angle", [0.0, 17.0, 30.0, 45.0])
+def test_gap_narrower_than_the_robot_beside_an_object_keeps_the_door(angle):
+    # 0.1 m gaps beside the object: the robot (r = 0.2 m) cannot pass, the two rooms are two
+    # spaces and the door between them stays; as 8-connected free cells they are one space.
+    b = wall_with_object(0.1, angle)
+    assert door_lines(b, resolution=RES).any()
+    door = detect_doors(b, resolution=RES, robot_radius_m=0.2)
+    assert door.any()
+    # The gaps still join the free cells (apart from single cells the rotation leaves).
+    sizes = np.bincount(ndimage.label(~b & ~door, structure=EIGHT)[0].ravel())[1:]
+    assert (sizes * RES ** 2 >= 1.0).sum() == 1
+    assert not detect_doors(b, resolution=RES, robot_radius_m=0.0).any()
+
+
+@pytest.mark.parametrize("angle", [0.0, 17.0, 30.0, 45.0])
+def test_gap_the_robot_passes_beside_an_object_gives_the_eight_connected_answer(angle):
+    # 0.5 m gaps (narrower than a door, wider than the robot's 0.4 m): the disc passes, so the
+    # spaces are those of the 8-connected test. Straight (0°, 45°) the door is dropped (one
+    # space); at 17° and 30° the slanted gaps are door lines of their own, which then cut
+    # both gaps and every band stays, with either test.
+    b = wall_with_object(0.5, angle)
+    assert door_lines(b, resolution=RES).any()
+    door = detect_doors(b, resolution=RES, robot_radius_m=0.2)
+    assert np.array_equal(door, detect_doors(b, resolution=RES, robot_radius_m=0.0))
+    if angle in (0.0, 45.0):
+        assert not door.any()
+
+
+def test_robot_radius_zero_is_the_eight_connected_test():
+    # Without a disc the spaces are the 8-connected free cells: the naive area test.
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        b, c0, t, g = two_rooms(0.9)
+        b |= rng.random(b.shape) < 0.02
+        lines = door_lines(b, resolution=RES)
+        want = naive_keep_bands(b, lines, np.zeros_like(b), resolution=RES, min_side_area_m2=4.0)
+        got = detect_doors(b, resolution=RES, robot_radius_m=0.0)
+        assert np.array_equal(got, want)
+
+
+def test_bad_robot_radius():
+    with pytest.raises(ConfigError, match="robot_radius_m"):
+        detect_doors(boxed(10, 10), resolution=RES, robot_radius_m=-0.1)

@@ -156,6 +156,7 @@ class DoorSettings:
     band_m: float = 0.15  # door lines are thickened by this much on both sides
     min_side_area_m2: float = 4.0  # a door must separate two spaces at least this large
     n_directions: int = 0  # 0: any (along the nearest wall); 2 (0°, 90°) or 4 (also 45°, 135°)
+    robot_sides: bool = True  # the two spaces are where the robot's disc (map.robot_radius_m) goes
 
 
 @dataclass(frozen=True)

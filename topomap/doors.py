@@ -12,6 +12,9 @@ not a door line lengthwise (its cross-section stays narrow along its axis) and n
 side door (only one side opens). The free cells of the accepted lines, thickened to a band
 of ``band_m`` across the wall, are the door cells; a band is kept only when it touches at
 least two distinct spaces of at least ``min_side_area_m2`` each (an alcove is not cut off).
+With ``robot_radius_m`` the spaces are where the robot's disc can go, so a gap narrower than
+the robot (between a wall's end and a round object beside it, say) does not make the two
+sides of a door one space, at any angle of the map.
 
 Lines run in a fixed set of directions (``n_directions`` 2 or 4, digital lines) or, by
 default (0), in each cell's own direction along the nearest wall, so that a door in a wall
@@ -571,7 +574,7 @@ def door_lines(blocking, *, resolution, min_width_m=0.6, max_width_m=1.4, max_de
 
 def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_width_m=0.6,
                  max_width_m=1.4, max_depth_m=0.5, open_margin_m=0.5, min_jamb_m=0.5, band_m=0.15,
-                 min_side_area_m2=4.0, n_directions=0) -> np.ndarray:
+                 min_side_area_m2=4.0, n_directions=0, robot_radius_m=0.0) -> np.ndarray:
     """Door cells between two spaces, found from the map's geometry alone.
 
     Parameters
@@ -605,6 +608,15 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
         Line directions: 0 (default) lets every cell try lines of its own, towards its
         nearest blocking cell and along the wall there, so doors are found in walls at
         any angle; 2 tries 0° and 90° only, 4 also 45° and 135° (digital lines).
+    robot_radius_m : float
+        The spaces of the area test are where a disc of this radius (m) can go: their
+        *centres* are the cells every blocking cell is at least ``robot_radius_m +
+        resolution / 2`` from (Euclidean, between cell centres; the definition of
+        :mod:`topomap.hygiene`), 8-connected and off door cells, and every other free cell
+        belongs to the space whose centres reach it first (breadth first through free
+        cells). A gap narrower than the disc, say between a wall's end and a round object
+        beside it, therefore does not join the two sides of a door, at any angle. 0: the
+        spaces are the 8-connected free cells.
 
     Returns
     -------
@@ -623,6 +635,8 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
     blk = _check_blocking(blocking)
     _check_settings(resolution, min_width_m, max_width_m, max_depth_m, open_margin_m, min_jamb_m,
                     band_m, min_side_area_m2, n_directions)
+    if not (np.isfinite(robot_radius_m) and robot_radius_m >= 0):
+        raise ConfigError(f"map.robot_radius_m must be a number >= 0, found {robot_radius_m}")
     if labels is not None:
         lab = np.asarray(labels)
         if lab.shape != blk.shape:
@@ -636,10 +650,16 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
     if labels is not None and door_label is not None:
         old_door = lab == int(door_label)
     min_cells = float(min_side_area_m2) / float(resolution) ** 2
+    if robot_radius_m > 0:
+        from topomap.hygiene import sq_distance
+
+        # Where the disc fits does not depend on the bands (they are free): once.
+        fits = sq_distance(blk) >= (float(robot_radius_m) / float(resolution) + 0.5) ** 2
     # Dropping a band merges the spaces it separated, which can change the verdict on
     # others: repeat until no band is dropped.
     for _ in range(100):
-        space, _n = label_mask(~blk & ~door & ~old_door)
+        open_ = ~blk & ~door & ~old_door
+        space = _spaces(open_, fits & open_) if robot_radius_m > 0 else label_mask(open_)[0]
         big = np.bincount(space.ravel()) >= min_cells
         big[0] = False
         bands, nb = label_mask(door)
@@ -651,6 +671,16 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
         if not door.any():
             break
     return door
+
+
+def _spaces(open_, centre) -> np.ndarray:
+    """Space ids ``(H, W) int32`` of the ``open_`` cells (0 elsewhere and on cells no centre
+    reaches): the 8-connected components of ``centre``, grown breadth first through
+    ``open_`` (see ``robot_radius_m`` in :func:`detect_doors`)."""
+    from topomap.hygiene import grow_labels, label8
+
+    ids, _n = label8(centre)
+    return grow_labels(ids, open_)
 
 
 @njit(cache=True)

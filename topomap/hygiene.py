@@ -60,7 +60,7 @@ from topomap._jit import njit, run_chunks
 from topomap.errors import ConfigError, MapError
 from topomap.grid import FREE, UNKNOWN, Grid
 
-__all__ = ["Places", "find_places", "place_grid", "sq_distance", "label8"]
+__all__ = ["Places", "find_places", "place_grid", "sq_distance", "label8", "grow_labels"]
 
 _OFF_MAP = 3  # a state value beyond the map's edge (Grid states are 0, 1, 2)
 
@@ -139,6 +139,15 @@ def _grow(owner, allowed, queue):  # pragma: no cover - compiled
                 queue[tail] = r * W + c
                 tail += 1
     _spread(owner, allowed, queue, 0, tail)
+
+
+def grow_labels(owner, allowed) -> np.ndarray:
+    """Labels ``owner`` ((H, W) int, > 0 on the sources) grown breadth first, 8-connected, into
+    the ``allowed`` cells with owner 0: each cell takes the label of the first wave reaching it
+    (sources in raster order). Returns a new ``(H, W) int32`` array; the inputs are not modified."""
+    out = np.ascontiguousarray(owner, dtype=np.int32).copy()
+    _grow(out, np.ascontiguousarray(allowed, dtype=np.bool_), np.empty(max(1, out.size), np.int64))
+    return out
 
 
 _INF = 1 << 40

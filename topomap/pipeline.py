@@ -34,6 +34,7 @@ def door_settings(config: Config) -> dict:
     """Keyword arguments of :func:`topomap.doors.detect_doors` from ``config.doors``."""
     d = dict(config.to_dict()["doors"])
     d.pop("enabled")
+    d["robot_radius_m"] = config.map.robot_radius_m if d.pop("robot_sides") else 0.0
     return d
 
 
