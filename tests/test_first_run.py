@@ -109,3 +109,65 @@ def test_helper_signatures_are_the_ones_a_build_calls():
             kernel = getattr(importlib.import_module(f"topomap.{module}"), name)
             called = [tuple(s) for s in kernel.signatures]
             assert _warm.parse_signature(sig) in called, (name, sig, called)
+
+
+_LATE_COMPILES = """
+import sys
+from numba.core import event
+from topomap import _notice, _warm
+from topomap.cli import main
+
+_notice.stream = sys.stderr  # as the console command: a cold cache starts the helper
+state = {"after": False, "depth": 0}
+late = set()
+
+
+class Listener(event.Listener):
+    def on_start(self, ev):
+        state["depth"] += 1
+
+    def on_end(self, ev):
+        state["depth"] -= 1
+        d = ev.data.get("dispatcher") if isinstance(ev.data, dict) else None
+        if state["after"] and state["depth"] == 0 and d is not None:  # a kernel called from Python
+            late.add(d.py_func.__module__ + "." + d.py_func.__qualname__)
+
+
+event.register("numba:compile", Listener())
+wait = _warm.wait
+
+
+def waited(stage):
+    wait(stage)
+    state["after"] = True  # classification is over: the helper's stages begin
+
+
+_warm.wait = waited
+code = main(sys.argv[1:])
+print("LATE " + ",".join(sorted(late)))
+sys.exit(code)
+"""
+
+
+def test_a_cold_build_compiles_no_later_kernel_itself(tmp_path):
+    """On a cold cache the helper compiles every kernel of the stages after classification
+    (``_warm.GROUPS``): ``make demo``'s build compiles none of them itself (a kernel missing from
+    GROUPS, or a stale signature, would be compiled here, serially, on the first run's critical
+    path). (``--doors-as-edges`` also compiles ``hygiene._feature_transform`` itself: in the
+    helper it made the plain first build 1.5-3 s slower, as the build waits for the helper.)"""
+    import pytest
+
+    if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
+        pytest.skip("numba is off: nothing compiles")
+    from pathlib import Path
+
+    demo = Path(__file__).resolve().parent.parent / "maps" / "synth_000.yaml"
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba-cache")
+    out = subprocess.run([sys.executable, "-c", _LATE_COMPILES, "build", str(demo), "-o", str(tmp_path / "g.graphml"),
+                          "-q"], cwd=tmp_path, env=env, capture_output=True, text=True,
+                         timeout=900)
+    assert out.returncode == 0, out.stderr
+    late = [ln for ln in out.stdout.splitlines() if ln.startswith("LATE ")]
+    assert late == ["LATE "], (late, out.stderr[-2000:])
+    assert (tmp_path / "g.graphml").is_file()
