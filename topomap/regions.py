@@ -368,14 +368,8 @@ def merge_open_regions(regions: Regions, *, min_border: float, min_open_share: f
         (strip[a - 1] & (size[b - 1] > size[a - 1])) | (strip[b - 1] & (size[a - 1] > size[b - 1])))
     if not join.any():
         return regions
-    root = np.arange(n + 1, dtype=np.int64)
-    _merge_roots(root, a, b, join)
-    is_root = root == np.arange(n + 1)
-    new_id = (np.cumsum(is_root) - 1).astype(np.int32)
-    old_to_new = new_id[root]
-    n2 = int(new_id[-1])
-    ids = old_to_new[regions.ids]
-    roots = np.flatnonzero(is_root[1:]) + 1
+    old_to_new, n2, roots = _joined_ids(n, a, b, join)
+    ids = old_to_new[regions.ids].astype(np.int32)
     label = regions.label[roots - 1].astype(np.int64)
     n_cells = np.bincount(ids.ravel(), minlength=n2 + 1)[1:].astype(np.int64)
     pairs, border, contacts, contact = _connections(ids, n2)
@@ -451,6 +445,18 @@ def _merge_roots(parent, a, b, join):
         parent[i] = _find(parent, i)
 
 
+def _joined_ids(n: int, a, b, join):
+    """Region ids after joining the pairs ``(a, b)`` with ``join`` (:func:`_merge_roots`): a
+    joined set takes its smallest id's place, so new ids stay in raster order of first cells.
+    Returns ``old_to_new`` ((n + 1,) int64, 0 -> 0), the number of new ids and each new id's
+    old root ((n2,) int64)."""
+    root = np.arange(n + 1, dtype=np.int64)
+    _merge_roots(root, a, b, join)
+    is_root = root == np.arange(n + 1)
+    new_id = np.cumsum(is_root) - 1  # id 0 is its own root and stays 0
+    return new_id[root], int(new_id[-1]), np.flatnonzero(is_root[1:]) + 1
+
+
 def _relabelled_graph(g: _RegionGraph, new_label: np.ndarray):
     """Regions and connections after giving region ``i + 1`` the label ``new_label[i]``.
 
@@ -465,13 +471,7 @@ def _relabelled_graph(g: _RegionGraph, new_label: np.ndarray):
     n = g.n
     a = g.pairs[:, 0].astype(np.int64)
     b = g.pairs[:, 1].astype(np.int64)
-    root = np.arange(n + 1, dtype=np.int64)
-    _merge_roots(root, a, b, new_label[a - 1] == new_label[b - 1])
-    is_root = root == np.arange(n + 1)
-    new_id = np.cumsum(is_root) - 1  # id 0 is its own root and stays 0
-    old_to_new = new_id[root]
-    n2 = int(new_id[-1])
-    roots = np.flatnonzero(is_root[1:]) + 1
+    old_to_new, n2, roots = _joined_ids(n, a, b, new_label[a - 1] == new_label[b - 1])
     label = new_label[roots - 1].astype(np.int64)
     n_cells = np.bincount(old_to_new[1:], weights=g.n_cells, minlength=n2 + 1)[1:]
     a2, b2 = old_to_new[a], old_to_new[b]
