@@ -651,10 +651,10 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
         old_door = lab == int(door_label)
     min_cells = float(min_side_area_m2) / float(resolution) ** 2
     if robot_radius_m > 0:
-        from topomap.hygiene import sq_distance
+        from topomap.hygiene import disc_fits
 
         # Where the disc fits does not depend on the bands (they are free): once.
-        fits = sq_distance(blk) >= (float(robot_radius_m) / float(resolution) + 0.5) ** 2
+        fits = disc_fits(blk, float(robot_radius_m) / float(resolution))
     # Dropping a band merges the spaces it separated, which can change the verdict on
     # others: repeat until no band is dropped.
     for _ in range(100):

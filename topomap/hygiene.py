@@ -60,7 +60,7 @@ from topomap._jit import njit, run_chunks
 from topomap.errors import ConfigError, MapError
 from topomap.grid import FREE, UNKNOWN, Grid
 
-__all__ = ["Places", "find_places", "place_grid", "sq_distance", "label8", "grow_labels"]
+__all__ = ["Places", "find_places", "place_grid", "sq_distance", "disc_fits", "label8", "grow_labels"]
 
 _OFF_MAP = 3  # a state value beyond the map's edge (Grid states are 0, 1, 2)
 
@@ -230,6 +230,14 @@ def _sq_distance_rows(out, r_lo, r_hi, f, v, z):  # pragma: no cover - compiled
                 j += 1
             p = v[j]
             out[r, q] = (q - p) * (q - p) + f[p]
+
+
+def disc_fits(blocked, radius_cells: float) -> np.ndarray:
+    """``(H, W) bool``: the cells where a disc of ``radius_cells`` (cells) centred on the cell
+    overlaps no ``blocked`` cell: every blocked cell is at least ``radius_cells + 1/2`` away
+    (Euclidean, between cell centres; exact for neighbours along the axes). The *centres* of
+    the module docstring."""
+    return sq_distance(blocked) >= (float(radius_cells) + 0.5) ** 2
 
 
 def sq_distance(feature) -> np.ndarray:
@@ -435,8 +443,7 @@ def find_places(state, *, resolution: float, robot_radius_m: float = 0.2, min_ar
     open_side = (box == UNKNOWN) | (box == _OFF_MAP)
 
     r_cells = r / res
-    # The disc fits where no non-free cell is nearer than r + res / 2 (squared, in cells²).
-    centre = sq_distance(~free) >= (r_cells + 0.5) ** 2
+    centre = disc_fits(~free, r_cells)
     comp, n = label8(centre)
     to_centre = sq_distance(centre)
     footprint = free & (to_centre <= r_cells**2 + 1e-9)
@@ -527,6 +534,7 @@ def _extent(ids, count, sum_r, sum_c, far):  # pragma: no cover - compiled
                 dr = np.float64(r) - sum_r[i]
                 dc = np.float64(c) - sum_c[i]
                 far[i] = max(far[i], dr * dr + dc * dc)
+
 
 def free_standing(blocking, *, resolution: float, max_diameter_m: float) -> np.ndarray:
     """Blocking cells of small free-standing objects: ``(H, W) bool``.
