@@ -155,3 +155,36 @@ def _import_arraymath_without_blas_probe() -> None:
 
 
 _import_arraymath_without_blas_probe()
+
+
+def _load_cached_without_refresh() -> None:
+    """Load kernels from numba's cache without first installing every typing registry.
+
+    Before it loads a cached kernel, numba refreshes its target context: that imports and
+    installs all of numba's typing and lowering registries (its random generators, typed
+    containers, polynomials, jitclass, datetime, ...), ~0.3-0.5 s of every warm command, which
+    only compiling uses. A cached kernel is machine code with its own argument wrapper; loading
+    it needs the code generator and numba's runtime (NRT), not the registries. numba's
+    compiler refreshes the contexts itself before it compiles anything (a cache miss, or a
+    kernel without cache), so what is skipped here is done there. Any surprise in numba's
+    internals: numba's own method."""
+    try:
+        from numba.core import caching
+        from numba.core.runtime import rtsys
+    except ImportError:  # pragma: no cover - another numba layout
+        return
+    real = getattr(caching.Cache, "load_overload", None)
+    if real is None or getattr(real, "_topomap", False):  # pragma: no cover
+        return
+
+    def load_overload(self, sig, target_context):
+        rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+
+    load_overload._topomap = True
+    caching.Cache.load_overload = load_overload
+
+
+_load_cached_without_refresh()
+
