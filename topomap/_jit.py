@@ -65,15 +65,43 @@ def num_threads() -> int:
     return numba.get_num_threads()
 
 
+#: Worker threads of :func:`run_chunks`, started once and kept (see there); grown on demand.
+_pool = None
+_pool_size = 0
+_pool_lock = threading.Lock()
+_in_worker = threading.local()
+
+
+def _workers(k: int):
+    """The pool of ``k`` (or more) worker threads, made or grown on first need."""
+    global _pool, _pool_size
+    with _pool_lock:
+        if _pool is None or _pool_size < k:
+            from concurrent.futures import ThreadPoolExecutor
+
+            if _pool is not None:
+                _pool.shutdown(wait=False)
+            _pool = ThreadPoolExecutor(max_workers=k, thread_name_prefix="topomap-chunks",
+                                       initializer=lambda: setattr(_in_worker, "yes", True))
+            _pool_size = k
+        return _pool
+
+
 def run_chunks(fn, n: int, size: int) -> None:
     """``fn(lo, hi)`` over ``0..n`` in chunks of ``size``, on :func:`num_threads` threads
     that take the next chunk when done (load balance on a shared machine). ``fn`` calls a
     ``nogil=True`` kernel on independent rows: the threads run it in parallel, and the kernel
-    compiles as a plain serial one (a ``parallel=True`` kernel compiles several times slower)."""
+    compiles as a plain serial one (a ``parallel=True`` kernel compiles several times slower).
+
+    The calling thread works on the chunks too; the others are a pool of threads started once
+    per process: a new ``threading.Thread`` per call made the caller wait until the OS had
+    scheduled it (``Thread.start``), ~3 ms a call at load 3 on 2 cores, and a large map's
+    build makes ~125 calls (the relaxation's updates, casting, features). Called from a pool
+    thread (a chunk that itself calls this), the chunks run serially there."""
     size = max(1, int(size))
     starts = list(range(0, n, size))
     threads = min(num_threads(), len(starts))
-    if threads <= 1:
+    if threads <= 1 or getattr(_in_worker, "yes", False):
         for lo in starts:
             fn(lo, min(n, lo + size))
         return
@@ -92,12 +120,11 @@ def run_chunks(fn, n: int, size: int) -> None:
             except BaseException as exc:  # noqa: BLE001 - re-raised in the caller
                 errors.append(exc)
 
-    pool = [threading.Thread(target=work, daemon=True) for _ in range(threads - 1)]
-    for t in pool:
-        t.start()
+    pool = _workers(threads - 1)
+    helpers = [pool.submit(work) for _ in range(threads - 1)]
     work()
-    for t in pool:
-        t.join()
+    for h in helpers:
+        h.result()
     if errors:
         raise errors[0]
 
