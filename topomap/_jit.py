@@ -16,7 +16,7 @@ written to compile little:
   parallelism, the same results (rows are independent), e.g. the features kernel 10.1 ->
   6.8 CPU-s to compile. The cheapest once-per-map kernels are not even chunked (serial time
   on the 2050 x 2314 benchmark map, CPU s per build: ``graph._border_distance_sq`` 0.15,
-  ``graph._path_lengths`` 0.24, ``doors._nearest_blocking`` 0.20, ``doors._wall_axes`` 0.11,
+  ``doors._nearest_blocking`` 0.20, ``doors._wall_axes`` 0.11,
   ``relaxation._row_runs`` / ``_wall_neighbours`` 0.01 each). Training's two prange kernels
   (boosting) and the fixed-direction door lines (``doors.n_directions > 0``) keep prange.
 * One specialisation per kernel: one dtype and layout per argument (e.g. labels always int64),

@@ -63,7 +63,7 @@ GROUPS: dict[str, list[tuple[str, str, str]]] = {
          "A(float64, 1), A(int64, 2))"),
         ("graph", "_path_lengths_into", "(A(int32, 2), A(bool, 1), A(int64, 2), A(int64, 2), A(int64, 1), "
          "A(int64, 1), A(int64, 1), A(int64, 2), A(float64, 2), A(float64, 1), A(int64, 1), A(float64, 1), "
-         "A(bool, 1), A(bool, 1), A(int32, 1), A(float64, 1))"),
+         "A(bool, 1), A(bool, 1), A(int32, 1), A(float64, 1), int64, int64)"),
         ("graph", "_outer_ring_into", "(A(int32, 2), int32, int64, int64, int64, int64, A(int64, 2), bool, "
          "A(int64, 1), A(int64, 1), A(int64, 1), A(int64, 1), A(int64, 1), A(int64, 1), A(bool, 1), A(float64, 2))"),
         ("graph", "_dp_split", "(A(float64, 2), A(int64, 1), A(int64, 1), A(float64, 1), A(float64, 1), "

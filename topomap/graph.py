@@ -31,7 +31,7 @@ from typing import Callable
 import networkx as nx
 import numpy as np
 
-from topomap._jit import njit
+from topomap._jit import njit, run_chunks
 from topomap.errors import LabelError, OutputError
 from topomap.regions import Regions
 
@@ -392,32 +392,44 @@ def _search_one(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, mov
             out[k] = dist[(tr + 2) * W2 + tc + 2]
 
 
-@njit(cache=True)  # serial: once per map (see topomap/_jit.py)
+@njit(cache=True, nogil=True)
 def _path_lengths_into(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves, out, iwork, fwork, ok,
-                       done, mark, dist):  # pragma: no cover
-    """Shortest path lengths (cells) from each task's source cell to its target cells.
+                       done, mark, dist, lo, hi):  # pragma: no cover
+    """Shortest path lengths (cells) from each task's source cell to its target cells, for
+    tasks ``lo .. hi``.
 
     Task t searches the cells of the regions ``allow_ids[allow_ptr[t]:allow_ptr[t+1]]`` (the
     first is its own region; ids marked in ``is_extra`` are only looked up in that list) within
     its box ``box[t] = r0, r1, c0, c1``, on the 16-neighbourhood ``moves``: a step to a 4- or
     8-neighbour needs both end cells allowed, a knight step also the two cells its segment
     crosses. Dijkstra (bucket queue), stopping once every target is settled; unreachable
-    targets get inf. Into ``out`` ((targets,) float64, inf on entry); the rest is
-    :func:`_search_one`'s scratch (:func:`_path_lengths` allocates it).
+    targets get inf. Into ``out`` ((targets,) float64, inf on entry; a task writes only its
+    own targets, so chunks of tasks run on threads); the rest is :func:`_search_one`'s
+    scratch (:func:`_path_lengths` allocates it per chunk).
     """
-    for t in range(src.shape[0]):
+    for t in range(lo, hi):
         _search_one(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves, t, out, iwork, fwork, ok, done,
                     mark, dist)
 
 
 def _path_lengths(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves) -> np.ndarray:
-    """``(targets,) float64``: :func:`_path_lengths_into` with its scratch allocated here."""
+    """``(targets,) float64``: :func:`_path_lengths_into` over chunks of tasks on threads
+    (:func:`topomap._jit.run_chunks`; on the 2050 x 2314 benchmark map the searches took
+    0.5 s on one thread), each chunk with its own scratch."""
     out = np.full(tgt.shape[0], np.inf)
-    size = int(((box[:, 1] - box[:, 0] + 4) * (box[:, 3] - box[:, 2] + 4)).max()) if box.shape[0] else 1
+    n_tasks = src.shape[0]
+    if n_tasks == 0:
+        return out
+    cells = (box[:, 1] - box[:, 0] + 4) * (box[:, 3] - box[:, 2] + 4)
     n_moves = moves.shape[0]
-    _path_lengths_into(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves, out,
-                       np.empty(3 * n_moves + _NB + 2048, np.int64), np.empty(n_moves), np.empty(size, np.bool_),
-                       np.empty(size, np.bool_), np.empty(size, np.int32), np.empty(size))
+
+    def chunk(lo: int, hi: int) -> None:
+        size = int(cells[lo:hi].max())
+        _path_lengths_into(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves, out,
+                           np.empty(3 * n_moves + _NB + 2048, np.int64), np.empty(n_moves), np.empty(size, np.bool_),
+                           np.empty(size, np.bool_), np.empty(size, np.int32), np.empty(size), lo, hi)
+
+    run_chunks(chunk, n_tasks, max(1, -(-n_tasks // 32)))
     return out
 
 
