@@ -118,7 +118,7 @@ from topomap import _notice, _warm
 from topomap.cli import main
 
 _notice.stream = sys.stderr  # as the console command: a cold cache starts the helper
-state = {"after": False, "depth": 0}
+state = {"after": False, "depth": 0, "waiting": False}
 late = set()
 
 
@@ -129,7 +129,8 @@ class Listener(event.Listener):
     def on_end(self, ev):
         state["depth"] -= 1
         d = ev.data.get("dispatcher") if isinstance(ev.data, dict) else None
-        if state["after"] and state["depth"] == 0 and d is not None:  # a kernel called from Python
+        # a kernel the build called from Python (not one wait() compiles while the helper is busy)
+        if state["after"] and not state["waiting"] and state["depth"] == 0 and d is not None:
             late.add(d.py_func.__module__ + "." + d.py_func.__qualname__)
 
 
@@ -138,7 +139,11 @@ wait = _warm.wait
 
 
 def waited(stage):
-    wait(stage)
+    state["waiting"] = True
+    try:
+        wait(stage)
+    finally:
+        state["waiting"] = False
     state["after"] = True  # classification is over: the helper's stages begin
 
 
@@ -171,3 +176,62 @@ def test_a_cold_build_compiles_no_later_kernel_itself(tmp_path):
     late = [ln for ln in out.stdout.splitlines() if ln.startswith("LATE ")]
     assert late == ["LATE "], (late, out.stderr[-2000:])
     assert (tmp_path / "g.graphml").is_file()
+
+
+def test_claims_give_each_kernel_to_one_process(tmp_path):
+    from topomap import _warm
+
+    assert _warm._claim("graph", "_dp_split", str(tmp_path))
+    assert not _warm._claim("graph", "_dp_split", str(tmp_path))
+    assert _warm._claim("graph", "_outer_ring_into", str(tmp_path))
+    assert _warm._claim("graph", "_dp_split", None)  # no claims: everyone compiles
+
+
+def test_the_helper_skips_the_kernels_the_build_claimed(tmp_path):
+    """Every kernel but one claimed beforehand: the helper reports both stages and leaves in
+    its fresh numba cache only the unclaimed kernel's index (and its callees')."""
+    import pytest
+
+    if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
+        pytest.skip("numba is off: nothing compiles")
+    from topomap import _warm
+
+    claims = tmp_path / "claims"
+    claims.mkdir()
+    for kernels in _warm.GROUPS.values():
+        for module, name, _ in kernels:
+            if (module, name) != ("relaxation", "_wall_neighbours"):
+                (claims / f"{module}.{name}").touch()
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
+    env.update(NUMBA_CACHE_DIR=str(tmp_path / "cache"), TOPOMAP_WARM_HELPER="1", TOPOMAP_WARM_CLAIMS=str(claims))
+    out = subprocess.run([sys.executable, "-m", "topomap._warm"], env=env, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["relax", "graph"]
+    index = sorted(p.name.split("-")[0] for p in (tmp_path / "cache").rglob("*.nbi"))
+    assert index == ["relaxation._wall_neighbours"], index
+    assert (claims / "relaxation._wall_neighbours").exists()
+
+
+def test_wait_compiles_from_the_end_what_the_helper_has_not_claimed(tmp_path, monkeypatch):
+    """A helper that says nothing for a while: wait("graph") compiles the unclaimed kernels of
+    both stages itself, last first, skips those the helper claimed, then returns on its lines."""
+    from topomap import _warm
+
+    groups = {"relax": [("m", "a", ""), ("m", "b", "")], "graph": [("m", "c", ""), ("m", "d", ""), ("m", "e", "")]}
+    monkeypatch.setattr(_warm, "GROUPS", groups)
+    compiled = []
+    monkeypatch.setattr(_warm, "_compile", lambda module, name, sig: compiled.append(name))
+    claims = tmp_path / "claims"
+    claims.mkdir()
+    (claims / "m.a").touch()  # the helper's: it is on it
+    fake = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(3); print('relax'); print('graph')"],
+                            stdout=subprocess.PIPE, bufsize=0)
+    monkeypatch.setattr(_warm, "_proc", fake)
+    monkeypatch.setattr(_warm, "_claims", str(claims))
+    monkeypatch.setattr(_warm, "_done", set())
+    monkeypatch.setattr(_warm, "_tried", set())
+    _warm.wait("graph")
+    assert compiled == ["e", "d", "c", "b"]
+    assert _warm._done == {"relax", "graph"}
+    assert fake.poll() == 0
+    assert not claims.exists()  # removed once the helper is done
