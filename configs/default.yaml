@@ -115,6 +115,11 @@ doors:                       # geometric doors between spaces the classifier joi
   robot_sides: true          # those two spaces are where a disc of map.robot_radius_m can go
                              # (Euclidean clearance): a gap narrower than the robot beside an
                              # object does not join them (false: any 8-connected free cells)
+  drop_one_sided: true       # then a doorway region (the classifier's or found here) all of whose
+                             # sides are one of those spaces, joined without it, and of one class
+                             # (a gap between a cabinet's end and a wall in one room, its floor
+                             # joined round the cabinet) is no door: it takes its main neighbour's
+                             # label (false: every doorway region stays)
 
 region_classes:              # each region's class from its cells' votes and its shape (issue 19)
   enabled: true              # build: the model's region classifier decides every non-doorway

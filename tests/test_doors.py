@@ -360,3 +360,97 @@ def test_robot_radius_zero_is_the_eight_connected_test():
 def test_bad_robot_radius():
     with pytest.raises(ConfigError, match="robot_radius_m"):
         detect_doors(boxed(10, 10), resolution=RES, robot_radius_m=-0.1)
+
+
+def room_with_cabinet(end_gap_m, angle_deg, *, res=RES, wall=False):
+    """Blocking and labels (room 0, doorway 2, -1 blocked) of a plan 8 m x 6 m (x right, y
+    down) rotated by ``angle_deg`` about its centre: a cabinet 0.3 m x (4.8 - ``end_gap_m``) m
+    at x 4.0-4.3 m from y = 1.2 m, leaving a 1.2 m gap to the upper wall that the classifier
+    labelled doorway and ``end_gap_m`` to the lower wall. With ``wall`` the cabinet is a wall
+    from y = 1.2 m to the lower wall instead, and the gap a door between two rooms."""
+    side = 11.0
+    n = int(round(side / res))
+    yy, xx = (np.mgrid[0:n, 0:n] + 0.5) * res - side / 2
+    th = np.radians(angle_deg)
+    x = np.cos(th) * xx - np.sin(th) * yy + 4.0
+    y = np.sin(th) * xx + np.cos(th) * yy + 3.0
+    outside = (x < 0.05) | (x > 7.95) | (y < 0.05) | (y > 5.95)
+    bottom = 5.95 if wall else 5.95 - end_gap_m
+    cabinet = (x >= 4.0) & (x <= 4.3) & (y >= 1.2) & (y <= bottom)
+    b = outside | cabinet
+    lab = np.where(b, -1, 0)
+    lab[~b & (x >= 4.0) & (x <= 4.3) & (y < 1.2)] = 2
+    return b, lab
+
+
+@pytest.mark.parametrize("angle", [0.0, 17.0, 30.0, 45.0])
+def test_doorway_beside_a_cabinet_the_robot_gets_round_joins_nothing(angle):
+    from topomap.doors import one_sided_doorways
+
+    b, lab = room_with_cabinet(2.0, angle)
+    patch = lab == 2
+    assert patch.sum() * RES ** 2 > 0.3
+    for r in (0.0, 0.2):
+        one = one_sided_doorways(b, lab, door_label=2, resolution=RES, robot_radius_m=r)
+        assert np.array_equal(one, patch)
+    # the same opening in a wall between two rooms is a door
+    b, lab = room_with_cabinet(2.0, angle, wall=True)
+    assert not one_sided_doorways(b, lab, door_label=2, resolution=RES, robot_radius_m=0.2).any()
+
+
+@pytest.mark.parametrize("angle", [0.0, 17.0, 30.0, 45.0])
+def test_doorway_beside_a_cabinet_with_a_crack_at_its_other_end_stays(angle):
+    # 0.1 m between the cabinet's lower end and the wall: the robot (0.2 m) cannot get round,
+    # so the doorway joins two spaces; as 8-connected cells (radius 0) the crack joins them.
+    from topomap.doors import one_sided_doorways
+
+    b, lab = room_with_cabinet(0.1, angle)
+    patch = lab == 2
+    assert not one_sided_doorways(b, lab, door_label=2, resolution=RES, robot_radius_m=0.2).any()
+    joined = ndimage.label(~b & ~patch, structure=EIGHT)[1] == 1
+    one = one_sided_doorways(b, lab, door_label=2, resolution=RES, robot_radius_m=0.0)
+    assert np.array_equal(one, patch if joined else np.zeros_like(patch))
+    if angle == 0.0:
+        assert joined
+
+
+def test_doorway_into_a_closet_the_disc_does_not_fit_stays():
+    # A 0.3 m deep closet behind a doorway: no disc centre in it, its cells are a space of
+    # their own, and the doorway joins two spaces.
+    from topomap.doors import one_sided_doorways
+
+    b = boxed(cells(4.0), cells(4.0))
+    b[cells(2.0):cells(2.1), :] = True      # a wall across at y = 2 m
+    b[cells(2.4):, :] = True                 # the closet below it is 0.3 m deep ...
+    b[cells(2.1):cells(2.4), cells(3.0):] = True  # ... and 2 m wide (x 1-3 m)
+    b[cells(2.1):cells(2.4), :cells(1.0)] = True
+    lab = np.where(b, -1, 0)
+    lab[cells(2.0):cells(2.1), cells(1.5):cells(2.3)] = 2  # the opening, labelled doorway
+    b[cells(2.0):cells(2.1), cells(1.5):cells(2.3)] = False
+    assert not one_sided_doorways(b, lab, door_label=2, resolution=RES, robot_radius_m=0.2).any()
+    # an 8-connected test sees two spaces as well
+    assert not one_sided_doorways(b, lab, door_label=2, resolution=RES, robot_radius_m=0.0).any()
+
+
+def test_one_sided_doorways_errors():
+    from topomap.doors import one_sided_doorways
+
+    b, lab = room_with_cabinet(2.0, 0.0)
+    with pytest.raises(MapError, match="same shape"):
+        one_sided_doorways(b, lab[:-1], door_label=2, resolution=RES)
+    with pytest.raises(ConfigError, match="robot_radius_m"):
+        one_sided_doorways(b, lab, door_label=2, resolution=RES, robot_radius_m=-1.0)
+    with pytest.raises(ConfigError, match="resolution"):
+        one_sided_doorways(b, lab, door_label=2, resolution=0.0)
+    assert not one_sided_doorways(b, np.where(b, -1, 0), door_label=2, resolution=RES).any()
+
+
+def test_doorway_between_two_classes_the_robot_gets_round_stays():
+    # The cabinet plan with the floor right of the cabinet labelled corridor: the doorway
+    # patch joins a room and a corridor, a door the classifier drew short; it stays.
+    from topomap.doors import one_sided_doorways
+
+    b, lab = room_with_cabinet(2.0, 0.0)
+    lab[(lab == 0) & (np.arange(lab.shape[1])[None, :] >= lab.shape[1] // 2 + cells(0.3))] = 1  # x > 4.3 m
+    assert set(np.unique(lab).tolist()) == {-1, 0, 1, 2}
+    assert not one_sided_doorways(b, lab, door_label=2, resolution=RES, robot_radius_m=0.2).any()

@@ -528,3 +528,48 @@ def test_wall_lengths_match_brute_force_pairs(seed):
     ref = naive_wall_lengths(ids)
     np.testing.assert_allclose(got, ref, rtol=1e-12, atol=0)
     assert got.shape == (n,)
+
+
+def test_absorb_regions_gives_each_marked_region_its_main_neighbours_label():
+    from topomap.regions import absorb_regions
+
+    lab = np.full((10, 12), -1)
+    lab[:, 0:5] = ROOM
+    lab[:, 7:12] = CORR
+    lab[2:9, 5:7] = DOOR       # 7 x 2 doorway: 7 edges with the room, 7 with the corridor ...
+    lab[0:2, 5:7] = ROOM       # ... and 2 more with this room piece, part of the room
+    mark = np.zeros(lab.shape, bool)
+    mark[4, 5] = True
+    out = absorb_regions(lab, mark)
+    assert out.dtype == np.int64
+    assert np.all(out[2:9, 5:7] == ROOM)
+    assert np.array_equal(out[lab != DOOR], lab[lab != DOOR])
+    assert np.array_equal(absorb_regions(lab, np.zeros(lab.shape, bool)), lab)
+    lone = np.full((4, 4), -1)
+    lone[1:3, 1:3] = DOOR
+    assert np.array_equal(absorb_regions(lone, lone >= 0), lone)  # no neighbour: kept
+    with pytest.raises(LabelError, match="same shape"):
+        absorb_regions(lab, mark[:-1])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_absorb_regions_matches_one_pass_of_the_reference_choice(seed):
+    # Every marked region takes the label of its best neighbour (most border, then contacts,
+    # then size, then lowest id: naive_correct_labels' choice), all from the regions of the input.
+    from topomap.regions import absorb_regions
+
+    rng = np.random.default_rng(900 + seed)
+    for _ in range(10):
+        lab = random_labels(rng, tuple(int(v) for v in rng.integers(2, 20, size=2)))
+        mark = rng.random(lab.shape) < 0.1
+        reg = find_regions(lab)
+        nbs = {i: [] for i in range(1, reg.n + 1)}
+        for (a, b), bo, co in zip(reg.pairs.tolist(), reg.border.tolist(), reg.contacts.tolist()):
+            nbs[a].append((b, bo, co))
+            nbs[b].append((a, bo, co))
+        want = lab.copy()
+        for i in set(reg.ids[mark & (lab >= 0)].tolist()):
+            if nbs[i]:
+                j = min(nbs[i], key=lambda t: (-t[1], -t[2], -int(reg.n_cells[t[0] - 1]), t[0]))[0]
+                want[reg.ids == i] = reg.label[j - 1]
+        np.testing.assert_array_equal(absorb_regions(lab, mark), want)

@@ -157,6 +157,7 @@ class DoorSettings:
     min_side_area_m2: float = 4.0  # a door must separate two spaces at least this large
     n_directions: int = 0  # 0: any (along the nearest wall); 2 (0°, 90°) or 4 (also 45°, 135°)
     robot_sides: bool = True  # the two spaces are where the robot's disc (map.robot_radius_m) goes
+    drop_one_sided: bool = True  # a doorway region with one space and one class on all its sides is no door
 
 
 @dataclass(frozen=True)

@@ -727,3 +727,69 @@ def _check_settings(resolution, min_width_m, max_width_m, max_depth_m, open_marg
         raise ConfigError(f"doors.max_width_m ({max_width_m}) must be >= doors.min_width_m ({min_width_m})")
     if n_directions not in (0, *_DIRECTIONS):
         raise ConfigError(f"doors.n_directions must be one of {[0, *sorted(_DIRECTIONS)]}, found {n_directions}")
+
+
+def one_sided_doorways(blocking, labels, *, door_label: int, resolution: float,
+                       robot_radius_m: float = 0.0) -> np.ndarray:
+    """``(H, W) bool``: the cells of the doorway regions (8-connected ``door_label`` cells of
+    ``labels``) that join nothing: every free cell beside them that is no doorway belongs to
+    one and the same space, so the robot gets from one side to the other without them, and
+    has one and the same class. A door is a passage between two spaces; such a region is a
+    patch of the classifier's doorway votes in a gap beside furniture (between a cabinet's end
+    and a wall) that cuts one room in two pieces, with its floor joined around the cabinet
+    (through a corridor-labelled strip, say). A doorway between pieces of two classes stays:
+    where the classifier's doorway patch leaves part of a real door's opening to the room and
+    the corridor on either side, the robot gets round it too.
+
+    The spaces are those of :func:`detect_doors`' area test on the free cells that are no
+    doorway: with ``robot_radius_m`` > 0 where the robot's disc goes (a crack narrower than it
+    joins nothing), otherwise the 8-connected cells. Free cells that no disc centre reaches are
+    each their own space, so a doorway into a closet the disc does not fit in stays.
+
+    Parameters
+    ----------
+    blocking : (H, W) array_like of bool
+        Occupied or unknown cells.
+    labels : (H, W) array_like of int
+        Class labels, -1 off free cells.
+    door_label : int
+        The doorway class.
+    resolution : float
+        Cell size in metres.
+    robot_radius_m : float
+        The robot's radius (m); 0: 8-connected spaces.
+    """
+    from topomap.regions import label_mask
+
+    blk = _check_blocking(blocking)
+    lab = np.asarray(labels)
+    if lab.shape != blk.shape:
+        raise MapError(f"labels {lab.shape} and blocking {blk.shape} must have the same shape")
+    if not (np.isfinite(resolution) and resolution > 0):
+        raise ConfigError(f"resolution must be a positive number of metres, found {resolution}")
+    if not (np.isfinite(robot_radius_m) and robot_radius_m >= 0):
+        raise ConfigError(f"map.robot_radius_m must be a number >= 0, found {robot_radius_m}")
+    is_door = lab == int(door_label)
+    if not is_door.any():
+        return is_door
+    open_ = ~blk & (lab >= 0) & ~is_door
+    if robot_radius_m > 0:
+        from topomap.hygiene import disc_fits
+
+        space = _spaces(open_, disc_fits(blk, float(robot_radius_m) / float(resolution)) & open_)
+    else:
+        space = label_mask(open_)[0]
+    # Free cells no centre reaches: a space of their own per 8-connected piece.
+    rest, n_rest = label_mask(open_ & (space == 0))
+    if n_rest:
+        space = np.where(rest > 0, rest + int(space.max()), space).astype(np.int32)
+    doors, nd = label_mask(is_door)
+    first = np.zeros(nd + 1, dtype=np.int64)
+    two = np.zeros(nd + 1, dtype=np.bool_)
+    _bands_to_keep(doors, space, np.ones(int(space.max()) + 1, dtype=np.bool_), first, two)
+    one = ~two & (first > 0)
+    # ... and the free cells beside it that are no doorway have one class
+    cls = np.where(open_, lab.astype(np.int64) + 1, 0).astype(np.int32)
+    two_cls = np.zeros(nd + 1, dtype=np.bool_)
+    _bands_to_keep(doors, cls, np.ones(int(cls.max()) + 1, dtype=np.bool_), np.zeros(nd + 1, np.int64), two_cls)
+    return (one & ~two_cls)[doors]

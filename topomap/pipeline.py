@@ -35,6 +35,7 @@ def door_settings(config: Config) -> dict:
     d = dict(config.to_dict()["doors"])
     d.pop("enabled")
     d["robot_radius_m"] = config.map.robot_radius_m if d.pop("robot_sides") else 0.0
+    d.pop("drop_one_sided")
     return d
 
 
@@ -189,11 +190,22 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
         # then the correction runs again (small pieces a door cut off rejoin their space).
         door_class = model.classes.index(DOOR_CLASS)
         td = time.perf_counter()
-        door = detect_doors(grid.blocking(unknown_blocks=config.map.unknown_blocks_beams), labels,
-                            resolution=grid.resolution, door_label=door_class, **door_settings(config)) & free
+        blocking = grid.blocking(unknown_blocks=config.map.unknown_blocks_beams)
+        settings = door_settings(config)
+        door = detect_doors(blocking, labels, resolution=grid.resolution, door_label=door_class, **settings) & free
         seconds["doors"] = time.perf_counter() - td
         if door.any():
             labels = correct(np.where(door, door_class, labels).astype(np.int16))
+        if config.doors.drop_one_sided:
+            # A doorway region that joins nothing (the robot gets round it) takes its main
+            # neighbour's label, then the correction runs again.
+            from topomap.doors import one_sided_doorways
+            from topomap.regions import absorb_regions
+
+            gone = one_sided_doorways(blocking, labels, door_label=door_class, resolution=grid.resolution,
+                                      robot_radius_m=settings["robot_radius_m"])
+            if gone.any():
+                labels = correct(absorb_regions(labels, gone))
     regions = find_regions(labels)
     seconds["regions"] = time.perf_counter() - t
     corrected = labels

@@ -32,7 +32,8 @@ import numpy as np
 from topomap._jit import njit
 from topomap.errors import ConfigError, LabelError
 
-__all__ = ["Regions", "find_regions", "correct_labels", "label_mask", "border_length", "merge_open_regions"]
+__all__ = ["Regions", "find_regions", "correct_labels", "label_mask", "border_length", "merge_open_regions",
+           "absorb_regions"]
 
 logger = logging.getLogger(__name__)
 
@@ -375,6 +376,32 @@ def merge_open_regions(regions: Regions, *, min_border: float, min_open_share: f
     pairs, border, contacts, contact = _connections(ids, n2)
     return Regions(ids=ids, label=label, n_cells=n_cells, pairs=pairs, border=border,
                    contacts=contacts, contact_rc=contact)
+
+
+def absorb_regions(labels, cells) -> np.ndarray:
+    """``(H, W) int64``: ``labels`` with every region (8-connected cells of one label) that holds
+    a cell of ``cells`` ((H, W) bool) given the label of the neighbour it shares most border
+    with, as rule 1 of :func:`correct_labels` chooses it (:func:`_best_neighbour`); a region
+    without neighbours keeps its label. All at once, from the regions of ``labels``."""
+    lab = _check_labels(labels).copy()
+    cells = np.asarray(cells, dtype=np.bool_)
+    if cells.shape != lab.shape:
+        raise LabelError(f"cells {cells.shape} and labels {lab.shape} must have the same shape")
+    if lab.size == 0 or not (cells & (lab >= 0)).any():
+        return lab
+    ids, n, first = _label_components(lab)
+    n_cells = np.bincount(ids.ravel(), minlength=n + 1)[1:].astype(np.int64)
+    pairs, border, contacts, _ = _connections(ids, n, contact_points=False)
+    reg = _RegionGraph(label=lab.ravel()[first].astype(np.int64), n_cells=n_cells, pairs=pairs,
+                       border=border, contacts=contacts)
+    best = _best_neighbour(reg)
+    hit = np.zeros(n + 1, dtype=bool)
+    hit[ids[cells]] = True
+    hit[0] = False
+    new = np.r_[-1, reg.label]
+    go = hit & (best > 0)
+    new[go] = reg.label[best[go] - 1]
+    return new[ids]
 
 
 def find_regions(labels) -> Regions:
