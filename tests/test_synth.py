@@ -12,6 +12,7 @@ from topomap.errors import ConfigError
 from topomap.synth import (
     CLASSES,
     DEFAULT_COLOURS,
+    EXTRA_KINDS,
     KINDS,
     SynthBuilding,
     generate_building,
@@ -25,8 +26,11 @@ N8 = np.ones((3, 3), dtype=bool)
 ROOM, CORRIDOR, DOORWAY = 0, 1, 2
 
 
+ALL_KINDS = KINDS + EXTRA_KINDS
+
+
 def _build(kind, seed, **kw):
-    return generate_building(np.random.default_rng([seed, KINDS.index(kind)]), name=f"t_{kind}", kind=kind,
+    return generate_building(np.random.default_rng([seed, ALL_KINDS.index(kind)]), name=f"t_{kind}", kind=kind,
                              **{**SMALL, **kw})
 
 
@@ -35,13 +39,13 @@ def noisy():
     """One building of each type, with furniture, rotation and noise as drawn; four more with a
     diagonal corridor and dead-end stubs."""
     strips = dict(diagonal_corridor_prob=1.0, corridor_stub_prob=1.0, rotate_prob=0.0)
-    return [_build(k, 11) for k in KINDS] + [_build(k, 13, **strips) for k in ("spine", "ring", "lab", "comb")]
+    return [_build(k, 11) for k in ALL_KINDS] + [_build(k, 13, **strips) for k in ("spine", "ring", "lab", "comb")]
 
 
 @pytest.fixture(scope="module")
 def clean():
     """One building of each type, axis-aligned and noise-free (furniture always on)."""
-    return [_build(k, 5, noise_prob=0.0, rotate_prob=0.0, furniture_prob=1.0) for k in KINDS]
+    return [_build(k, 5, noise_prob=0.0, rotate_prob=0.0, furniture_prob=1.0) for k in ALL_KINDS]
 
 
 def _both(noisy, clean):
@@ -156,6 +160,16 @@ def test_every_doorway_joins_two_regions(noisy, clean):
             assert len(touched) >= 2 or classes == {ROOM, CORRIDOR}, (b.name, k, touched)
 
 
+def _line_extents(mask):
+    """(thickness, length) in cells of a thin blob: its extents across and along its main axis."""
+    rr, cc = np.nonzero(mask)
+    pts = np.stack([rr, cc], axis=1).astype(np.float64)
+    pts -= pts.mean(axis=0)
+    _, vec = np.linalg.eigh(pts.T @ pts)
+    t_minor, t_major = pts @ vec[:, 0], pts @ vec[:, 1]
+    return float(np.ptp(t_minor)) + 1.0, float(np.ptp(t_major)) + 1.0
+
+
 def test_doors_are_07_to_15_m_and_squares(clean):
     n_doors = 0
     for b in clean:
@@ -163,10 +177,15 @@ def test_doors_are_07_to_15_m_and_squares(clean):
         # that the ground truth blanks out.
         line, n = ndi.label((b.labels >= 0) & (b.gt_segmentation == 0))
         assert n >= 2, b.name
-        for sl in ndi.find_objects(line):
+        for k, sl in enumerate(ndi.find_objects(line), start=1):
             h, w = sl[0].stop - sl[0].start, sl[1].stop - sl[1].start
-            assert min(h, w) == 2, (b.name, h, w)
-            assert 0.7 - 1e-9 <= max(h, w) * b.resolution <= 1.5 + 1e-9, (b.name, max(h, w))
+            if b.name == "t_polyring":  # walls at any angle: length and thickness along the line
+                across, along = _line_extents(line == k)
+                assert across <= 3.5, (b.name, across)
+                assert 0.7 - 2.5 * b.resolution <= along * b.resolution <= 1.5 + 2.5 * b.resolution, (b.name, along)
+            else:
+                assert min(h, w) == 2, (b.name, h, w)
+                assert 0.7 - 1e-9 <= max(h, w) * b.resolution <= 1.5 + 1e-9, (b.name, max(h, w))
             n_doors += 1
         # Each doorway square is about as deep as the opening is wide.
         doors, m = ndi.label(b.labels == DOORWAY, structure=N8)
@@ -349,3 +368,112 @@ def test_schools_and_big_halls():
                 assert lost < 0.05, (kind, seed, lost)
             else:
                 assert lost > 0.003, (kind, seed, lost)
+
+
+def test_polyring_corridor_is_a_ring_at_an_angle_with_doors_on_it():
+    # Full-size, clean: the corridor is one 8-connected ring around a core (filling its holes
+    # adds the core), labelled corridor, with doors on both its sides (rooms outside, and
+    # inside unless the core is a courtyard); its walls are not all axis-aligned.
+    from topomap.synth import _polygon_vertices, _polyring_plan
+
+    plain = dict(noise_prob=0.0, furniture_prob=0.0)
+    angled = 0
+    for seed in range(4):
+        b = generate_building(np.random.default_rng([seed, 95]), kind="polyring", **plain)
+        corr = b.labels == CORRIDOR
+        lab, n = ndi.label(corr, structure=N8)
+        assert n == 1, (seed, n)
+        core = ndi.binary_fill_holes(corr | (b.labels == DOORWAY)) & ~corr & (b.labels != DOORWAY)
+        assert core.sum() * b.resolution**2 >= 9.0, seed
+        doors, m = ndi.label(b.labels == DOORWAY, structure=N8)
+        near_corr = ndi.binary_dilation(corr, N8)
+        on_ring = [k for k in range(1, m + 1) if (near_corr & (doors == k)).any()]
+        assert len(on_ring) >= 4, (seed, len(on_ring))
+        outside = ~ndi.binary_fill_holes(corr | (b.labels == DOORWAY))
+        outer_rooms = ndi.binary_dilation(doors > 0, N8) & (b.labels == ROOM) & outside
+        assert outer_rooms.any(), seed
+        # Wall directions: the image gradient of the free mask has many non-axis directions.
+        gy, gx = np.gradient((b.occupancy == 254).astype(np.float64))
+        edge = np.hypot(gx, gy) > 0
+        diag = edge & (np.abs(gx) > 0.1) & (np.abs(gy) > 0.1)
+        angled += diag.sum() > 0.2 * edge.sum()
+    assert angled >= 2
+    # The plan: N sides, the corridor between the core's and the ring's polygons on every
+    # side, and the building within max_extent_m.
+    for seed in range(20):
+        plan = _polyring_plan(np.random.default_rng(seed), dict(corridor_width_m=(1.5, 3.0),
+                                                                 room_depth_m=(3.5, 8.0)), 30.0)
+        w = plan["ring"] - plan["core"]
+        assert (w >= 1.2 - 1e-9).all() and (w <= 3.0 * 1.35 + 1e-9).all()
+        assert 2.0 * np.abs(_polygon_vertices(plan["u"], plan["outer"])).max() <= 30.0 + 1e-6
+        assert plan["bare"].sum() <= len(plan["u"]) - 2
+
+
+def _bare_corridor_m(b):
+    """Length (m) of the corridor of a horizontal-or-vertical spine whose cross-sections have
+    unknown (outside) within 1 m beyond both walls: no rooms on either side."""
+    corr = b.labels == CORRIDOR
+    unk = b.occupancy == 205
+    reach = max(2, int(round(1.0 / b.resolution)))
+    rr, cc = np.nonzero(corr)
+    along_cols = np.ptp(cc) >= np.ptp(rr)
+    hits = 0
+    for x in np.unique(cc if along_cols else rr):
+        seg = rr[cc == x] if along_cols else cc[rr == x]
+        lo, hi = seg.min(), seg.max()
+        line = unk[:, x] if along_cols else unk[x, :]
+        hits += bool(line[max(lo - reach, 0):lo].any() and line[hi + 1:hi + 1 + reach].any())
+    return hits * b.resolution
+
+
+def test_passage_is_a_corridor_stretch_without_rooms():
+    # A passage: a stretch of the corridor with outside beyond both walls, at least 3 m
+    # longer than in the same building without it, and no doorway on that stretch.
+    plain = dict(noise_prob=0.0, furniture_prob=0.0, rotate_prob=0.0, kind="spine")
+    made = 0
+    for seed in range(6):
+        b = generate_building(np.random.default_rng([seed, 94]), passage_prob=1.0, **plain)
+        a = generate_building(np.random.default_rng([seed, 94]), passage_prob=0.0, **plain)
+        made += _bare_corridor_m(b) >= _bare_corridor_m(a) + 3.0
+        assert (b.labels == ROOM).sum() < (a.labels == ROOM).sum(), seed
+    assert made >= 4
+    with pytest.raises(ConfigError, match="passage_length_m"):
+        generate_building(0, passage_length_m=(12.0, 4.0))
+
+
+def test_cli_passage_prob(tmp_path):
+    # --passage-prob reaches the generator: with 1 every spine of the run has a passage (its
+    # labels differ from the run without), other settings alike; out of [0, 1] is a usage error.
+    from topomap.cli import main
+
+    args = ["synth", "--count", "1", "--seed", "0", "--max-extent-m", "30", "--resolution", "0.1", "-q"]
+    assert main([*args, "-o", str(tmp_path / "a")]) == 0
+    assert main([*args, "-o", str(tmp_path / "b"), "--passage-prob", "1"]) == 0
+    assert KINDS[0] == "spine"
+    a = np.asarray(Image.open(tmp_path / "a" / "synth_000_labels.png"))
+    b = np.asarray(Image.open(tmp_path / "b" / "synth_000_labels.png"))
+    lib = generate_building(np.random.default_rng([0, 0]), kind="spine", max_extent_m=30.0, resolution_m=0.1,
+                            passage_prob=1.0)
+    assert a.shape != b.shape or (a != b).any()
+    assert b.shape[:2] == lib.labels.shape
+    assert main([*args, "-o", str(tmp_path / "c"), "--passage-prob", "2"]) == 2
+
+
+def test_kinds_rotation_and_cli_kinds(tmp_path):
+    # The default rotation is KINDS (no polyring); kinds= (CLI --kinds, "all" standing for
+    # KINDS) rotates over the types given, in order; unknown names are a one-line error.
+    from topomap.cli import main
+
+    lines = []
+    synth_buildings(tmp_path / "a", count=2, seed=len(KINDS) - 1, progress=lines.append,
+                    kinds=KINDS + EXTRA_KINDS, **SMALL)
+    assert [ln.split(":")[1].split(",")[0].strip() for ln in lines] == [KINDS[-1], "polyring"]
+    with pytest.raises(ConfigError, match="unknown building type.*'castle'"):
+        synth_buildings(tmp_path / "b", count=1, kinds=("spine", "castle"))
+    args = ["synth", "--count", "1", "--seed", str(len(KINDS)), "--max-extent-m", "20", "--resolution", "0.1", "-q"]
+    assert main([*args, "-o", str(tmp_path / "c"), "--kinds", "all,polyring"]) == 0
+    lib = generate_building(np.random.default_rng([len(KINDS), 0]), kind="polyring", max_extent_m=20.0,
+                            resolution_m=0.1)
+    got = np.asarray(Image.open(tmp_path / "c" / "synth_000.pgm"))
+    np.testing.assert_array_equal(got, lib.occupancy)
+    assert main([*args, "-o", str(tmp_path / "d"), "--kinds", "castle"]) == 1

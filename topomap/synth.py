@@ -13,13 +13,20 @@ A building is made by a small layout grammar, all sizes in metres:
    long double-loaded corridor 2.6–4.7 m wide with classrooms of 50–90 m², stairwells at its
    ends and now and then a gym behind the classrooms; gym, auditorium, canteen and open-plan
    office: one big room of up to 22 × 40 m on a corridor) are choices of bands and spans.
+   One type, on request only (:data:`EXTRA_KINDS`), is not a tartan: ``polyring``, a ring
+   corridor around a core, both convex
+   polygons of 3–8 sides at any angle with jittered sides and (half of the time) a width
+   drawn per side, one row of rooms outside it (some sides bare), a core of wedge rooms, one
+   room or a courtyard, doors cut across the walls at their angle, pillars at the ring's
+   corners and benches along it now and then (:func:`_polyring_building`).
 2. **Blocks → rooms.** Neighbouring blocks are merged at random (always when one is too
    narrow for a room); each block is cut into rooms perpendicular to the side that faces a
    corridor; deep blocks get a second row of rooms behind the first, reached through them.
 3. **Snapping.** The resolution is drawn, every coordinate becomes a cell index
    (equal metres → equal cells, so rooms still tile the plan).
    Optionally a corridor at an angle to the plan is cut through the rooms (a room it cuts
-   in two keeps its larger piece).
+   in two keeps its larger piece), and a stretch of a corridor loses the rooms on both its
+   sides: a passage between wings, walls without doors (``passage_prob``).
 4. **Doors.** From the corridor outwards (breadth first), each room gets a door to the
    corridor or to a room already reached; a few extra doors join rooms. Unreachable rooms
    become void.
@@ -57,6 +64,7 @@ __all__ = [
     "CLASSES",
     "DEFAULT_COLOURS",
     "KINDS",
+    "EXTRA_KINDS",
     "SynthBuilding",
     "generate_building",
     "write_building",
@@ -80,6 +88,9 @@ DEFAULT_COLOURS: dict[str, tuple[int, int, int]] = {
 #: Building types :func:`generate_building` knows.
 KINDS = ("spine", "ring", "T", "L", "hall", "comb", "lab", "cross", "atrium",
          "school", "gym", "auditorium", "canteen", "openplan")
+#: Building types on request only (``kind=``, or ``kinds=`` of :func:`synth_buildings`), not in
+#: the default rotation that the shipped model's buildings come from.
+EXTRA_KINDS = ("polyring",)
 
 #: The big room of each hall-type building and how it is furnished (:func:`_furnish_hall`):
 #: size ranges (metres) across and along its corridor.
@@ -302,7 +313,7 @@ def _sample_tartan(rng, kind, s):
                        single=frozenset({(hall_i, hall_j)}), halls={(hall_i, hall_j): big["style"]},
                        extra_door_prob=0.3, **office)
 
-    raise ConfigError(f"synth kind: unknown building type {kind!r}, expected one of {', '.join(KINDS)}")
+    raise ConfigError(f"synth kind: unknown building type {kind!r}, expected one of {', '.join(KINDS + EXTRA_KINDS)}")
 
 
 def _school_tartan(rng, s, C):
@@ -612,6 +623,36 @@ def _corridor_strip(rng, sid, corridor_rects, res, bounds, length_m, angle_deg, 
             idx = ndi.distance_transform_edt(comp == 0, return_distances=False, return_indices=True)
             nearest = comp[idx[0], idx[1]]
             sid[box][mask & (nearest != big)] = 0
+    return True
+
+
+def _passage(rng, sid, spaces, alive, res, window, length_m):
+    """Step 3b, in place on ``alive``: a stretch of one corridor rectangle (drawn with odds in
+    proportion to its length, at least 8 m long) without rooms on either side. The rooms
+    that come within ``window`` + 2 cells of the stretch's sides are given up, unless fewer
+    than three rooms would stay. Returns True when a passage was made."""
+    rects = [r for r in spaces[1][1] if max(r[2] - r[0], r[3] - r[1]) * res >= 8.0]
+    if not rects:
+        return False
+    sizes = np.array([max(r[2] - r[0], r[3] - r[1]) for r in rects], dtype=np.float64)
+    r0, c0, r1, c1 = rects[int(rng.choice(len(rects), p=sizes / sizes.sum()))]
+    along_cols = (c1 - c0) >= (r1 - r0)
+    lo, hi = (c0, c1) if along_cols else (r0, r1)
+    n = min(float(rng.uniform(*length_m)) / res, 0.5 * (hi - lo))
+    a = lo + float(rng.uniform(0.0, hi - lo - n))
+    a, b = int(round(a)), int(round(a + n))
+    g = window + 2
+    H, W = sid.shape
+    if along_cols:
+        sl = (slice(max(r0 - g, 0), min(r1 + g, H)), slice(a, b))
+    else:
+        sl = (slice(a, b), slice(max(c0 - g, 0), min(c1 + g, W)))
+    gone = {int(k) for k in np.unique(sid[sl]) if k >= 2 and alive[k]}
+    living = [k for k in range(2, len(spaces)) if alive[k]]
+    if not gone or len(living) - len(gone) < 3:
+        return False
+    for k in gone:
+        alive[k] = False
     return True
 
 
@@ -1117,6 +1158,8 @@ def generate_building(
     diagonal_angle_deg=(30.0, 60.0),
     corridor_stub_prob=0.0,
     stub_length_m=(3.0, 9.0),
+    passage_prob=0.0,
+    passage_length_m=(4.0, 12.0),
 ):
     """Generate one labelled synthetic building.
 
@@ -1127,7 +1170,7 @@ def generate_building(
     name : str, keyword-only
         Name of the building (file stem).
     kind : str or None
-        Building type, one of :data:`KINDS`; None draws one.
+        Building type, one of :data:`KINDS` or :data:`EXTRA_KINDS`; None draws one of :data:`KINDS`.
     resolution_m : float or None
         Metres per cell; None draws one in [min_resolution_m, max_resolution_m] (about half
         of the buildings at exactly 0.05 m when the size allows), coarse enough that the map
@@ -1165,6 +1208,13 @@ def generate_building(
         at least 1.2 m, ``stub_length_m`` long) leave the corridors at right angles.
     stub_length_m : (float, float)
         Range of the stubs' length (metres).
+    passage_prob : float
+        Probability that a stretch of ``passage_length_m`` (drawn, at most half the corridor
+        rectangle's length) of one corridor has no rooms on either side: a passage between
+        wings whose walls are outer walls, without doors (like the real maps' connecting
+        corridors); the rooms along it are given up (at least three rooms stay).
+    passage_length_m : (float, float)
+        Range of the passage's length (metres).
     leg_furniture_prob : float
         Share of the furnished buildings whose furniture is drawn as a laser sees it at leg
         height (table legs, four single-cell legs per chair, as in the real ``_furnitures``
@@ -1182,6 +1232,7 @@ def generate_building(
     _check_range("diagonal_length_m", diagonal_length_m)
     _check_range("diagonal_angle_deg", diagonal_angle_deg)
     _check_range("stub_length_m", stub_length_m)
+    _check_range("passage_length_m", passage_length_m)
     if not diagonal_angle_deg[1] < 90.0:
         raise ConfigError(f"synth diagonal_angle_deg: must stay below 90 degrees, found {diagonal_angle_deg}")
     if not hall_aspect > 0:
@@ -1206,6 +1257,12 @@ def generate_building(
     sizes = dict(corridor_width_m=corridor_width_m, hall_width_m=hall_width_m, room_width_m=room_width_m,
                  room_depth_m=room_depth_m, atrium_depth_m=atrium_depth_m, atrium_length_m=atrium_length_m,
                  hall_aspect=hall_aspect)
+    if kind == "polyring":
+        return _polyring_building(rng, name, res_range=(resolution_m, min_resolution_m, max_resolution_m),
+                                  max_cells=max_cells, max_extent_m=max_extent_m, sizes=sizes,
+                                  room_width_m=room_width_m, door_width_m=door_width_m, wide_door_prob=wide_door_prob,
+                                  wall_thickness_m=wall_thickness_m, furniture_prob=furniture_prob,
+                                  leg_furniture_prob=leg_furniture_prob, noise_prob=noise_prob)
 
     # 1-2. plan in metres
     t = _sample_tartan(rng, kind, sizes)
@@ -1275,6 +1332,8 @@ def generate_building(
                                       width_factor=(0.6, 1.0), longest=False, min_width_m=1.2)
     area = np.bincount(sid.ravel(), minlength=len(spaces)) * res * res
     alive = [k >= 1 and (k == 1 or area[k] >= _MIN_ROOM_AREA_M2) for k in range(len(spaces))]
+    if passage_prob > 0 and rng.random() < passage_prob:
+        _passage(rng, sid, spaces, alive, res, s, passage_length_m)
     if t.room_void_prob > 0:  # isolated rooms along a hall; at least three rooms stay
         living = [k for k in range(2, len(spaces)) if alive[k]]
         n_void = min(int(rng.binomial(len(living), t.room_void_prob)), max(len(living) - 3, 0))
@@ -1401,6 +1460,13 @@ def generate_building(
         plan_wall = (state == _OCC) & (gt == 0)
         state, cls = _add_noise(rng, state, cls, sid, plan_wall, space_kind, float(rng.uniform(0.2, 1.0)))
 
+    return _finish(name, res, state, cls, gt, margin_m, kind, len(doors))
+
+
+
+def _finish(name, res, state, cls, gt, margin_m, kind, n_doors):
+    """The last step of every building: keep the free space reachable from the corridor,
+    crop to the building plus a margin of unknown, and wrap the arrays."""
     # Only the free space reachable from the corridor is kept (furniture or noise can cut off
     # a pocket; such a pocket becomes occupied).
     comp, n = ndi.label(state == _FREE, structure=_N8)
@@ -1422,9 +1488,295 @@ def generate_building(
 
     occupancy = np.choose(state, [FREE_VALUE, OCCUPIED_VALUE, UNKNOWN_VALUE]).astype(np.uint8)
     labels = np.where(state == _FREE, cls, -1).astype(np.int8)
-    log.debug("%s: %s, %dx%d cells at %.3f m, %d doors", name, kind, *state.shape, res, len(doors))
+    log.debug("%s: %s, %dx%d cells at %.3f m, %d doors", name, kind, *state.shape, res, n_doors)
     return SynthBuilding(name=name, resolution=res, occupancy=np.ascontiguousarray(occupancy),
                          labels=np.ascontiguousarray(labels), gt_segmentation=np.ascontiguousarray(gt))
+
+
+# --------------------------------------------------------------------------- ring around a core
+
+
+def _polygon_vertices(u, o):
+    """Vertices of the convex polygon {x : x·u_k <= o_k for all k}, the sides' normals ``u``
+    (N, 2) in angular order: vertex k joins side k and side k + 1."""
+    n = len(u)
+    out = np.empty((n, 2))
+    for k in range(n):
+        j = (k + 1) % n
+        out[k] = np.linalg.solve(np.array([u[k], u[j]]), np.array([o[k], o[j]]))
+    return out
+
+
+def _side_span(u, o, k):
+    """(lo, hi) of side k of the polygon (normals ``u``, offsets ``o``) along its tangent
+    (−u_y, u_x)."""
+    v = np.array([-u[k][1], u[k][0]])
+    vert = _polygon_vertices(u, o)
+    a, b = float(vert[k - 1] @ v), float(vert[k] @ v)
+    return min(a, b), max(a, b)
+
+
+def _polyring_plan(rng, s, max_extent_m):
+    """A ring corridor around a core, in metres about the building's centre: a convex polygon
+    of 4–8 sides (now and then 3) at any angle, its sides' directions and distances jittered
+    (irregular, not regular polygons), the corridor's width drawn per side half of the time;
+    one row of rooms outside it (some sides bare: the corridor runs along the outer wall
+    there) and a core of wedge rooms, one big room, or a courtyard. Returns a dict of the
+    sides' normals ``u`` (N, 2) and the offsets of the core's, the ring's and the outer
+    polygon (``core``, ``ring``, ``outer``) and the core's style."""
+    n = int(rng.choice([3, 4, 5, 6, 7, 8], p=[0.05, 0.25, 0.2, 0.2, 0.1, 0.2]))
+    step = 2.0 * math.pi / n
+    ang = float(rng.uniform(0.0, 2.0 * math.pi)) + step * np.arange(n)
+    if rng.random() < 0.6:
+        ang = ang + rng.uniform(-0.12, 0.12, n) * step
+    u = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    w0 = _u(rng, s["corridor_width_m"])
+    width = np.full(n, w0)
+    if rng.random() < 0.5:  # irregular widths: the corridor widens and narrows side by side
+        width = np.maximum(w0 * rng.uniform(0.75, 1.35, n), 1.2)
+    depth = _u(rng, s["room_depth_m"]) * rng.uniform(0.85, 1.15, n)
+    bare = rng.random(n) < 0.12
+    if bare.sum() > n - 2:
+        bare[:] = False
+    depth = np.where(bare, 0.0, depth)
+    core = float(rng.uniform(3.0, 11.0)) * rng.uniform(0.9, 1.1, n)
+    # Shrink the core and the rooms (not the corridor) until the building fits.
+    for _ in range(40):
+        outer = core + width + depth + 0.01
+        if 2.0 * np.abs(_polygon_vertices(u, outer)).max() <= max_extent_m:
+            break
+        core = np.maximum(core * 0.92, 2.0)
+        depth = np.where(bare, 0.0, np.maximum(depth * 0.92, 3.0))
+    style = str(rng.choice(["wedges", "one", "void"], p=[0.55, 0.2, 0.25]))
+    return dict(u=u, core=core, ring=core + width, outer=core + width + depth + 0.01, bare=bare, style=style)
+
+
+def _polyring_spaces(rng, plan, X, room_width_m):
+    """Space ids of the cells at positions ``X`` (H, W, 2) metres: 1 corridor, 2… rooms, 0
+    outside; and per room (id → (side, (lo, hi) along that side, "outer" | "core"))."""
+    u = plan["u"]
+    proj = X @ u.T  # (H, W, N)
+    p_core = proj - plan["core"]
+    p_ring = proj - plan["ring"]
+    p_out = proj - plan["outer"]
+    in_core = p_core.max(axis=2) < 0
+    in_ring = (p_ring.max(axis=2) < 0) & ~in_core
+    in_band = (p_out.max(axis=2) < 0) & ~in_core & ~in_ring
+    sid = np.zeros(X.shape[:2], dtype=np.int32)
+    sid[in_ring] = 1
+    rooms = {}
+    nxt = 2
+
+    def fill(mask, zone, offsets, where, lo_w):
+        nonlocal nxt
+        for k in range(len(u)):
+            if where == "outer" and plan["bare"][k]:
+                continue
+            sel = mask & (zone == k)
+            if not sel.any():
+                continue
+            v = np.array([-u[k][1], u[k][0]])
+            lo, hi = _side_span(u, offsets, k)
+            edges = _cuts(rng, lo, hi, (lo_w, max(room_width_m[1], 2.0 * lo_w)))
+            t = X[sel] @ v
+            b = np.searchsorted(np.asarray(edges[1:-1]), t)  # the end rooms take the corner pieces
+            ids = np.zeros(X.shape[:2], dtype=np.int32)
+            ids[sel] = nxt + b
+            sid[sel] = ids[sel]
+            for i in range(len(edges) - 1):
+                rooms[nxt + i] = (k, (edges[i], edges[i + 1]), where)
+            nxt += len(edges) - 1
+
+    fill(in_band, np.argmax(p_ring, axis=2), plan["ring"], "outer", room_width_m[0])
+    if plan["style"] == "wedges":
+        fill(in_core, np.argmax(p_core, axis=2), plan["core"], "core", max(room_width_m[0], 3.0))
+    elif plan["style"] == "one":
+        sid[in_core] = nxt
+        rooms[nxt] = (None, None, "core")
+        nxt += 1
+    return sid, rooms
+
+
+def _polyring_building(rng, name, *, res_range, max_cells, max_extent_m, sizes, room_width_m, door_width_m,
+                       wide_door_prob, wall_thickness_m, furniture_prob, leg_furniture_prob, noise_prob):
+    """Kind ``polyring``: a ring corridor around a core (see :func:`_polyring_plan`), walls
+    at any angle, doors cut across the walls where they are, pillars at the ring's corners
+    and furniture (benches, cabinets) along its walls now and then."""
+    resolution_m, min_res, max_res = res_range
+    plan = _polyring_plan(rng, sizes, max_extent_m)
+    u = plan["u"]
+    vert = _polygon_vertices(u, plan["outer"])
+    margin_m = float(rng.uniform(0.3, 1.5))
+    t_m = _u(rng, wall_thickness_m)
+    ext = 2.0 * np.abs(vert).max()
+    span_m = ext + 2 * (margin_m + 2 * t_m) + 0.5
+    if resolution_m is None:
+        lo = max(min_res, span_m / max_cells)
+        if lo <= 0.05 <= max_res and rng.random() < 0.5:
+            res = 0.05
+        elif lo >= max_res:
+            res = lo
+        else:
+            res = float(np.exp(rng.uniform(math.log(lo), math.log(max_res))))
+        res = max(math.ceil(res * 1000.0 - 1e-6) / 1000.0, 0.001)
+    else:
+        res = float(resolution_m)
+    t_c = max(2, int(round(t_m / res)))
+    s = t_c + 1
+    off = int(math.ceil(margin_m / res)) + t_c + 2
+    n_cells = int(math.ceil(ext / res)) + 2 * off
+    g = (np.arange(n_cells) + 0.5) * res - n_cells * res / 2.0
+    X = np.stack(np.meshgrid(g, g, indexing="ij")[::-1], axis=2)  # (x, y) = (col, row) in metres
+    sid, rooms = _polyring_spaces(rng, plan, X, room_width_m)
+    area = np.bincount(sid.ravel(), minlength=max(rooms, default=1) + 1) * res * res
+    for k in list(rooms):
+        if area[k] < _MIN_ROOM_AREA_M2:
+            sid[sid == k] = 0
+            del rooms[k]
+
+    # Doors: (normal, line offset, tangent, centre along it, width m, first id, second id).
+    w_lo, w_hi = _DOOR_MIN_M, _DOOR_MAX_M
+    half_band = (s + 1) * res
+
+    def door_width():
+        w = float(rng.uniform(1.3, 1.5)) if rng.random() < wide_door_prob else _u(rng, door_width_m)
+        return float(np.clip(round(w / res) * res, w_lo, w_hi))
+
+    doors = []
+
+    def try_door(nrm, line, tan, lo, hi, first, second):
+        wd = door_width()
+        keep = 0.5 * wd + (s + 2) * res + 0.15
+        if hi - lo < 2 * keep:
+            return False
+        for _ in range(6):
+            tc = float(rng.uniform(lo + keep, hi - keep))
+            if any(np.allclose(d[0], nrm) and abs(d[1] - line) < 1e-6 and abs(d[3] - tc) < 0.5 * (wd + d[4]) + 0.4
+                   for d in doors):
+                continue
+            n_ = X @ nrm - line
+            t_ = X @ tan - tc
+            near = (np.abs(t_) <= 0.5 * wd + 2 * res) & (np.abs(n_) <= half_band)
+            if not near.any():
+                continue
+            if (sid[near & (n_ < -res)] == first).all() and (sid[near & (n_ > res)] == second).all():
+                doors.append((nrm, line, tan, tc, wd, first, second))
+                return True
+        return False
+
+    for k, (side, span, where) in rooms.items():
+        if side is None:  # the core as one room: a door on one or two of its sides
+            for j in rng.permutation(len(u))[: int(rng.integers(1, 3))]:
+                v = np.array([-u[j][1], u[j][0]])
+                lo, hi = _side_span(u, plan["core"], j)
+                try_door(u[j], plan["core"][j], v, lo, hi, k, 1)
+            continue
+        v = np.array([-u[side][1], u[side][0]])
+        offs = plan["ring"] if where == "outer" else plan["core"]
+        flo, fhi = _side_span(u, offs, side)
+        lo, hi = max(span[0], flo), min(span[1], fhi)
+        first, second = (1, k) if where == "outer" else (k, 1)
+        for _ in range(1 + int(rng.random() < 0.15)):
+            try_door(u[side], offs[side], v, lo, hi, first, second)
+    # Doors between neighbouring outer rooms of one side, now and then.
+    by_side = {}
+    for k, (side, span, where) in rooms.items():
+        if where == "outer":
+            by_side.setdefault(side, []).append((span, k))
+    for side, lst in by_side.items():
+        lst.sort()
+        for (sa, a), (sb, b) in zip(lst, lst[1:]):
+            if rng.random() < 0.15:
+                v = np.array([-u[side][1], u[side][0]])
+                base = plan["ring"][side]
+                try_door(v, sa[1], u[side], base, plan["outer"][side], a, b)
+    reached = {1}  # rooms joined to the corridor, directly or through other rooms
+    grown = True
+    while grown:
+        grown = False
+        for d in doors:
+            if (d[5] in reached) != (d[6] in reached):
+                reached |= {d[5], d[6]}
+                grown = True
+    for k in list(rooms):
+        if k not in reached:
+            sid[sid == k] = 0
+            del rooms[k]
+    doors = [d for d in doors if d[5] in reached and d[6] in reached]
+
+    # Raster: walls, openings, labels, ground truth (as in generate_building's step 5).
+    wall = ndi.maximum_filter(sid, size=s, mode="nearest") != ndi.minimum_filter(sid, size=s, mode="nearest")
+    inside = sid > 0
+    wall |= ndi.maximum_filter(inside, size=s, mode="nearest") != ndi.minimum_filter(inside, size=s, mode="nearest")
+    gt_line = np.zeros(sid.shape, dtype=bool)
+    boxes = []
+    for nrm, line, tan, tc, wd, first, second in doors:
+        n_ = X @ nrm - line
+        t_ = X @ tan - tc
+        opening = (np.abs(t_) <= 0.5 * wd) & (np.abs(n_) <= half_band)
+        wall &= ~(opening & inside)
+        gt_line |= (np.abs(t_) <= 0.5 * wd + res) & (np.abs(n_) <= res)
+        depth = wd * float(rng.uniform(0.85, 1.15))
+        beyond = max(4.0 * res, depth - t_c * res)
+        d1 = beyond * float(rng.uniform(0.3, 0.7))
+        wall_half = 0.5 * s * res
+        box = (np.abs(t_) <= 0.5 * wd + res) & (n_ >= -wall_half - d1) & (n_ <= wall_half + beyond - d1)
+        boxes.append((box & ((sid == first) | (sid == second))))
+    free = inside & ~wall
+    space_kind = np.full(int(sid.max()) + 1, ROOM, dtype=np.int8)
+    space_kind[0] = -1
+    space_kind[1] = CORRIDOR
+    cls = np.where(free, space_kind[sid], -1).astype(np.int8)
+    for box in boxes:
+        cls[box & free] = DOORWAY
+    gt = np.where(free & ~gt_line, 255, 0).astype(np.uint8)
+
+    # Furniture: rooms as in the offices; the ring's pillars and benches.
+    state = np.full(sid.shape, _UNK, dtype=np.uint8)
+    state[wall] = _OCC
+    state[free] = _FREE
+    furn = np.zeros(sid.shape, dtype=bool)
+    keep_clear = ndi.distance_transform_edt(cls != DOORWAY) < 0.6 / res
+    if rng.random() < furniture_prob:
+        furnish = _furnish_room_legs if rng.random() < leg_furniture_prob else _furnish_room
+        for k in rooms:
+            if rng.random() > 0.8:
+                continue
+            room = ndi.binary_erosion(free & (sid == k), iterations=1)
+            if not room.any():
+                continue
+            rr, cc = np.nonzero(room)
+            furnish(rng, furn, (rr.min(), cc.min(), rr.max() + 1, cc.max() + 1), res, keep_clear | ~room)
+    corridor = free & (sid == 1)
+    if rng.random() < 0.5:  # pillars at the ring's inner corners
+        rad = float(rng.uniform(0.15, 0.3))
+        for vx in _polygon_vertices(u, plan["core"]):
+            p = vx * (1.0 + (rad + 0.5 * s * res) / max(np.linalg.norm(vx), 1e-9))
+            r, c = (p[1] + n_cells * res / 2.0) / res - 0.5, (p[0] + n_cells * res / 2.0) / res - 0.5
+            _disc(furn, r, c, rad / res, keep_clear | ~corridor)
+    if rng.random() < 0.35:  # benches and cabinets along the ring's walls, leaving 1 m clear
+        for _ in range(int(rng.integers(1, 6))):
+            k = int(rng.integers(len(u)))
+            v = np.array([-u[k][1], u[k][0]])
+            lo, hi = _side_span(u, plan["core"], k)
+            deep = float(rng.uniform(0.3, 0.6))
+            if plan["ring"][k] - plan["core"][k] - deep < 1.2:
+                continue
+            tc, ln = float(rng.uniform(lo, hi)), float(rng.uniform(0.5, 2.0))
+            inner = rng.random() < 0.5
+            line = plan["core"][k] + 0.5 * s * res if inner else plan["ring"][k] - 0.5 * s * res
+            n_ = X @ u[k] - line
+            piece = (np.abs(X @ v - tc) <= 0.5 * ln) & ((n_ >= 0) & (n_ <= deep) if inner else (n_ <= 0) & (n_ >= -deep))
+            piece &= corridor
+            if piece.any() and not (piece & keep_clear).any():
+                furn |= piece
+    furn &= free
+    state[furn] = _OCC
+    cls[furn] = -1
+    if rng.random() < noise_prob:
+        plan_wall = (state == _OCC) & (gt == 0)
+        state, cls = _add_noise(rng, state, cls, sid, plan_wall, space_kind, float(rng.uniform(0.2, 1.0)))
+    return _finish(name, res, state, cls, gt, margin_m, "polyring", len(doors))
 
 
 def _check_range(key, v):
@@ -1506,11 +1858,12 @@ def write_building(b, out_dir, *, legend_colours=DEFAULT_COLOURS):
     return [pgm, yml, lab, gtp]
 
 
-def synth_buildings(out_dir, *, count=8, seed=0, progress=None, legend_colours=DEFAULT_COLOURS, **params):
+def synth_buildings(out_dir, *, count=8, seed=0, progress=None, legend_colours=DEFAULT_COLOURS, kinds=KINDS,
+                    **params):
     """Generate and write ``count`` buildings ``synth_000``, ``synth_001``, …
 
     Building i uses its own stream ``numpy.random.default_rng([seed, i])`` and the type
-    ``KINDS[(seed + i) % len(KINDS)]``, so any ``count`` consecutive buildings cover the
+    ``kinds[(seed + i) % len(kinds)]``, so any ``count`` consecutive buildings cover the
     types evenly and building i does not depend on ``count``.
 
     Parameters
@@ -1525,6 +1878,8 @@ def synth_buildings(out_dir, *, count=8, seed=0, progress=None, legend_colours=D
         Called with one line per building written.
     legend_colours : dict
         Colours of the labels PNG, see :func:`write_building`.
+    kinds : sequence of str
+        The types to rotate over (default :data:`KINDS`; :data:`EXTRA_KINDS` may be added).
     **params
         Passed on to :func:`generate_building` (``kind`` fixes the type of all buildings).
 
@@ -1536,11 +1891,16 @@ def synth_buildings(out_dir, *, count=8, seed=0, progress=None, legend_colours=D
         raise ConfigError(f"synth count: must be at least 1, found {count}")
     if int(seed) < 0:
         raise ConfigError(f"synth seed: must be >= 0, found {seed}")
+    kinds = tuple(kinds)
+    bad = [k for k in kinds if k not in KINDS + EXTRA_KINDS]
+    if not kinds or bad:
+        raise ConfigError(f"synth kinds: unknown building type(s) {', '.join(map(repr, bad)) or '(none given)'}, "
+                          f"expected some of {', '.join(KINDS + EXTRA_KINDS)}")
     out = []
     for i in range(int(count)):
         name = f"synth_{i:03d}"
         kw = dict(params)
-        kw.setdefault("kind", KINDS[(int(seed) + i) % len(KINDS)])
+        kw.setdefault("kind", kinds[(int(seed) + i) % len(kinds)])
         b = generate_building(np.random.default_rng([int(seed), i]), name=name, **kw)
         write_building(b, out_dir, legend_colours=legend_colours)
         out.append(b)

@@ -25,20 +25,31 @@ def synth(
     furniture: Annotated[
         Optional[bool], typer.Option("--furniture/--no-furniture", help="Force clutter on or off.")
     ] = None,
+    kinds: Annotated[
+        Optional[str], typer.Option("--kinds", help="Comma-separated building types to rotate over "
+                                    "(default: the standard ones; 'polyring' only when named, e.g. --kinds all,polyring).")
+    ] = None,
+    passage_prob: Annotated[
+        float, typer.Option("--passage-prob", help="Share of buildings with a corridor stretch without rooms "
+                            "(a passage between wings).", min=0.0, max=1.0)
+    ] = 0.0,
     quiet: QuietOpt = False,
 ) -> None:
     """Write procedural office/lab buildings: map (PGM + YAML), labels, ground-truth segmentation."""
     from topomap.errors import OutputError
-    from topomap.synth import synth_buildings
+    from topomap.synth import KINDS, synth_buildings
 
     reporter = Reporter(quiet=quiet)
     if out.exists() and not out.is_dir():
         raise OutputError(f"{out}: exists and is not a folder")
-    params = {"max_extent_m": max_extent_m}
+    params = {"max_extent_m": max_extent_m, "passage_prob": passage_prob}
     if resolution is not None:
         params["resolution_m"] = resolution
     if furniture is not None:
         params["furniture_prob"] = 1.0 if furniture else 0.0
+    if kinds is not None:
+        names = [k.strip() for k in kinds.split(",") if k.strip()]
+        params["kinds"] = tuple(x for k in names for x in (KINDS if k == "all" else (k,)))
     out.mkdir(parents=True, exist_ok=True)
     buildings = synth_buildings(out, count=count, seed=seed, progress=reporter.info, **params)
     reporter.info(f"wrote {len(buildings)} buildings to {out}")
