@@ -477,3 +477,22 @@ def test_kinds_rotation_and_cli_kinds(tmp_path):
     got = np.asarray(Image.open(tmp_path / "c" / "synth_000.pgm"))
     np.testing.assert_array_equal(got, lib.occupancy)
     assert main([*args, "-o", str(tmp_path / "d"), "--kinds", "castle"]) == 1
+
+
+def test_example_maps_regenerate_from_the_makefile_recipe(tmp_path):
+    # maps/ is what `make maps` writes: its recipe's synth arguments, run again, give the
+    # committed files byte for byte (a generator change that alters them must regenerate them).
+    import shlex
+    from pathlib import Path
+
+    from topomap.cli import main
+
+    root = Path(__file__).resolve().parent.parent
+    (recipe,) = [line for line in (root / "Makefile").read_text().splitlines()
+                 if "topomap synth -o maps " in line]
+    args = shlex.split(recipe.split("topomap synth -o maps ", 1)[1])
+    assert main(["synth", "-o", str(tmp_path), "-q", *args]) == 0
+    committed = sorted(p.name for p in (root / "maps").iterdir())
+    assert committed == sorted(p.name for p in tmp_path.iterdir())
+    for name in committed:
+        assert (root / "maps" / name).read_bytes() == (tmp_path / name).read_bytes(), name
