@@ -60,3 +60,34 @@ def test_run_chunks_nested_and_errors(three_threads):
 
     with pytest.raises(ValueError, match="chunk 6"):
         _jit.run_chunks(bad, 10, 2)
+
+
+def test_run_chunks_in_a_forked_child_makes_its_own_workers():
+    # The parent's pool threads do not exist in a child of os.fork (multiprocessing's "fork"):
+    # without topomap._jit's at-fork reset the child's first run_chunks would wait forever.
+    import os
+    import subprocess
+    import sys
+
+    if not hasattr(os, "fork"):
+        pytest.skip("no fork here")
+    code = (
+        "import os, signal, threading\n"
+        "from topomap import _jit\n"
+        "_jit.num_threads = lambda: 3\n"
+        "seen = []\n"
+        "import time\n"
+        "_jit.run_chunks(lambda lo, hi: (time.sleep(0.005), seen.append(lo)), 20, 1)  # both workers busy\n"
+        "pid = os.fork()\n"
+        "if pid == 0:\n"
+        "    signal.alarm(20)\n"
+        "    got = []\n"
+        "    _jit.run_chunks(lambda lo, hi: got.append(lo), 20, 1)\n"
+        "    ran = _jit._workers(2).submit(lambda: 41 + 1).result()  # a pool thread runs it\n"
+        "    os._exit(0 if sorted(got) == list(range(20)) and ran == 42 else 1)\n"
+        "_, status = os.waitpid(pid, 0)\n"
+        "print(sorted(seen) == list(range(20)), os.waitstatus_to_exitcode(status))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["True", "0"]

@@ -38,6 +38,7 @@ written to compile little:
 
 from __future__ import annotations
 
+import os
 import threading
 
 import numba
@@ -70,6 +71,16 @@ _pool = None
 _pool_size = 0
 _pool_lock = threading.Lock()
 _in_worker = threading.local()
+
+
+def _forget_workers() -> None:
+    """In a forked child: the pool's threads did not come along (a submit would wait forever)."""
+    global _pool, _pool_size, _pool_lock
+    _pool, _pool_size, _pool_lock = None, 0, threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_workers)
 
 
 def _workers(k: int):
