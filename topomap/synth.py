@@ -1126,6 +1126,22 @@ def _add_noise(rng, state, cls, sid, plan_wall, space_kind, level):
 # --------------------------------------------------------------------------- the building
 
 
+def _pick_resolution(rng, span_m, resolution_m, min_res, max_res, max_cells):
+    """The cell size of a building ``span_m`` across: ``resolution_m`` if given, else half of
+    the time 0.05 m where allowed, otherwise log-uniform between the finest that keeps the map
+    within ``max_cells`` across and ``max_res`` (rounded up to whole millimetres)."""
+    if resolution_m is not None:
+        return float(resolution_m)
+    lo = max(min_res, span_m / max_cells)
+    if lo <= 0.05 <= max_res and rng.random() < 0.5:
+        res = 0.05
+    elif lo >= max_res:
+        res = lo
+    else:
+        res = float(np.exp(rng.uniform(math.log(lo), math.log(max_res))))
+    return max(math.ceil(res * 1000.0 - 1e-6) / 1000.0, 0.001)
+
+
 def generate_building(
     rng,
     *,
@@ -1276,17 +1292,7 @@ def generate_building(
     t_m = _u(rng, wall_thickness_m)
     cs, sn = abs(math.cos(theta)), abs(math.sin(theta))
     span_m = max(ext_r * cs + ext_c * sn, ext_r * sn + ext_c * cs) + 2 * (margin_m + 2 * t_m) + 0.5
-    if resolution_m is None:
-        lo = max(min_resolution_m, span_m / max_cells)
-        if lo <= 0.05 <= max_resolution_m and rng.random() < 0.5:
-            res = 0.05
-        elif lo >= max_resolution_m:
-            res = lo
-        else:
-            res = float(np.exp(rng.uniform(math.log(lo), math.log(max_resolution_m))))
-        res = max(math.ceil(res * 1000.0 - 1e-6) / 1000.0, 0.001)
-    else:
-        res = float(resolution_m)
+    res = _pick_resolution(rng, span_m, resolution_m, min_resolution_m, max_resolution_m, max_cells)
     t_c = max(2, int(round(t_m / res)))
     t_ext = max(t_c, int(round(t_m * rng.uniform(1.0, 1.6) / res)))
     s = t_c + 1  # wall window: a cell is wall if its s-window sees two spaces
@@ -1610,17 +1616,7 @@ def _polyring_building(rng, name, *, res_range, max_cells, max_extent_m, sizes, 
     t_m = _u(rng, wall_thickness_m)
     ext = 2.0 * np.abs(vert).max()
     span_m = ext + 2 * (margin_m + 2 * t_m) + 0.5
-    if resolution_m is None:
-        lo = max(min_res, span_m / max_cells)
-        if lo <= 0.05 <= max_res and rng.random() < 0.5:
-            res = 0.05
-        elif lo >= max_res:
-            res = lo
-        else:
-            res = float(np.exp(rng.uniform(math.log(lo), math.log(max_res))))
-        res = max(math.ceil(res * 1000.0 - 1e-6) / 1000.0, 0.001)
-    else:
-        res = float(resolution_m)
+    res = _pick_resolution(rng, span_m, resolution_m, min_res, max_res, max_cells)
     t_c = max(2, int(round(t_m / res)))
     s = t_c + 1
     off = int(math.ceil(margin_m / res)) + t_c + 2
