@@ -635,8 +635,7 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
     blk = _check_blocking(blocking)
     _check_settings(resolution, min_width_m, max_width_m, max_depth_m, open_margin_m, min_jamb_m,
                     band_m, min_side_area_m2, n_directions)
-    if not (np.isfinite(robot_radius_m) and robot_radius_m >= 0):
-        raise ConfigError(f"map.robot_radius_m must be a number >= 0, found {robot_radius_m}")
+    _check_radius(robot_radius_m)
     if labels is not None:
         lab = np.asarray(labels)
         if lab.shape != blk.shape:
@@ -650,16 +649,12 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
     if labels is not None and door_label is not None:
         old_door = lab == int(door_label)
     min_cells = float(min_side_area_m2) / float(resolution) ** 2
-    if robot_radius_m > 0:
-        from topomap.hygiene import disc_fits
-
-        # Where the disc fits does not depend on the bands (they are free): once.
-        fits = disc_fits(blk, float(robot_radius_m) / float(resolution))
+    # Where the disc fits does not depend on the bands (they are free): once.
+    fits = _disc_centres(blk, robot_radius_m, resolution)
     # Dropping a band merges the spaces it separated, which can change the verdict on
     # others: repeat until no band is dropped.
     for _ in range(100):
-        open_ = ~blk & ~door & ~old_door
-        space = _spaces(open_, fits & open_) if robot_radius_m > 0 else label_mask(open_)[0]
+        space = _area_spaces(~blk & ~door & ~old_door, fits)
         big = np.bincount(space.ravel()) >= min_cells
         big[0] = False
         bands, nb = label_mask(door)
@@ -673,13 +668,34 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
     return door
 
 
-def _spaces(open_, centre) -> np.ndarray:
-    """Space ids ``(H, W) int32`` of the ``open_`` cells (0 elsewhere and on cells no centre
-    reaches): the 8-connected components of ``centre``, grown breadth first through
-    ``open_`` (see ``robot_radius_m`` in :func:`detect_doors`)."""
-    from topomap.hygiene import grow_labels, label8
+def _check_radius(robot_radius_m) -> None:
+    if not (np.isfinite(robot_radius_m) and robot_radius_m >= 0):
+        raise ConfigError(f"map.robot_radius_m must be a number >= 0, found {robot_radius_m}")
 
-    ids, _n = label8(centre)
+
+def _disc_centres(blk, robot_radius_m, resolution):
+    """``(H, W) bool``: where the centre of the robot's disc of ``robot_radius_m`` fits among
+    the ``blk`` cells (:func:`topomap.hygiene.disc_fits`), or None for 0 (no disc: the area
+    test's spaces are the 8-connected cells)."""
+    if robot_radius_m == 0:
+        return None
+    from topomap.hygiene import disc_fits
+
+    return disc_fits(blk, float(robot_radius_m) / float(resolution))
+
+
+def _area_spaces(open_, fits) -> np.ndarray:
+    """The spaces of the area test (see ``robot_radius_m`` in :func:`detect_doors`): ids of the
+    ``open_`` cells (0 elsewhere). With ``fits`` (:func:`_disc_centres`) the 8-connected
+    components of the disc centres among them, grown breadth first through ``open_`` (0 on
+    cells no centre reaches); without, the 8-connected components of ``open_``."""
+    from topomap.hygiene import grow_labels, label8
+    from topomap.regions import label_mask
+
+    if fits is None:
+        return label_mask(open_)[0]
+
+    ids, _n = label8(fits & open_)
     return grow_labels(ids, open_)
 
 
@@ -767,18 +783,12 @@ def one_sided_doorways(blocking, labels, *, door_label: int, resolution: float,
         raise MapError(f"labels {lab.shape} and blocking {blk.shape} must have the same shape")
     if not (np.isfinite(resolution) and resolution > 0):
         raise ConfigError(f"resolution must be a positive number of metres, found {resolution}")
-    if not (np.isfinite(robot_radius_m) and robot_radius_m >= 0):
-        raise ConfigError(f"map.robot_radius_m must be a number >= 0, found {robot_radius_m}")
+    _check_radius(robot_radius_m)
     is_door = lab == int(door_label)
     if not is_door.any():
         return is_door
     open_ = ~blk & (lab >= 0) & ~is_door
-    if robot_radius_m > 0:
-        from topomap.hygiene import disc_fits
-
-        space = _spaces(open_, disc_fits(blk, float(robot_radius_m) / float(resolution)) & open_)
-    else:
-        space = label_mask(open_)[0]
+    space = _area_spaces(open_, _disc_centres(blk, robot_radius_m, resolution))
     # Free cells no centre reaches: a space of their own per 8-connected piece.
     rest, n_rest = label_mask(open_ & (space == 0))
     if n_rest:
