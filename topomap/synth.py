@@ -1126,6 +1126,23 @@ def _add_noise(rng, state, cls, sid, plan_wall, space_kind, level):
 # --------------------------------------------------------------------------- the building
 
 
+def _walls(sid, s, s_outer):
+    """Step 5's walls of the space ids ``sid``: ``(wall, inside)``, the cells whose
+    ``s``-window sees two spaces or whose ``s_outer``-window sees inside and outside
+    (``inside``: ``sid > 0``)."""
+    wall = ndi.maximum_filter(sid, size=s, mode="nearest") != ndi.minimum_filter(sid, size=s, mode="nearest")
+    inside = sid > 0
+    wall |= ndi.maximum_filter(inside, size=s_outer, mode="nearest") != ndi.minimum_filter(inside, size=s_outer,
+                                                                                               mode="nearest")
+    return wall, inside
+
+
+def _door_width_m(rng, wide_door_prob, door_width_m):
+    """A door's width (m) as drawn: a wide one (1.3-1.5 m) with ``wide_door_prob``, else in
+    ``door_width_m``."""
+    return float(rng.uniform(1.3, 1.5)) if rng.random() < wide_door_prob else _u(rng, door_width_m)
+
+
 def _pick_resolution(rng, span_m, resolution_m, min_res, max_res, max_cells):
     """The cell size of a building ``span_m`` across: ``resolution_m`` if given, else half of
     the time 0.05 m where allowed, otherwise log-uniform between the finest that keeps the map
@@ -1352,8 +1369,7 @@ def generate_building(
     w_hi = int(math.floor(_DOOR_MAX_M / res + 1e-9))
 
     def door_width():
-        w_m = float(rng.uniform(1.3, 1.5)) if rng.random() < wide_door_prob else _u(rng, door_width_m)
-        return int(np.clip(round(w_m / res), w_lo, w_hi))
+        return int(np.clip(round(_door_width_m(rng, wide_door_prob, door_width_m) / res), w_lo, w_hi))
 
     segs = {}
     for a in range(1, len(spaces)):
@@ -1414,11 +1430,7 @@ def generate_building(
             sid[sid == k] = 0
 
     # 5. raster: walls, openings, labels, ground truth
-    wall = ndi.maximum_filter(sid, size=s, mode="nearest") != ndi.minimum_filter(sid, size=s, mode="nearest")
-    inside = sid > 0
-    s_ext = t_ext + 1
-    wall |= ndi.maximum_filter(inside, size=s_ext, mode="nearest") != ndi.minimum_filter(inside, size=s_ext,
-                                                                                             mode="nearest")
+    wall, inside = _walls(sid, s, t_ext + 1)
     gt_line = np.zeros((H, W), dtype=bool)
     door_boxes = []
     for axis, line, start, width, first, second in doors:
@@ -1635,7 +1647,7 @@ def _polyring_building(rng, name, *, res_range, max_cells, max_extent_m, sizes, 
     half_band = (s + 1) * res
 
     def door_width():
-        w = float(rng.uniform(1.3, 1.5)) if rng.random() < wide_door_prob else _u(rng, door_width_m)
+        w = _door_width_m(rng, wide_door_prob, door_width_m)
         return float(np.clip(round(w / res) * res, w_lo, w_hi))
 
     doors = []
@@ -1701,9 +1713,7 @@ def _polyring_building(rng, name, *, res_range, max_cells, max_extent_m, sizes, 
     doors = [d for d in doors if d[5] in reached and d[6] in reached]
 
     # Raster: walls, openings, labels, ground truth (as in generate_building's step 5).
-    wall = ndi.maximum_filter(sid, size=s, mode="nearest") != ndi.minimum_filter(sid, size=s, mode="nearest")
-    inside = sid > 0
-    wall |= ndi.maximum_filter(inside, size=s, mode="nearest") != ndi.minimum_filter(inside, size=s, mode="nearest")
+    wall, inside = _walls(sid, s, s)
     gt_line = np.zeros(sid.shape, dtype=bool)
     boxes = []
     for nrm, line, tan, tc, wd, first, second in doors:
