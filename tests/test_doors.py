@@ -295,6 +295,16 @@ def test_wide_gap_in_a_slanted_wall_is_not_a_door():
     assert not detect_doors(slanted_wall(30.0, 2.5), resolution=RES).any()
 
 
+def rotated_plan(side, res, angle_deg, centre):
+    """Plan coordinates ``(x, y)`` (metres: x right, y down) of the cell centres of a
+    ``side`` x ``side`` m square map at ``res``, the plan rotated by ``angle_deg`` about its
+    point ``centre`` (x, y), which is the map's centre."""
+    n = int(round(side / res))
+    yy, xx = (np.mgrid[0:n, 0:n] + 0.5) * res - side / 2
+    th = np.radians(angle_deg)
+    return np.cos(th) * xx - np.sin(th) * yy + centre[0], np.sin(th) * xx + np.cos(th) * yy + centre[1]
+
+
 def wall_with_object(gap_m, angle_deg, *, res=RES):
     """Blocking of a plan 10 m x 6 m (metres: x right, y down) rotated by ``angle_deg`` about its
     centre: a 0.1 m wall at x = 5 m with a 0.9 m door at y 1.0-1.9 m and, further along, a
@@ -304,13 +314,7 @@ def wall_with_object(gap_m, angle_deg, *, res=RES):
     y0 = 3.0
     y1 = y0 + 2 * gap_m + d
     cy, cx = y0 + gap_m + d / 2, 5.05
-    side = 12.0  # the rotated plan fits in a 12 m square
-    n = int(round(side / res))
-    yy, xx = (np.mgrid[0:n, 0:n] + 0.5) * res - side / 2
-    th = np.radians(angle_deg)
-    # Cell centre back into the plan (rotation about the plan's centre, 5 m, 3 m).
-    x = np.cos(th) * xx - np.sin(th) * yy + 5.0
-    y = np.sin(th) * xx + np.cos(th) * yy + 3.0
+    x, y = rotated_plan(12.0, res, angle_deg, (5.0, 3.0))  # the rotated plan fits in a 12 m square
     outside = (x < 0.05) | (x > 9.95) | (y < 0.05) | (y > 5.95)
     wall = (np.abs(x - 5.05) <= 0.05) & ~((y >= 1.0) & (y <= 1.9)) & ~((y >= y0) & (y <= y1))
     obj = (x - cx) ** 2 + (y - cy) ** 2 <= (d / 2) ** 2
@@ -368,12 +372,7 @@ def room_with_cabinet(end_gap_m, angle_deg, *, res=RES, wall=False):
     at x 4.0-4.3 m from y = 1.2 m, leaving a 1.2 m gap to the upper wall that the classifier
     labelled doorway and ``end_gap_m`` to the lower wall. With ``wall`` the cabinet is a wall
     from y = 1.2 m to the lower wall instead, and the gap a door between two rooms."""
-    side = 11.0
-    n = int(round(side / res))
-    yy, xx = (np.mgrid[0:n, 0:n] + 0.5) * res - side / 2
-    th = np.radians(angle_deg)
-    x = np.cos(th) * xx - np.sin(th) * yy + 4.0
-    y = np.sin(th) * xx + np.cos(th) * yy + 3.0
+    x, y = rotated_plan(11.0, res, angle_deg, (4.0, 3.0))
     outside = (x < 0.05) | (x > 7.95) | (y < 0.05) | (y > 5.95)
     bottom = 5.95 if wall else 5.95 - end_gap_m
     cabinet = (x >= 4.0) & (x <= 4.3) & (y >= 1.2) & (y <= bottom)
