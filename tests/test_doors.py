@@ -453,3 +453,33 @@ def test_doorway_between_two_classes_the_robot_gets_round_stays():
     lab[(lab == 0) & (np.arange(lab.shape[1])[None, :] >= lab.shape[1] // 2 + cells(0.3))] = 1  # x > 4.3 m
     assert set(np.unique(lab).tolist()) == {-1, 0, 1, 2}
     assert not one_sided_doorways(b, lab, door_label=2, resolution=RES, robot_radius_m=0.2).any()
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_precomputed_geometry_gives_the_same_doors(seed):
+    # door_geometry computed beforehand (a build computes it beside the classification) and
+    # passed in: the same doors and one-sided doorways as computing it inside.
+    from topomap.doors import door_geometry, one_sided_doorways
+
+    rng = np.random.default_rng(200 + seed)
+    b = random_plan(rng, 40, 44)
+    lab = np.where(b, -1, rng.integers(0, 2, b.shape))
+    lab[(rng.random(b.shape) < 0.05) & ~b] = 2
+    kw = dict(resolution=0.1, min_jamb_m=0.2, band_m=0.1, robot_radius_m=float(rng.choice([0.0, 0.1, 0.2])))
+    geometry = door_geometry(b, **kw)
+    assert np.array_equal(geometry.lines, door_lines(b, resolution=0.1, min_jamb_m=0.2, band_m=0.1))
+    assert (geometry.fits is None) == (kw["robot_radius_m"] == 0.0)
+    lines = geometry.lines.copy()
+    for area in (0.5, 2.0):
+        want = detect_doors(b, lab, door_label=2, min_side_area_m2=area, **kw)
+        got = detect_doors(b, lab, door_label=2, min_side_area_m2=area, geometry=geometry, **kw)
+        np.testing.assert_array_equal(got, want)
+    r = kw["robot_radius_m"]
+    np.testing.assert_array_equal(
+        one_sided_doorways(b, lab, door_label=2, resolution=0.1, robot_radius_m=r, geometry=geometry),
+        one_sided_doorways(b, lab, door_label=2, resolution=0.1, robot_radius_m=r))
+    np.testing.assert_array_equal(geometry.lines, lines)  # not modified
+    with pytest.raises(MapError, match="door geometry"):
+        detect_doors(b[:, :-1], lab[:, :-1], door_label=2, geometry=geometry, **kw)
+    with pytest.raises(MapError, match="door geometry"):
+        one_sided_doorways(b[:-1], lab[:-1], door_label=2, resolution=0.1, geometry=geometry)

@@ -91,3 +91,22 @@ def test_run_chunks_in_a_forked_child_makes_its_own_workers():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["True", "0"]
+
+
+def test_run_beside_returns_raises_and_runs_its_chunks_on_its_own_thread(three_threads):
+    names = set()
+
+    def work():
+        _jit.run_chunks(lambda lo, hi: names.add(threading.current_thread().name), 20, 1)
+        return 42
+
+    job = _jit.run_beside(work)
+    assert job.result() == 42
+    assert job.result() == 42  # again: the same value
+    assert names == {"topomap-beside"}  # serial there, off run_chunks' pool
+
+    def bad():
+        raise ValueError("beside")
+
+    with pytest.raises(ValueError, match="beside"):
+        _jit.run_beside(bad).result()

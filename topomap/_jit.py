@@ -47,7 +47,7 @@ from numba.core import event
 
 from topomap import _notice
 
-__all__ = ["njit", "num_threads", "prange", "run_chunks"]
+__all__ = ["compiled_any", "njit", "num_threads", "prange", "run_beside", "run_chunks"]
 
 
 def num_threads() -> int:
@@ -140,12 +140,60 @@ def run_chunks(fn, n: int, size: int) -> None:
         raise errors[0]
 
 
+class Beside:
+    """A call running on a thread of its own (:func:`run_beside`); :meth:`result` waits for it."""
+
+    def __init__(self, fn) -> None:
+        self._value = None
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, args=(fn,), name="topomap-beside", daemon=True)
+        self._thread.start()
+
+    def _run(self, fn) -> None:
+        _in_worker.yes = True  # its run_chunks calls run serially here, off the shared pool
+        try:
+            self._value = fn()
+        except BaseException as exc:  # noqa: BLE001 - re-raised by result()
+            self._error = exc
+
+    def result(self):
+        """The call's return value, once it has finished (its exception is raised here)."""
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._value
+
+
+def run_beside(fn) -> Beside:
+    """Start ``fn()`` on a thread of its own and return at once; ``.result()`` waits for it.
+
+    For work a build needs later that does not depend on the stages running meanwhile: their
+    kernels leave part of the two cores idle (serial passes, the Python between chunks), and
+    ``fn``'s ``nogil`` kernels fill it. ``fn``'s own :func:`run_chunks` calls run their chunks
+    serially on this thread, so that the stages' chunks keep the pool's threads to
+    themselves. Results do not depend on the timing (the work is the same, only when it runs
+    changes)."""
+    return Beside(fn)
+
+
+#: Whether this process has compiled one of topomap's kernels (a cache miss: a cold numba cache).
+_compiled = False
+
+
+def compiled_any() -> bool:
+    """True once this process has compiled one of topomap's kernels (numba's compile event)."""
+    return _compiled
+
+
 class _CompileListener(event.Listener):
     def on_start(self, ev) -> None:
-        if _notice._said or (_notice.stream is None and not _notice.start_helper):
-            return
+        global _compiled
         dispatcher = ev.data.get("dispatcher")
         module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
+        if module.startswith("topomap."):
+            _compiled = True
+        if _notice._said or (_notice.stream is None and not _notice.start_helper):
+            return
         if module.startswith("topomap."):
             _notice.compiling()
 

@@ -27,6 +27,8 @@ addition to the paper (whose doorways come from the classifier only).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from topomap._cells import neighbour8
@@ -266,7 +268,7 @@ def _nearest_blocking(blocking):
     return near_r, near_c
 
 
-@njit(cache=True)  # serial: once per map (see topomap/_jit.py)
+@njit(cache=True, nogil=True)  # serial, once per map (topomap/_jit.py); nogil: runs beside the stages
 def _nearest_blocking_into(blocking, col_d, col_r, near_r, near_c, iwork, z):  # pragma: no cover - compiled
     """:func:`_nearest_blocking` into ``near_r, near_c`` ((H, W) int32, -1 on entry).
     ``col_d`` (squared vertical distance) and ``col_r`` (row of that blocking cell), (H, W)
@@ -372,7 +374,7 @@ def _chord(blocking, y, x, dy, dx, cap):  # pragma: no cover - compiled
     return a + b
 
 
-@njit(cache=True)  # serial: once per map (see topomap/_jit.py)
+@njit(cache=True, nogil=True)  # serial, once per map (topomap/_jit.py); nogil: runs beside the stages
 def _wall_axes(blocking, half, ay, ax):  # pragma: no cover - compiled
     """Unit vector (row, col) along the wall at every blocking cell that has a free
     8-neighbour, into ``ay, ax`` ((H, W) float64 zeros, allocated by the caller): the
@@ -572,9 +574,41 @@ def door_lines(blocking, *, resolution, min_width_m=0.6, max_width_m=1.4, max_de
     return _door_lines(blk, widths, steps, step_len, w_min, w_max, margin, depth, min_jamb_m / res, band)
 
 
+class DoorGeometry(NamedTuple):
+    """What :func:`detect_doors` and :func:`one_sided_doorways` need from the blocking cells
+    alone (:func:`door_geometry`), so that a build computes it once, and may compute it while
+    it classifies the map."""
+
+    #: ``(H, W) bool``: :func:`door_lines`.
+    lines: np.ndarray
+    #: ``(H, W) bool``: where the robot's disc fits (the area test's disc centres), or None
+    #: for ``robot_radius_m`` 0.
+    fits: np.ndarray | None
+
+
+def door_geometry(blocking, *, resolution, min_width_m=0.6, max_width_m=1.4, max_depth_m=0.5,
+                  open_margin_m=0.5, min_jamb_m=0.5, band_m=0.15, n_directions=0,
+                  robot_radius_m=0.0) -> DoorGeometry:
+    """The door lines and the disc centres of ``blocking``: the part of :func:`detect_doors`
+    that does not depend on the labels. Parameters and Raises as there."""
+    blk = _check_blocking(blocking)
+    _check_radius(robot_radius_m)
+    lines = door_lines(blk, resolution=resolution, min_width_m=min_width_m, max_width_m=max_width_m,
+                       max_depth_m=max_depth_m, open_margin_m=open_margin_m, min_jamb_m=min_jamb_m,
+                       band_m=band_m, n_directions=n_directions)
+    return DoorGeometry(lines, _disc_centres(blk, robot_radius_m, resolution))
+
+
+def _check_geometry(geometry, shape) -> DoorGeometry:
+    if geometry.lines.shape != shape or (geometry.fits is not None and geometry.fits.shape != shape):
+        raise MapError(f"door geometry {geometry.lines.shape} and blocking {shape} must have the same shape")
+    return geometry
+
+
 def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_width_m=0.6,
                  max_width_m=1.4, max_depth_m=0.5, open_margin_m=0.5, min_jamb_m=0.5, band_m=0.15,
-                 min_side_area_m2=4.0, n_directions=0, robot_radius_m=0.0) -> np.ndarray:
+                 min_side_area_m2=4.0, n_directions=0, robot_radius_m=0.0,
+                 geometry: DoorGeometry | None = None) -> np.ndarray:
     """Door cells between two spaces, found from the map's geometry alone.
 
     Parameters
@@ -617,6 +651,9 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
         cells). A gap narrower than the disc, say between a wall's end and a round object
         beside it, therefore does not join the two sides of a door, at any angle. 0: the
         spaces are the 8-connected free cells.
+    geometry : DoorGeometry, optional
+        :func:`door_geometry` of ``blocking`` with the same settings, computed beforehand;
+        None: computed here.
 
     Returns
     -------
@@ -640,9 +677,12 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
         lab = np.asarray(labels)
         if lab.shape != blk.shape:
             raise MapError(f"labels {lab.shape} and blocking {blk.shape} must have the same shape")
-    door = door_lines(blk, resolution=resolution, min_width_m=min_width_m, max_width_m=max_width_m,
-                      max_depth_m=max_depth_m, open_margin_m=open_margin_m, min_jamb_m=min_jamb_m,
-                      band_m=band_m, n_directions=n_directions)
+    if geometry is None:
+        door = door_lines(blk, resolution=resolution, min_width_m=min_width_m, max_width_m=max_width_m,
+                          max_depth_m=max_depth_m, open_margin_m=open_margin_m, min_jamb_m=min_jamb_m,
+                          band_m=band_m, n_directions=n_directions)
+    else:
+        door = _check_geometry(geometry, blk.shape).lines.copy()  # (the caller's stays as it was)
     if not door.any():
         return door
     old_door = np.zeros_like(door)
@@ -650,7 +690,7 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
         old_door = lab == int(door_label)
     min_cells = float(min_side_area_m2) / float(resolution) ** 2
     # Where the disc fits does not depend on the bands (they are free): once.
-    fits = _disc_centres(blk, robot_radius_m, resolution)
+    fits = _disc_centres(blk, robot_radius_m, resolution) if geometry is None else geometry.fits
     # Dropping a band merges the spaces it separated, which can change the verdict on
     # others: repeat until no band is dropped.
     for _ in range(100):
@@ -746,7 +786,7 @@ def _check_settings(resolution, min_width_m, max_width_m, max_depth_m, open_marg
 
 
 def one_sided_doorways(blocking, labels, *, door_label: int, resolution: float,
-                       robot_radius_m: float = 0.0) -> np.ndarray:
+                       robot_radius_m: float = 0.0, geometry: DoorGeometry | None = None) -> np.ndarray:
     """``(H, W) bool``: the cells of the doorway regions (8-connected ``door_label`` cells of
     ``labels``) that join nothing: every free cell beside them that is no doorway belongs to
     one and the same space, so the robot gets from one side to the other without them, and
@@ -774,6 +814,9 @@ def one_sided_doorways(blocking, labels, *, door_label: int, resolution: float,
         Cell size in metres.
     robot_radius_m : float
         The robot's radius (m); 0: 8-connected spaces.
+    geometry : DoorGeometry, optional
+        :func:`door_geometry` of ``blocking`` with this ``robot_radius_m`` (only its disc
+        centres are used), computed beforehand; None: computed here.
     """
     from topomap.regions import label_mask
 
@@ -788,7 +831,11 @@ def one_sided_doorways(blocking, labels, *, door_label: int, resolution: float,
     if not is_door.any():
         return is_door
     open_ = ~blk & (lab >= 0) & ~is_door
-    space = _area_spaces(open_, _disc_centres(blk, robot_radius_m, resolution))
+    if geometry is None:
+        fits = _disc_centres(blk, robot_radius_m, resolution)
+    else:
+        fits = _check_geometry(geometry, blk.shape).fits
+    space = _area_spaces(open_, fits)
     # Free cells no centre reaches: a space of their own per 8-connected piece.
     rest, n_rest = label_mask(open_ & (space == 0))
     if n_rest:

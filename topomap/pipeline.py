@@ -157,6 +157,22 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
     grid = place_grid(grid, places)  # from here on, free cells that are no place are unknown
     seconds["places"] = time.perf_counter() - t
     free = grid.free
+    doors = config.doors.enabled and DOOR_CLASS in model.classes
+    if doors:
+        # The doors' geometry depends on the walls alone: on a thread of its own while the map
+        # is classified and relaxed, whose passes leave part of the two cores idle (not on a cold
+        # numba cache, where the second process compiles the door kernels: topomap._warm).
+        from topomap._jit import compiled_any, run_beside
+        from topomap.doors import door_geometry
+
+        blocking = grid.blocking(unknown_blocks=config.map.unknown_blocks_beams)
+        settings = door_settings(config)
+        geometry_settings = {k: v for k, v in settings.items() if k != "min_side_area_m2"}
+
+        def geometry_here():
+            return door_geometry(blocking, resolution=grid.resolution, **geometry_settings)
+
+        early = run_beside(geometry_here) if settings["n_directions"] == 0 and not compiled_any() else None
     t = time.perf_counter()
     z = classify_cells(grid, model, config, progress=lambda f: tell("classify", f))
     seconds["classify"] = time.perf_counter() - t
@@ -185,14 +201,14 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
         ).astype(np.int16)
 
     labels = correct(relaxed)
-    if config.doors.enabled and DOOR_CLASS in model.classes:
+    if doors:
         # Openings in walls between two spaces that the classifier joined become doorways,
         # then the correction runs again (small pieces a door cut off rejoin their space).
         door_class = model.classes.index(DOOR_CLASS)
         td = time.perf_counter()
-        blocking = grid.blocking(unknown_blocks=config.map.unknown_blocks_beams)
-        settings = door_settings(config)
-        door = detect_doors(blocking, labels, resolution=grid.resolution, door_label=door_class, **settings) & free
+        geometry = early.result() if early is not None else geometry_here()
+        door = detect_doors(blocking, labels, resolution=grid.resolution, door_label=door_class, geometry=geometry,
+                            **settings) & free
         seconds["doors"] = time.perf_counter() - td
         if door.any():
             labels = correct(np.where(door, door_class, labels).astype(np.int16))
@@ -203,7 +219,7 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
             from topomap.regions import absorb_regions
 
             gone = one_sided_doorways(blocking, labels, door_label=door_class, resolution=grid.resolution,
-                                      robot_radius_m=settings["robot_radius_m"])
+                                      robot_radius_m=settings["robot_radius_m"], geometry=geometry)
             if gone.any():
                 labels = correct(absorb_regions(labels, gone))
     regions = find_regions(labels)
