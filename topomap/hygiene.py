@@ -132,13 +132,13 @@ def _grow(owner, allowed, queue):  # pragma: no cover - compiled
     are queued in raster order). ``owner`` is updated in place; ``queue`` is int64 scratch of
     ``owner.size`` (allocated by the caller: see :func:`_scratch`)."""
     H, W = owner.shape
-    tail = 0
+    tail = np.int64(0)  # int64, not a literal 0: see _label8
     for r in range(H):
         for c in range(W):
             if owner[r, c] > 0:
                 queue[tail] = r * W + c
                 tail += 1
-    _spread(owner, allowed, queue, 0, tail)
+    _spread(owner, allowed, queue, np.int64(0), tail)
 
 
 def grow_labels(owner, allowed) -> np.ndarray:
@@ -268,7 +268,9 @@ def _label8(mask, ids, queue):  # pragma: no cover - compiled
             n += 1
             ids[r0, c0] = n
             queue[0] = r0 * W + c0
-            _spread(ids, mask, queue, 0, 1)
+            # int64 arguments, not literals: numba compiles a callee once per literal value
+            # (0, 1 here and 0, 0 in _grow's first typing pass: three compiles of _spread).
+            _spread(ids, mask, queue, np.int64(0), np.int64(1))
     return n
 
 
@@ -639,9 +641,9 @@ def _feature_transform(feature, ri, ci, f, g):  # pragma: no cover - compiled
                 ci[r, c] = c
             else:
                 ri[r, c] = -1
-        _voronoi_line(ri, ci, 0, c, H, f, g)
+        _voronoi_line(ri, ci, np.int64(0), c, H, f, g)  # int64, not a literal: one compile for both
     for r in range(H):
-        _voronoi_line(ri, ci, 1, r, W, f, g)
+        _voronoi_line(ri, ci, np.int64(1), r, W, f, g)
 
 
 def nearest_cells(feature) -> tuple[np.ndarray, np.ndarray]:
