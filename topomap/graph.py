@@ -741,7 +741,8 @@ def _ring_world(ring, r0: int, c0: int, to_world) -> list:
     signed = 0.5 * float(np.dot(pts[:-1, 0], pts[1:, 1]) - np.dot(pts[1:, 0], pts[:-1, 1]))
     if signed < 0:
         pts = pts[::-1]
-    return [[_rc(px), _rc(py)] for px, py in pts]
+    # _rc on plain floats (tolist): the same values, half the time of numpy scalars one by one
+    return [[round(px, COORD_DECIMALS) + 0.0, round(py, COORD_DECIMALS) + 0.0] for px, py in pts.tolist()]
 
 
 def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
