@@ -100,6 +100,11 @@ regions:
                              # more than this share of its whole outline (walls, doorways and the room;
                              # the same at any angle), whatever its doorways: 1/4 is open along its
                              # longer side, the strip in front of a room's doors (0: off)
+  join_corridor_bands: true  # a corridor region of at most max_enclosed_area_m2 that touches a doorway
+                             # and whose other neighbours are two or more larger rooms, sharing more
+                             # border with them than with its doorways, joins them: the band the
+                             # scans between two doors of one room draw across it, which cuts the
+                             # room in two (a doorless passage between rooms stays) (addition)
 
 doors:                       # geometric doors between spaces the classifier joined (addition)
   enabled: true

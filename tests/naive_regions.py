@@ -143,7 +143,7 @@ def naive_crofton(ids, i, j=None):
 def naive_correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
                          min_door_area_m2=0.1, max_door_area_m2=None, max_enclosed_area_m2=0.0,
                          open_border_m=0.0, join_enclosed_corridors=False, corridor_open_share=0.0,
-                         door_class="doorway", max_passes=100):
+                         join_corridor_bands=False, door_class="doorway", max_passes=100):
     """Region correction recomputing the regions from the repainted raster every pass, with
     the candidate rules, visiting order and neighbour choice of correct_labels spelt out."""
     from topomap.regions import find_regions
@@ -183,6 +183,12 @@ def naive_correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
                              > corridor_open_share * naive_crofton(reg.ids, i))
                     bad |= (classes[reg.label[j - 1]] == "room" and reg.n_cells[j - 1] > reg.n_cells[i - 1]
                             and (bo > door_border or along))
+            if (join_corridor_bands and classes[reg.label[i - 1]] == "corridor" and len(others) >= 2
+                    and area <= max_enclosed_area_m2):
+                rooms = all(classes[reg.label[j - 1]] == "room" and reg.n_cells[j - 1] > reg.n_cells[i - 1]
+                            for j, _, _ in others)
+                bad |= (rooms and door_border > 0 and sum(t[1] for t in others) > door_border
+                        and classes[reg.label[best(i) - 1]] == "room")
             if bad and n_nb > 0:
                 cand.append(i)
         if not cand:

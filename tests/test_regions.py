@@ -218,6 +218,41 @@ def test_corridor_piece_by_a_rooms_door_joins_the_room():
     assert np.array_equal(correct(lab, min_door_area_m2=0.05), lab)  # rule off: unchanged
 
 
+def test_corridor_band_across_a_room_between_its_doors_joins_the_room():
+    # A room (rows 0-29) with two doors in its top wall, off a corridor above; the scans between
+    # the doors called a 3-cell band across the whole room corridor, cutting it in two halves.
+    lab = np.full((40, 60), -1)
+    lab[0:8, :] = CORR                 # the corridor
+    lab[10:40, 0:60] = ROOM            # the room below the wall (row 8-9)
+    lab[8:10, 10:14] = DOOR            # two doors through the wall
+    lab[8:10, 46:50] = DOOR
+    lab[10:40, 28:31] = CORR           # the band, from the top wall to the bottom
+    lab[10:13, 11:47] = CORR           # ... reaching both doors along the wall
+    kw = dict(join_enclosed_corridors=True, min_door_area_m2=0.01, min_room_area_m2=0.1,
+              max_enclosed_area_m2=5.0)
+    before = correct(lab, **kw)
+    assert np.all(before[10:40, 28:31] == CORR)      # rule 5 sees two rooms: the band stays
+    out = correct(lab, join_corridor_bands=True, **kw)
+    assert np.all(out[10:40, :] == ROOM)             # one room again ...
+    assert np.all(out[8:10, 10:14] == DOOR) and np.all(out[0:8] == CORR)  # ... doors and corridor kept
+    # A band larger than max_enclosed_area_m2 (here 1.9 m²) is a corridor of its own: it stays.
+    assert np.array_equal(correct(lab, join_corridor_bands=True, **dict(kw, max_enclosed_area_m2=1.5)), before)
+    # A doorless passage between two rooms stays (it touches no doorway).
+    lab = np.full((20, 60), ROOM)
+    lab[:, 25:35] = CORR
+    assert np.array_equal(correct(lab, join_corridor_bands=True, join_enclosed_corridors=True), lab)
+    # So does a corridor open to the two rooms when it is larger than max_enclosed_area_m2.
+    lab = np.full((40, 60), -1)
+    lab[0:8, :] = CORR
+    lab[10:40, :] = ROOM
+    lab[8:10, 10:14] = DOOR
+    lab[8:10, 28:31] = CORR            # the band runs through the wall into the corridor
+    lab[10:40, 28:31] = CORR
+    kw = dict(join_enclosed_corridors=True, join_corridor_bands=True, min_door_area_m2=0.01,
+              max_enclosed_area_m2=5.0)
+    assert np.all(correct(lab, **kw)[10:40, 28:31] == CORR)
+
+
 def test_corridor_that_is_a_passage_stays():
     # A corridor between two rooms (open to both, no doorways) is a passage: stays.
     lab = np.full((20, 60), ROOM)
@@ -401,6 +436,7 @@ def test_correction_matches_recomputing_regions_every_pass(seed):
                   open_border_m=(0.0, 0.5)[case % 3 == 1],
                   join_enclosed_corridors=bool(case % 5 < 3),
                   corridor_open_share=(0.0, 0.25, 0.1)[case % 3],
+                  join_corridor_bands=bool(case % 7 < 4),
                   max_passes=(100, 1, 2)[case % 3])
         expect = naive_correct_labels(lab, classes=CLASSES, resolution=RES, **kw)
         out = correct(lab, **kw)

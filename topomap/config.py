@@ -124,6 +124,7 @@ class RegionSettings:
     open_border_m: float = 1.4  # ... also when open to it along more than this, wider than a door (m; 0: off)
     join_enclosed_corridors: bool = True  # a corridor piece leading only into one room joins it
     corridor_open_share: float = 0.25  # ... also when open to it along more than this share of its outline
+    join_corridor_bands: bool = True  # a corridor band across a room (only larger rooms beside it) joins it
 
 
 @dataclass(frozen=True)

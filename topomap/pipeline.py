@@ -198,6 +198,7 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
             max_door_area_m2=rc.max_door_area_m2 or None, max_enclosed_area_m2=rc.max_enclosed_area_m2,
             open_border_m=rc.open_border_m,
             join_enclosed_corridors=rc.join_enclosed_corridors, corridor_open_share=rc.corridor_open_share,
+            join_corridor_bands=rc.join_corridor_bands,
         ).astype(np.int16)
 
     labels = correct(relaxed)

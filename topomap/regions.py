@@ -622,11 +622,34 @@ def _enclosed_corridors(reg, door: int, room: int, corridor: int, open_share: fl
     return ok & joins
 
 
+def _corridor_bands(reg, door: int, room: int, corridor: int, best: np.ndarray, max_cells: float) -> np.ndarray:
+    """Rule 6 of :func:`correct_labels`: (n,) bool, corridor regions of at most ``max_cells``
+    cells that touch a doorway and
+    have two or more neighbours other than doorways, all of them room regions larger than it,
+    with which together they share more border than with all their doorways, and whose best
+    neighbour is one of those rooms: a band of corridor votes across a room between two of its
+    doors, which cuts the room in two."""
+    m = reg.n + 1
+    if reg.pairs.shape[0] == 0:
+        return np.zeros(reg.n, bool)
+    n_other, _other, other_border, door_border = _sole_neighbours(reg, door)
+    a = reg.pairs[:, 0].astype(np.int64)
+    b = reg.pairs[:, 1].astype(np.int64)
+    src = np.concatenate([a, b])
+    dst = np.concatenate([b, a])
+    not_door = reg.label[dst - 1] != door
+    larger_room = (reg.label[dst - 1] == room) & (reg.n_cells[dst - 1] > reg.n_cells[src - 1])
+    n_larger_rooms = np.bincount(src[not_door & larger_room], minlength=m)[1:]
+    ok = (reg.label == corridor) & (reg.n_cells <= max_cells) & (n_other >= 2) & (n_larger_rooms == n_other)
+    ok &= (door_border > 0) & (other_border > door_border)
+    return ok & (reg.label[np.maximum(best[1:], 1) - 1] == room)
+
+
 def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
                    min_door_area_m2=0.1, max_door_area_m2=None, max_enclosed_area_m2=0.0,
                    open_border_m=0.0, join_enclosed_corridors=False, corridor_open_share=0.0,
-                   door_class="doorway", room_class="room", corridor_class="corridor",
-                   max_passes=100) -> np.ndarray:
+                   join_corridor_bands=False, door_class="doorway", room_class="room",
+                   corridor_class="corridor", max_passes=100) -> np.ndarray:
     """Region correction (paper §1.4.2), repeated until nothing changes.
 
     In each pass the regions are recomputed from the current labels, then:
@@ -656,6 +679,14 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
        most border with: at 1/4, a piece open to the room along its longer side (a rectangle
        a x b open along a has share a / (2 (a + b))), such as the strip in front of a room's
        doors that the scans near the doors took for corridor, however many doors it touches.
+    6. (topomap's addition, off with False) so does a ``corridor_class`` region of at most
+       ``max_enclosed_area_m2`` that touches a doorway and whose neighbours apart from doorways are two or more ``room_class`` regions,
+       each larger than it, when it shares more border with them together than with all its
+       doorways and one of them is its best neighbour (a doorless passage between two rooms
+       stays): the band
+       of corridor votes that the scans between two doors of one room draw across it, cutting
+       the room in two (rule 5 sees two rooms there, not one). It joins the room it shares most
+       border with; the next pass merges the two halves through it.
 
     Same-label neighbours merge because the next pass recomputes the regions. Regions
     without any neighbour keep their label.
@@ -692,6 +723,8 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
     corridor_open_share : float
         Rule 5: the share of its outline along which a corridor piece open to its one room
         joins it whatever its doorways (0: no such test; below 1).
+    join_corridor_bands : bool
+        Rule 6.
     door_class : str
         Name of the doorway class; if absent from ``classes``, rule 2 never applies.
     room_class, corridor_class : str
@@ -733,6 +766,7 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
     room = classes.index(room_class) if room_class in classes else -1
     corridor = classes.index(corridor_class) if corridor_class in classes else -1
     join_corridors = bool(join_enclosed_corridors) and room >= 0 and corridor >= 0
+    join_bands = bool(join_corridor_bands) and room >= 0 and corridor >= 0
     cell_area = float(resolution) ** 2
 
     # Regions are found once; later passes update the region graph (_relabelled_graph),
@@ -768,6 +802,8 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
         best = _best_neighbour(reg)
         if join_corridors:
             bad |= _enclosed_corridors(reg, door, room, corridor, corridor_open_share, best)
+        if join_bands:
+            bad |= _corridor_bands(reg, door, room, corridor, best, max_enclosed_area_m2 / cell_area)
         cand = np.flatnonzero(bad) + 1
         if cand.size == 0:
             return paint()
