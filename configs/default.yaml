@@ -140,6 +140,11 @@ region_classes:              # each region's class from its cells' votes and its
                              # together weigh the same
   keep_margin: 0.0           # train (recorded in the model): a region keeps its label unless another
                              # class's region score beats that label's by more than this
+  n_bags: 0                  # train: each region classifier is the mean of this many boosts, each
+                             # on a bootstrap resample of the training buildings (a building drawn
+                             # twice weighs twice), so that no one building's regions decide; 0: one
+  features: all              # train: all | region: without the four that describe the building
+                             # (log_area_vs_median, area_rank, log_space_area, space_share)
   merge: false               # build: two touching regions that the step gives one class become one
                              # region; false: every region stays what segmentation found, with its new
                              # class (the step decides classes, not boundaries)

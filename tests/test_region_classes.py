@@ -9,12 +9,14 @@ import pytest
 
 from topomap.errors import ModelError
 from topomap.region_classes import (
+    BUILDING_FEATURES,
     FEATURE_NAMES,
     _cell_sums,
     _chamfer,
     _region_distance,
     apply_region_classes,
     fit_region_classifier,
+    mean_boost,
     region_features,
     region_targets,
     relabel_regions,
@@ -383,3 +385,145 @@ def test_keep_margin_round_trips_and_a_bad_one_is_refused(trained, tmp_path):
     path.write_text(json.dumps(doc))
     with pytest.raises(ModelError, match=f"{path}.*keep_margin"):
         load_model(path)
+
+
+def _random_boost(rng, n, n_features):
+    from topomap.boosting import BinaryBoost
+
+    kind = rng.integers(0, 2, n)
+    t1 = rng.normal(size=n)
+    t2 = np.where(kind == 1, t1 + rng.random(n), np.inf)
+    return BinaryBoost(rng.integers(0, n_features, n), kind, rng.choice([-1, 1], n), t1, t2, rng.normal(size=n))
+
+
+def test_mean_boost_scores_the_mean_of_its_members():
+    rng = np.random.default_rng(5)
+    members = [_random_boost(rng, int(rng.integers(0, 12)), 6) for _ in range(7)]
+    X = rng.normal(size=(300, 6)).astype(np.float32)
+    want = np.mean([b.score(X) for b in members], axis=0)
+    got = mean_boost(members).score(X)
+    assert np.allclose(got, want, rtol=1e-12, atol=1e-12)
+    assert mean_boost(members).n_weak == sum(b.n_weak for b in members)
+    assert np.array_equal(mean_boost(members[:1]).score(X), members[0].score(X))
+    with pytest.raises(ValueError, match="at least one"):
+        mean_boost([])
+
+
+def _bag_samples(seed=7, n_maps=12, per_map=15):
+    """Regions of ``n_maps`` buildings: rooms are big (feature 0), except in building 0, whose
+    corridors are all big and whose rooms small (a building that contradicts the others)."""
+    rng = np.random.default_rng(seed)
+    n = n_maps * per_map
+    X = rng.normal(size=(n, len(FEATURE_NAMES))).astype(np.float32)
+    groups = np.repeat(np.arange(n_maps), per_map)
+    y = np.where(X[:, 0] > 0.0, ROOM, CORRIDOR)
+    y[groups == 0] = np.where(X[groups == 0, 0] > 0.0, CORRIDOR, ROOM)
+    w = rng.integers(1, 50, size=n).astype(np.float64)
+    return X, y, w, groups
+
+
+def test_bagging_is_the_mean_of_boosts_on_resampled_buildings():
+    from topomap.boosting import fit_adaboost
+
+    X, y, w, groups = _bag_samples()
+    bag = fit_region_classifier(X, y, w, classes=CLASSES, n_rounds=6, groups=groups, n_bags=5, seed=3)
+    assert bag.report["n_bags"] == 5 and len(bag.boosts) == 1
+    # The same draws by hand: the buildings resampled with replacement, a building drawn k
+    # times weighs k times, and the ensemble's score is the members' mean.
+    rng = np.random.default_rng(3)
+    uniq, where = np.unique(groups, return_inverse=True)
+    members = []
+    while len(members) < 5:
+        times = np.bincount(rng.integers(0, len(uniq), len(uniq)), minlength=len(uniq))[where]
+        on = times > 0
+        if len(np.unique(y[on])) < 2:
+            continue
+        members.append(fit_adaboost(X[on], np.where(y[on] == ROOM, 1, -1), n_rounds=6,
+                                    sample_weight=w[on] * times[on]))
+    want = np.mean([b.score(X) for b in members], axis=0)
+    assert np.allclose(bag.scores(X)[:, 0], want, rtol=1e-12, atol=1e-12)
+    # Deterministic in the seed, different with another one.
+    again = fit_region_classifier(X, y, w, classes=CLASSES, n_rounds=6, groups=groups, n_bags=5, seed=3)
+    other = fit_region_classifier(X, y, w, classes=CLASSES, n_rounds=6, groups=groups, n_bags=5, seed=4)
+    assert np.array_equal(again.scores(X), bag.scores(X))
+    assert not np.array_equal(other.scores(X), bag.scores(X))
+    with pytest.raises(ValueError, match="groups"):
+        fit_region_classifier(X, y, w, classes=CLASSES, n_rounds=6, n_bags=5)
+    with pytest.raises(ValueError, match="n_bags"):
+        fit_region_classifier(X, y, w, classes=CLASSES, n_rounds=6, groups=groups, n_bags=-1)
+
+
+def test_region_features_leave_out_the_building_wide_ones():
+    X, y, w, groups = _bag_samples()
+    cols = [FEATURE_NAMES.index(f) for f in BUILDING_FEATURES]
+    # Make a building-wide feature the perfect separator: all would use it, region must not.
+    X[:, cols[0]] = np.where(y == ROOM, 1.0, -1.0)
+    X[:, 0] = 0.0
+    full = fit_region_classifier(X, y, w, classes=CLASSES, n_rounds=5)
+    region = fit_region_classifier(X, y, w, classes=CLASSES, n_rounds=5, features="region",
+                                   groups=groups, n_bags=3)
+    assert cols[0] in full.boosts[0].feature.tolist()
+    assert not set(region.boosts[0].feature.tolist()) & set(cols)
+    assert region.report["features"] == "region"
+    # The stumps name columns of the full feature matrix: scoring X with the building-wide
+    # columns scrambled changes nothing.
+    Y = X.copy()
+    Y[:, cols] = np.random.default_rng(0).normal(size=(len(X), len(cols)))
+    assert np.array_equal(region.scores(Y), region.scores(X))
+    with pytest.raises(ValueError, match="features"):
+        fit_region_classifier(X, y, w, classes=CLASSES, n_rounds=5, features="nope")
+
+
+def test_a_bagged_step_round_trips_and_older_models_still_load(trained, tmp_path):
+    import dataclasses
+
+    from topomap.model import load_model
+
+    X, y, w, groups = _bag_samples()
+    bag = fit_region_classifier(X, y, w, classes=CLASSES, n_rounds=6, groups=groups, n_bags=4,
+                                features="region")
+    model = dataclasses.replace(trained, region_classifier=bag)
+    path = tmp_path / "m.json"
+    path.write_bytes(model.to_bytes())
+    again = load_model(path).region_classifier
+    Z = np.random.default_rng(2).normal(size=(80, len(FEATURE_NAMES))).astype(np.float32)
+    assert np.array_equal(again.scores(Z), bag.scores(Z))
+    assert again.report["n_bags"] == 4
+    # A model written before bagging (no n_bags / features in its report) loads unchanged.
+    doc = json.loads(trained.to_bytes())
+    for k in ("n_bags", "features"):
+        doc["region_classes"]["report"].pop(k, None)
+    path.write_text(json.dumps(doc))
+    old = load_model(path).region_classifier
+    assert np.array_equal(old.scores(Z), trained.region_classifier.scores(Z))
+
+
+def test_bagging_settings_are_checked():
+    from topomap.config import load_config
+    from topomap.errors import ConfigError
+
+    c = load_config(None, ["region_classes.n_bags=7", "region_classes.features=region"])
+    assert c.region_classes.n_bags == 7 and c.region_classes.features == "region"
+    with pytest.raises(ConfigError, match="n_bags"):
+        load_config(None, ["region_classes.n_bags=-1"])
+    with pytest.raises(ConfigError, match="features"):
+        load_config(None, ["region_classes.features=some"])
+
+
+def test_training_bags_by_building(building_dir, tiny_model_path):
+    # train_region_classes hands fit_region_classifier each region's building: with two
+    # buildings, each resample holds one or both of them, and the setting reaches the report.
+    from topomap.config import load_config
+    from topomap.legend import load_legend
+    from topomap.model import load_model
+    from topomap.training import read_labelled_map, train_region_classes
+
+    model = load_model(tiny_model_path)
+    maps = [read_labelled_map(p, load_legend(None)) for p in sorted(building_dir.glob("*_labels.png"))]
+    config = load_config(None, ["region_classes.n_rounds=5", "region_classes.n_bags=3"])
+    try:
+        clf = train_region_classes(maps, model, config)
+    except ModelError as exc:  # the tiny buildings may give one class only: nothing to bag
+        pytest.skip(str(exc))
+    assert clf.report["n_bags"] == 3 and clf.report["features"] == "all"
+    assert 0 < clf.boosts[0].n_weak <= 3 * 5

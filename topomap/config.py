@@ -138,6 +138,8 @@ class RegionClassSettings:
     cross_fit: bool = True  # train: those maps' cell votes from a decision list boosted without them
     weighting: str = "cells"  # train: region weights: cells | balanced (each class the same total)
     keep_margin: float = 0.0  # train: a region keeps its label unless another class scores this much more
+    n_bags: int = 0  # train: each classifier the mean of this many, fit on bootstrap resamples of the buildings (0: one)
+    features: str = "all"  # train: all | region (without the features that describe the whole building)
     merge: bool = False  # build: regions of one class that touch after the step become one (else each stays a node)
     merge_open_m: float = 1.4  # build, merge false: a strip open to larger regions of its class joins
     # those it shares more than this border with (m; 0: off) ...
@@ -218,6 +220,7 @@ _CHOICES = {
     ("sensor", "beam_order"): ("ccw", "cw"),
     ("track", "no_return"): ("interpolate", "max_range"),
     ("region_classes", "weighting"): ("cells", "balanced"),
+    ("region_classes", "features"): ("all", "region"),
 }
 _POSITIVE = {
     ("map", "max_cells"),
@@ -265,6 +268,7 @@ _NON_NEGATIVE = {
     ("training", "hmm_max_loss_points"),
     ("training", "hmm_max_losing_share"),
     ("region_classes", "max_maps"),
+    ("region_classes", "n_bags"),
     ("region_classes", "keep_margin"),
     ("region_classes", "merge_open_m"),
     ("region_classes", "merge_open_share"),

@@ -25,7 +25,7 @@ import numpy as np
 from topomap._jit import njit
 from topomap.errors import ModelError
 
-__all__ = ["RegionClassifier", "FEATURE_NAMES", "region_features", "region_targets", "fit_region_classifier",
+__all__ = ["RegionClassifier", "FEATURE_NAMES", "BUILDING_FEATURES", "region_features", "mean_boost", "region_targets", "fit_region_classifier",
            "apply_region_classes", "relabel_regions"]
 
 #: Name of the class whose regions keep their label (doors are decided per cell and by geometry).
@@ -68,6 +68,13 @@ def feature_names(classes) -> tuple[str, ...]:
 
 #: Feature names for the three shipped classes (room, corridor, doorway).
 FEATURE_NAMES = feature_names(("room", "corridor", "doorway"))
+
+#: Features that describe the building rather than the region (left out with
+#: ``region_classes.features: region``): the median and rank of the region's area among the
+#: building's, and the area of its 8-connected space of non-doorway cells, which is the whole
+#: building when no door splits it. Such constants let a few hundred training regions be told
+#: apart by building: the step learns which buildings' corridors were rooms.
+BUILDING_FEATURES = ("log_area_vs_median", "area_rank", "log_space_area", "space_share")
 
 
 def _chamfer(mask):
@@ -409,12 +416,53 @@ class RegionClassifier:
         return cls(mine, targets, names, boosts, report if isinstance(report, dict) else {}, keep_margin)
 
 
+def mean_boost(boosts) -> "BinaryBoost":
+    """The one strong classifier whose score is the mean of ``boosts``' scores, exactly:
+    all their weak classifiers, each vote weight divided by their number (F = Σ α h is linear
+    in α), so an ensemble is stored and applied as a single boost."""
+    from topomap.boosting import BinaryBoost
+
+    boosts = list(boosts)
+    if not boosts:
+        raise ValueError("mean_boost needs at least one boost")
+    cat = {name: np.concatenate([getattr(b, name) for b in boosts])
+           for name in ("feature", "kind", "polarity", "theta1", "theta2", "alpha")}
+    cat["alpha"] = cat["alpha"] / len(boosts)
+    return BinaryBoost(**cat)
+
+
+def _fit_one(X, yt, w_fit, cols, *, n_rounds, progress):
+    """AdaBoost on the columns ``cols`` of ``X``; its stumps name columns of the full ``X``."""
+    import dataclasses
+
+    from topomap.boosting import fit_adaboost
+
+    b = fit_adaboost(X[:, cols], yt, n_rounds=n_rounds, sample_weight=w_fit, progress=progress)
+    return dataclasses.replace(b, feature=np.asarray(cols, dtype=np.int32)[b.feature])
+
+
+def _balance(w, y, present):
+    w = w.copy()
+    for t in present:
+        on = y == t
+        if on.any():
+            w[on] /= w[on].sum()
+    return w
+
+
 def fit_region_classifier(X: np.ndarray, y: np.ndarray, weight: np.ndarray, *, classes, n_rounds: int,
-                          weighting: str = "cells", keep_margin: float = 0.0, progress=None) -> RegionClassifier:
+                          weighting: str = "cells", keep_margin: float = 0.0, groups=None, n_bags: int = 0,
+                          features: str = "all", seed=0, progress=None) -> RegionClassifier:
     """Boost region classifiers on samples ``X (n, F)`` with targets ``y`` (class indices,
     non-doorway) and weights ``weight`` (cells per region). ``weighting="balanced"`` gives
-    each target class the same total weight (cells within a class)."""
-    from topomap.boosting import fit_adaboost
+    each target class the same total weight (cells within a class).
+
+    ``n_bags`` > 0: each class's classifier is the mean of ``n_bags`` boosts (bagging), each fit
+    on a bootstrap resample of the training buildings (``groups``: one building index per
+    sample; a building drawn twice weighs twice), so no single building's regions decide a
+    stump. ``features="region"`` leaves out :data:`BUILDING_FEATURES`. ``seed`` draws the
+    resamples.
+    """
 
     classes = tuple(str(c) for c in classes)
     targets = tuple(c for c in classes if c != DOOR_CLASS)
@@ -426,18 +474,54 @@ def fit_region_classifier(X: np.ndarray, y: np.ndarray, weight: np.ndarray, *, c
     if len(present) < 2:
         raise ModelError("region classes: the training regions hold only one class; "
                          "turn region_classes.train off or add maps with rooms and corridors")
-    w_fit = weight.copy()
-    if weighting == "balanced":
-        for t in present:
-            w_fit[y == t] /= w_fit[y == t].sum()
-    elif weighting != "cells":
+    if weighting not in ("cells", "balanced"):
         raise ValueError(f"weighting must be cells or balanced, found {weighting!r}")
+    names = feature_names(classes)
+    if features == "all":
+        cols = np.arange(len(names))
+    elif features == "region":
+        cols = np.array([i for i, f in enumerate(names) if f not in BUILDING_FEATURES])
+    else:
+        raise ValueError(f"features must be all or region, found {features!r}")
+    n_bags = int(n_bags)
+    if n_bags < 0:
+        raise ValueError(f"n_bags must be >= 0, found {n_bags}")
+    if n_bags:
+        if groups is None:
+            raise ValueError("bagging (n_bags > 0) needs the samples' buildings (groups)")
+        groups = np.asarray(groups)[keep]
+        if groups.shape != y.shape:
+            raise ValueError(f"groups must have one entry per sample ({len(keep)}), found {len(np.asarray(groups))}")
     fit_for = t_idx[:1] if len(targets) == 2 else t_idx
+    plain = _balance(weight, y, present) if weighting == "balanced" else weight
+    if n_bags:
+        rng = np.random.default_rng(seed)
+        uniq, where = np.unique(groups, return_inverse=True)
+        draws = []
+        for _ in range(100 * n_bags):
+            times = np.bincount(rng.integers(0, len(uniq), len(uniq)), minlength=len(uniq))[where]
+            if len(np.unique(y[times > 0])) == len(present):  # a resample without some class teaches nothing
+                draws.append(times.astype(np.float64))
+            if len(draws) == n_bags:
+                break
+        else:
+            raise ModelError(f"region classes: {len(draws)} of {100 * n_bags} resamples of the {len(uniq)} "
+                             f"buildings held every class; turn region_classes.n_bags off")
     boosts = []
     for t in fit_for:
         yt = np.where(y == t, 1, -1)
-        boosts.append(fit_adaboost(X, yt, n_rounds=n_rounds, sample_weight=w_fit, progress=progress))
-    clf = RegionClassifier(classes, targets, feature_names(classes), tuple(boosts), {}, float(keep_margin))
+        if not n_bags:
+            boosts.append(_fit_one(X, yt, plain, cols, n_rounds=n_rounds, progress=progress))
+            continue
+        members = []
+        for times in draws:
+            on = times > 0
+            w_bag = weight[on] * times[on]
+            if weighting == "balanced":
+                w_bag = _balance(w_bag, y[on], present)
+            members.append(_fit_one(X[on], yt[on], w_bag, cols, n_rounds=n_rounds, progress=progress))
+        boosts.append(mean_boost(members))
+    clf = RegionClassifier(classes, targets, names, tuple(boosts), {}, float(keep_margin))
     label_col = feature_names(classes).index("label")
     pred = clf.predict(X, current=X[:, label_col].astype(np.int64))
     w_ok = float(weight[pred == y].sum() / max(weight.sum(), 1e-12))
@@ -450,8 +534,10 @@ def fit_region_classifier(X: np.ndarray, y: np.ndarray, weight: np.ndarray, *, c
         "n_rounds": int(n_rounds),
         "weighting": weighting,
         "keep_margin": float(keep_margin),
+        "n_bags": n_bags,
+        "features": features,
     }
-    return RegionClassifier(classes, targets, feature_names(classes), tuple(boosts), report, float(keep_margin))
+    return RegionClassifier(classes, targets, names, tuple(boosts), report, float(keep_margin))
 
 
 def apply_region_classes(regions, labels: np.ndarray, z: np.ndarray, classifier: RegionClassifier, *,

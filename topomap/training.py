@@ -539,7 +539,7 @@ def train_region_classes(maps: list[LabelledMap], model, config: Config, *, held
     n_used = sum(len(f) for f in folds)
     if n_used < len(maps):
         say(f"region classes: learning from {n_used} of the training maps (region_classes.max_maps)")
-    Xs, ys, ws, rates = [], [], [], []
+    Xs, ys, ws, gs, rates = [], [], [], [], []
     held = bool(rc.cross_fit and held_out is not None)
     for fold in folds:
         voter = model
@@ -553,10 +553,12 @@ def train_region_classes(maps: list[LabelledMap], model, config: Config, *, held
             Xs.append(X)
             ys.append(y)
             ws.append(w)
+            gs.append(np.full(len(y), i, dtype=np.int64))
             rates.append(rate)
-    X, y, w = np.concatenate(Xs), np.concatenate(ys), np.concatenate(ws)
+    X, y, w, g = np.concatenate(Xs), np.concatenate(ys), np.concatenate(ws), np.concatenate(gs)
     clf = fit_region_classifier(X, y, w, classes=model.classes, n_rounds=rc.n_rounds, weighting=rc.weighting,
-                                keep_margin=rc.keep_margin)
+                                keep_margin=rc.keep_margin, groups=g, n_bags=rc.n_bags, features=rc.features,
+                                seed=[config.training.seed, 19, 1])
     report = dict(clf.report, rate_before_cells_mean=float(np.mean(rates)),
                   vote_folds=[[maps[i].path.name for i in f.tolist()] for f in folds],
                   votes="held_out" if held and all(len(f) < len(maps) for f in folds) else "model")
