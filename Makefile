@@ -63,21 +63,25 @@ bench: $(TSTAMP) $(TRAIN)
 	$(BIN)/python benchmarks/properties.py
 	$(BIN)/python benchmarks/batch.py
 
-# The 96 synthetic buildings of the default model (also extra training maps in make bench).
+# The 96 synthetic buildings of the two laser models (also extra training maps in make bench);
+# the default model's are these kinds plus polyrings and passages (build/train_default, below).
 $(TRAIN): $(STAMP) topomap/synth.py
 	rm -rf $(dir $@)
 	$(BIN)/topomap synth -o $(dir $@) --count 96 --seed 2026
 	touch $@
 
 # The shipped default model: synthetic buildings only, reproducible from the seed. It serves the
-# exact 360° scans that build casts in a map (and track on a poses CSV).
+# exact 360° scans that build casts in a map (and track on a poses CSV). Its buildings add ring
+# corridors around polygon cores and doorless passages (issue 19) to $(TRAIN)'s kinds; its
+# region step learns from the regions of all 96 buildings (two cross-fitted halves) and is
+# the mean of 25 boosts of 30 rounds, each on a bootstrap resample of the buildings.
 model: $(STAMP)
-	rm -rf build/train
-	$(BIN)/topomap synth -o build/train --count 96 --seed 2026
-	touch $(TRAIN)
-	$(BIN)/topomap train build/train/*_labels.png -o topomap/data/default_model.json --overwrite \
+	rm -rf build/train_default
+	$(BIN)/topomap synth -o build/train_default --count 96 --seed 2026 --kinds all,polyring --passage-prob 0.35
+	$(BIN)/topomap train build/train_default/*_labels.png -o topomap/data/default_model.json --overwrite \
 		--set training.n_samples=150000 --set training.noise_std_m=0.03 \
-		--set training.sampling=equal --set boosting.order_rate=samples --set region_classes.max_maps=48
+		--set training.sampling=equal --set boosting.order_rate=samples \
+		--set region_classes.n_bags=25 --set region_classes.n_rounds=30
 
 # The shipped real-laser 360° model (topomap track picks it for recorded scans: a 360° log, or a
 # partial one completed from the map): the same buildings, scans with the realism of the 180°
