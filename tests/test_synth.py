@@ -496,3 +496,24 @@ def test_example_maps_regenerate_from_the_makefile_recipe(tmp_path):
     assert committed == sorted(p.name for p in tmp_path.iterdir())
     for name in committed:
         assert (root / "maps" / name).read_bytes() == (tmp_path / name).read_bytes(), name
+
+
+def test_a_draw_without_some_class_is_drawn_again():
+    # Building 50 of seed 2028 with polyrings and passages: its first draw (an atrium of
+    # 13.8 x 3.6 m) left every room without a door, a plan of corridor only, which
+    # `topomap train` refuses ("no cells of class room, doorway").
+    from topomap.synth import CLASSES, _whole_building, generate_building
+
+    kw = dict(kind="atrium", passage_prob=0.35)
+    first = generate_building(np.random.default_rng([2028, 50]), name="synth_050", **kw)
+    assert not np.isin(np.arange(len(CLASSES)), first.labels).all()
+    b = _whole_building(2028, 50, "synth_050", kw)
+    assert np.isin(np.arange(len(CLASSES)), b.labels).all()
+    again = generate_building(np.random.default_rng([2028, 50, 1]), name="synth_050", **kw)
+    assert np.array_equal(b.labels, again.labels)  # the next stream, [seed, i, 1]
+    # A whole first draw is kept as it is.
+    ok = _whole_building(2026, 3, "synth_003", dict(kind="lab"))
+    assert np.array_equal(ok.labels, generate_building(np.random.default_rng([2026, 3]), name="synth_003",
+                                                       kind="lab").labels)
+    with pytest.raises(ConfigError, match="synth_050: none of 1 draws of the atrium building held every class"):
+        _whole_building(2028, 50, "synth_050", kw, attempts=1)

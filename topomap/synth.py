@@ -1864,13 +1864,27 @@ def write_building(b, out_dir, *, legend_colours=DEFAULT_COLOURS):
     return [pgm, yml, lab, gtp]
 
 
+def _whole_building(seed: int, i: int, name: str, kw: dict, attempts: int = 10) -> SynthBuilding:
+    """Building ``i`` of ``seed`` (:func:`synth_buildings`): the first draw of the streams
+    ``[seed, i]``, ``[seed, i, 1]``, … that holds every class."""
+    for attempt in range(attempts):
+        key = [seed, i] if attempt == 0 else [seed, i, attempt]
+        b = generate_building(np.random.default_rng(key), name=name, **kw)
+        if np.isin(np.arange(len(CLASSES)), b.labels).all():
+            return b
+    raise ConfigError(f"synth {name}: none of {attempts} draws of the {kw.get('kind')} building held every "
+                      f"class ({', '.join(CLASSES)}); change its parameters")
+
+
 def synth_buildings(out_dir, *, count=8, seed=0, progress=None, legend_colours=DEFAULT_COLOURS, kinds=KINDS,
                     **params):
     """Generate and write ``count`` buildings ``synth_000``, ``synth_001``, …
 
     Building i uses its own stream ``numpy.random.default_rng([seed, i])`` and the type
     ``kinds[(seed + i) % len(kinds)]``, so any ``count`` consecutive buildings cover the
-    types evenly and building i does not depend on ``count``.
+    types evenly and building i does not depend on ``count``. A draw that lacks a class
+    (every room left without a door, a plan of corridor only) is drawn again from the stream
+    ``[seed, i, attempt]``: ``topomap train`` needs every class in every map.
 
     Parameters
     ----------
@@ -1907,7 +1921,7 @@ def synth_buildings(out_dir, *, count=8, seed=0, progress=None, legend_colours=D
         name = f"synth_{i:03d}"
         kw = dict(params)
         kw.setdefault("kind", kinds[(int(seed) + i) % len(kinds)])
-        b = generate_building(np.random.default_rng([int(seed), i]), name=name, **kw)
+        b = _whole_building(int(seed), i, name, kw)
         write_building(b, out_dir, legend_colours=legend_colours)
         out.append(b)
         if progress is not None:
