@@ -4,7 +4,11 @@ The map is tiled from the shared benchmark plans (``../shared/data/ipa/maps/``) 
 temporary folder, then ``topomap build`` runs as a separate process so that its peak
 resident memory (ru_maxrss) is its own. Issue targets: under 15 s, peak memory under 2 GB.
 
-    python benchmarks/large.py [--runs 3]
+    python benchmarks/large.py [--runs 3] [--rotate DEG] [--set KEY=VALUE]...
+
+``--rotate`` turns the tiled map by DEG counter-clockwise first (benchmarks/invariance.py's
+transform: 4 x 4 samples per cell, occupied when more than a quarter are; the output holds the
+whole turned map), e.g. to time the pose normalisation of ``map.align``.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from benchmarks.common import MAPS, ROOT, load  # noqa: E402
 H, W = 2050, 2314
 
 
-def make_map(folder: Path) -> Path:
+def make_map(folder: Path, rotate_deg: float = 0.0) -> Path:
     from PIL import Image
 
     tiles = [np.asarray(Image.open(MAPS / f"{n}.png").convert("L")) for n in ("office_c", "office_e", "office_a", "NLB")]
@@ -45,6 +49,10 @@ def make_map(folder: Path) -> Path:
             c += w
             row_h = max(row_h, h)
         r += row_h
+    if rotate_deg:
+        from benchmarks.invariance import transform_free
+
+        canvas = np.where(transform_free(canvas >= 250, rotate_deg, 1.0), 255, 0).astype(np.uint8)
     path = folder / "large.png"
     Image.fromarray(canvas).save(path)
     (folder / "large.yaml").write_text(
@@ -56,12 +64,15 @@ def make_map(folder: Path) -> Path:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--rotate", type=float, default=0.0, help="turn the map by this many degrees first")
+    ap.add_argument("--set", action="append", default=[], help="a setting for topomap build")
     args = ap.parse_args()
     exe = Path(sys.executable).with_name("topomap")
-    print(f"# large map {W} × {H}, {load()}")
+    extra = [a for kv in args.set for a in ("--set", kv)]
+    print(f"# large map {W} × {H}, turned {args.rotate:g}°, settings {args.set}, {load()}")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        yaml_path = make_map(folder)
+        yaml_path = make_map(folder, args.rotate)
         info = subprocess.run([str(exe), "info", str(yaml_path), "--json"], capture_output=True, text=True, check=True)
         print("# " + " ".join(line.strip() for line in info.stdout.splitlines() if "n_free" in line))
         times, cpus = [], []
@@ -70,7 +81,7 @@ def main() -> None:
             busy = load()  # before the run: what the neighbours were doing
             t = time.perf_counter()
             subprocess.run([str(exe), "build", str(yaml_path), "-o", str(folder / "g.graphml"), "--overwrite",
-                            "--overlay", str(folder / "o.png"), "-q"], check=True, cwd=ROOT)
+                            "--overlay", str(folder / "o.png"), "-q", *extra], check=True, cwd=ROOT)
             times.append(time.perf_counter() - t)
             after = resource.getrusage(resource.RUSAGE_CHILDREN)
             cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)

@@ -15,6 +15,16 @@ map:
                              # about its centre (a chair, a stool, a bin, a pillar) does not stop
                              # simulated beams: walls are joined to the building, and the training
                              # buildings are unfurnished (0: off; it stays in the map otherwise)
+  align: "off"               # pose normalisation (topomap/align.py): auto estimates the walls'
+                             # dominant direction modulo 90° and, when it is clear and more than
+                             # align_min_deg off the axes, builds the map resampled into the
+                             # walls' frame and carries the answer back to the map; off (the
+                             # default: auto did not gain in benchmarks/invariance.py, see the
+                             # README) builds it as given; a number is the walls' direction in
+                             # degrees (counter-clockwise), resampled whatever the estimate
+  align_min_deg: 2.0         # auto resamples only walls more than this off the axes (°): below it
+                             # a wall's cell steps are 29+ cells apart, and resampling would cost
+                             # 2/3 of a cell of every door's width
 
 scan:
   n_beams: 360               # beams per 360° scan, beam k at 2πk/n counter-clockwise from +x

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,6 +32,9 @@ class MapSettings:
     robot_radius_m: float = 0.2  # places are the free space a disc of this radius reaches (m)
     min_place_area_m2: float = 1.0  # a reachable component smaller than this is no place (m²)
     clutter_max_diameter_m: float = 0.7  # free-standing objects this small: transparent to scans (m)
+    # build in the frame of the walls: off | auto (when clearly off the axes) | the walls' direction (degrees)
+    align: str | float = "off"
+    align_min_deg: float = 2.0  # auto: resample only when the walls run more than this off the axes (°)
 
 
 @dataclass(frozen=True)
@@ -247,6 +251,7 @@ _NON_NEGATIVE = {
     ("map", "robot_radius_m"),
     ("map", "min_place_area_m2"),
     ("map", "clutter_max_diameter_m"),
+    ("map", "align_min_deg"),
     ("training", "noise_std_m"),
     ("training", "dropout_prob"),
     ("training", "short_return_prob"),
@@ -313,6 +318,37 @@ def _coerce(where: str, key: str, value: Any, default: Any) -> Any:
     raise AssertionError(f"unhandled setting type for {key}")  # pragma: no cover
 
 
+def parse_align(value) -> float | str:
+    """``map.align`` as a setting: ``"auto"``, ``"off"`` or a finite angle (degrees, float).
+    YAML's ``off``/``false`` is ``"off"`` and ``on``/``true`` is ``"auto"``."""
+    if value is True:
+        return "auto"
+    if value is False:
+        return "off"
+    if isinstance(value, str):
+        v = value.strip().lower()
+        if v in ("auto", "off"):
+            return v
+        try:
+            value = float(v)
+        except ValueError:
+            raise ConfigError(f"map.align must be auto, off or an angle in degrees, found {value!r}") from None
+    if isinstance(value, (int, float)):
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"map.align must be a finite angle in degrees, found {value!r}")
+        return value
+    raise ConfigError(f"map.align must be auto, off or an angle in degrees, found {value!r}")
+
+
+def _align_setting(where: str, value: Any) -> str | float:
+    """``map.align``: ``auto``, ``off`` (YAML's ``off``/``false`` too) or a finite angle in degrees."""
+    try:
+        return parse_align(value)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
 def _check(where: str, section: str, key: str, value: Any) -> None:
     name = f"{where}: {section}.{key}"
     values = value if isinstance(value, tuple) else (value,)
@@ -358,8 +394,11 @@ def merge(config: Config, data: Any, *, where: str) -> Config:
             if key not in defaults:
                 known = ", ".join(defaults)
                 raise ConfigError(f"{where}: unknown setting {name}.{key} (known: {known})")
-            value = _coerce(where, f"{name}.{key}", value, defaults[key])
-            _check(where, name, key, value)
+            if (name, key) == ("map", "align"):
+                value = _align_setting(where, value)
+            else:
+                value = _coerce(where, f"{name}.{key}", value, defaults[key])
+                _check(where, name, key, value)
             changes[key] = value
         sections[name] = dataclasses.replace(current, **changes)
     new = Config(**sections)

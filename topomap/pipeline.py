@@ -139,14 +139,15 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
           progress: Callable[[str, float], None] | None = None) -> BuildResult:
     """Run the whole pipeline on one map.
 
+    With ``map.align: auto`` (default ``off``) a map whose walls run clearly off the grid's axes
+    is built in the frame of its walls and the answer carried back to ``grid``
+    (:mod:`topomap.align`); every output is on ``grid`` either way.
+
     Raises ModelError (naming ``model_name``) when the model was trained with other scan or
     feature settings than ``config``.
     """
-    from topomap.doors import detect_doors
-    from topomap.graph import build_graph
+    from topomap.align import align_summary, carry_back, choose_angle, rotate_grid
     from topomap.hygiene import find_places, place_grid
-    from topomap.regions import correct_labels, find_regions
-    from topomap.relaxation import compatibilities, relax_field
 
     model.check_settings(config, where=model_name)
     tell = progress or (lambda _stage, _frac: None)
@@ -156,6 +157,48 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
                          min_area_m2=config.map.min_place_area_m2)
     grid = place_grid(grid, places)  # from here on, free cells that are no place are unknown
     seconds["places"] = time.perf_counter() - t
+    t = time.perf_counter()
+    angle, estimate = choose_angle(grid.free, config.map.align, min_angle_deg=config.map.align_min_deg)
+    work = grid
+    alignment = None
+    if angle != 0.0:
+        alignment = rotate_grid(grid, angle, unknown_blocks_beams=config.map.unknown_blocks_beams)
+        work = alignment.grid
+    seconds["align"] = time.perf_counter() - t
+    out = _segment(work, model, config, tell, seconds)
+    if alignment is not None:
+        t = time.perf_counter()
+        back = carry_back(alignment, places.mask, z=out["z"], raw_labels=out["raw"],
+                          relaxed_labels=out["relaxed"], labels=out["labels"],
+                          corrected_labels=out["corrected"], confidence=out["conf"], regions=out["regions"])
+        out.update(z=back.z, raw=back.raw_labels, relaxed=back.relaxed_labels, labels=back.labels,
+                   corrected=back.corrected_labels, conf=back.confidence, regions=back.regions)
+        seconds["align"] += time.perf_counter() - t
+    regions, labels = out["regions"], out["labels"]
+
+    t = time.perf_counter()
+    from topomap.graph import build_graph
+
+    attrs = graph_attributes(grid, model, config, doors_as_edges=doors_as_edges)
+    attrs["align"] = align_summary(config.map.align, angle, estimate)
+    graph = build_graph(
+        regions, labels, classes=model.classes, confidence=out["conf"], resolution=grid.resolution,
+        to_world=grid.cell_to_world, doors_as_edges=doors_as_edges, graph_attrs=attrs,
+    )
+    segments = node_segments(regions.ids, graph)
+    seconds["graph"] = time.perf_counter() - t
+    tell("graph", 1.0)
+    return BuildResult(out["z"], out["raw"], out["relaxed"], labels, out["conf"], regions, graph, segments,
+                       out["iterations"], seconds, places=places, corrected_labels=out["corrected"])
+
+
+def _segment(grid: Grid, model, config: Config, tell, seconds: dict) -> dict:
+    """Classification, relaxation, correction, geometric doors and region classes on ``grid``
+    (its free cells are the places): the rasters and regions :func:`build` turns into a graph."""
+    from topomap.doors import detect_doors
+    from topomap.regions import correct_labels, find_regions
+    from topomap.relaxation import compatibilities, relax_field
+
     free = grid.free
     doors = config.doors.enabled and DOOR_CLASS in model.classes
     if doors:
@@ -244,18 +287,8 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
                                          min_open_share=config.region_classes.merge_open_share, exclude_label=door)
         seconds["region_classes"] = time.perf_counter() - t
     conf = relaxation.probability(labels)
-
-    t = time.perf_counter()
-    graph = build_graph(
-        regions, labels, classes=model.classes, confidence=conf, resolution=grid.resolution,
-        to_world=grid.cell_to_world, doors_as_edges=doors_as_edges,
-        graph_attrs=graph_attributes(grid, model, config, doors_as_edges=doors_as_edges),
-    )
-    segments = node_segments(regions.ids, graph)
-    seconds["graph"] = time.perf_counter() - t
-    tell("graph", 1.0)
-    return BuildResult(z, raw, relaxed, labels, conf, regions, graph, segments, iterations, seconds, places=places,
-                       corrected_labels=corrected)
+    return {"z": z, "raw": raw, "relaxed": relaxed, "labels": labels, "corrected": corrected, "conf": conf,
+            "regions": regions, "iterations": iterations}
 
 
 def node_segments(ids: np.ndarray, graph) -> np.ndarray:
