@@ -235,28 +235,3 @@ def test_wait_compiles_from_the_end_what_the_helper_has_not_claimed(tmp_path, mo
     assert _warm._done == {"relax", "graph"}
     assert fake.poll() == 0
     assert not claims.exists()  # removed once the helper is done
-
-
-def test_cold_cache_is_told_from_numbas_own_index_names(tmp_path, monkeypatch):
-    # The names and the folder come from numba's own cache objects (the oracle), not from
-    # the rule _warm.cold_cache uses.
-    import importlib
-
-    from numba.core.caching import UserProvidedCacheLocator
-
-    from topomap import _warm
-
-    kernels = [getattr(importlib.import_module(f"topomap.{m}"), n) for g in _warm.GROUPS.values() for m, n, _ in g]
-    names = [k._cache._cache_file._index_name for k in kernels]
-    folder = tmp_path / UserProvidedCacheLocator.get_suitable_cache_subpath(_warm.__file__)
-    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
-    assert _warm.cold_cache()  # no folder yet: a fresh cache
-    folder.mkdir()
-    assert _warm.cold_cache()  # no index file at all
-    (folder / "other.thing-3.py311.nbi").touch()
-    assert not _warm.cold_cache()  # index files, none of the helper's: unsure
-    for name in names:
-        (folder / name).touch()
-    assert not _warm.cold_cache()  # all there: warm
-    (folder / names[-1]).unlink()
-    assert _warm.cold_cache()  # some there, one missing: an upgrade

@@ -115,67 +115,6 @@ def parse_signature(text: str) -> tuple:
     return tuple(eval(text, {"__builtins__": {}}, {**names, "A": A}))  # noqa: S307 - our own constants
 
 
-def _kernel_lines(module: str) -> dict[str, int]:
-    """``{name: first line}`` of the decorated top-level functions of ``topomap/module.py``,
-    read from its text (numba names a kernel's cache files after ``co_firstlineno``: the line
-    of the first decorator)."""
-    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), f"{module}.py")
-    with open(path, encoding="utf-8") as f:
-        lines = f.read().splitlines()
-    out = {}
-    for i, line in enumerate(lines):
-        if line.startswith("def "):
-            j = i
-            while j > 0 and lines[j - 1].startswith("@"):
-                j -= 1
-            if j < i:
-                out[line[4:].split("(", 1)[0].strip()] = j + 1
-    return out
-
-
-def cold_cache() -> bool:
-    """Whether numba's cache surely lacks kernels the helper compiles, told without importing
-    numba (~0.5 s): so that a cold command can start the helper at once instead of at its
-    first compile (after loading the model, the map and numba). True when the cache folder has
-    no index file at all (a fresh install, a new ``NUMBA_CACHE_DIR``), or has some of the
-    helper's kernels' index files (numba's naming checked) but not all (an upgrade). False when
-    unsure (another cache location, an unwritable package folder, another naming): then the
-    helper starts at the first compile, as before. Stale index files of a changed module are
-    not seen here (numba's compile event still starts the helper)."""
-    try:
-        import hashlib
-
-        pkg = os.path.dirname(os.path.abspath(__file__))
-        root = os.environ.get("NUMBA_CACHE_DIR")
-        if root:
-            folder = os.path.join(root, f"{os.path.basename(pkg)}_{hashlib.sha1(pkg.encode()).hexdigest()}")
-        else:
-            folder = os.path.join(pkg, "__pycache__")
-            if not os.access(folder if os.path.isdir(folder) else pkg, os.W_OK):
-                return False  # numba caches elsewhere
-        try:
-            present = {f for f in os.listdir(folder) if f.endswith(".nbi")}
-        except FileNotFoundError:
-            return True
-        if not present:
-            return True
-        tag = f".py{sys.version_info[0]}{sys.version_info[1]}{getattr(sys, 'abiflags', '')}.nbi"
-        found = missing = 0
-        lines: dict[str, dict[str, int]] = {}
-        for module, name, _sig in (k for kernels in GROUPS.values() for k in kernels):
-            if module not in lines:
-                lines[module] = _kernel_lines(module)
-            if name not in lines[module]:
-                return False
-            if f"{module}.{name}-{lines[module][name]}{tag}" in present:
-                found += 1
-            else:
-                missing += 1
-        return found > 0 and missing > 0
-    except OSError:
-        return False
-
-
 def start() -> None:
     """Start the helper (once per process; never in a helper, nor with numba off)."""
     global _proc, _claims

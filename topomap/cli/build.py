@@ -269,8 +269,6 @@ def _run(tasks, *, jobs: int, dask: str | None, client, reporter: Reporter, quie
     else:
         if _notice.stream is not None:  # the console command (not main() called from Python)
             _notice.start_helper = True  # on a cold cache, compile the later stages in a second process
-            if _warm.cold_cache():  # surely cold: start it now, beside this process's imports and loading
-                _warm.start()
             if quiet:
                 _notice.stream = None  # -q: no "compiling kernels" line either
         results = run_serial(tasks, progress=progress)
