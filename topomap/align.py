@@ -462,24 +462,22 @@ def carry_back(alignment: Alignment, places: np.ndarray, *, z, raw_labels, relax
                   contact_rc=contact)
     idx = src[have] - 1
 
-    def raster(a, fill, dtype):
+    def raster(a, fill):
+        # (H', W', ...) on the new grid -> (H, W, ...) here, ``fill`` off the place cells
         a = np.asarray(a)
-        out = np.full(places.shape, fill, dtype=dtype)
-        out[have] = a.ravel()[idx]
+        out = np.full(places.shape + a.shape[2:], fill, dtype=a.dtype)
+        out[have] = a.reshape(-1, *a.shape[2:])[idx]
         return out
 
     final = np.full(places.shape, -1, dtype=np.asarray(labels).dtype)
     final[comp > 0] = region_label[comp[comp > 0] - 1]
-    zz = np.asarray(z)
-    z_out = np.zeros(places.shape + zz.shape[2:], dtype=zz.dtype)
-    z_out[have] = zz.reshape(-1, *zz.shape[2:])[idx]
     return CarriedBack(
-        z=z_out,
-        raw_labels=raster(raw_labels, -1, np.asarray(raw_labels).dtype),
-        relaxed_labels=raster(relaxed_labels, -1, np.asarray(relaxed_labels).dtype),
+        z=raster(z, 0),
+        raw_labels=raster(raw_labels, -1),
+        relaxed_labels=raster(relaxed_labels, -1),
         labels=final,
-        corrected_labels=raster(corrected_labels, -1, np.asarray(corrected_labels).dtype),
-        confidence=raster(confidence, 0.0, np.asarray(confidence).dtype),
+        corrected_labels=raster(corrected_labels, -1),
+        confidence=raster(confidence, 0.0),
         regions=reg,
     )
 

@@ -678,9 +678,10 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
         if lab.shape != blk.shape:
             raise MapError(f"labels {lab.shape} and blocking {blk.shape} must have the same shape")
     if geometry is None:
-        door = door_lines(blk, resolution=resolution, min_width_m=min_width_m, max_width_m=max_width_m,
-                          max_depth_m=max_depth_m, open_margin_m=open_margin_m, min_jamb_m=min_jamb_m,
-                          band_m=band_m, n_directions=n_directions)
+        geometry = door_geometry(blk, resolution=resolution, min_width_m=min_width_m, max_width_m=max_width_m,
+                                 max_depth_m=max_depth_m, open_margin_m=open_margin_m, min_jamb_m=min_jamb_m,
+                                 band_m=band_m, n_directions=n_directions, robot_radius_m=robot_radius_m)
+        door = geometry.lines
     else:
         door = _check_geometry(geometry, blk.shape).lines.copy()  # (the caller's stays as it was)
     if not door.any():
@@ -690,7 +691,7 @@ def detect_doors(blocking, labels=None, *, resolution, door_label=None, min_widt
         old_door = lab == int(door_label)
     min_cells = float(min_side_area_m2) / float(resolution) ** 2
     # Where the disc fits does not depend on the bands (they are free): once.
-    fits = _disc_centres(blk, robot_radius_m, resolution) if geometry is None else geometry.fits
+    fits = geometry.fits
     # Dropping a band merges the spaces it separated, which can change the verdict on
     # others: repeat until no band is dropped.
     for _ in range(100):
