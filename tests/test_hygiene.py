@@ -26,6 +26,45 @@ def room(state, r0, c0, r1, c1):
     state[r0:r1, c0:c1] = FREE
 
 
+def _label8_cases():
+    rng = np.random.default_rng(7)
+    cases = [np.zeros((0, 0), bool), np.zeros((3, 0), bool), np.zeros((1, 1), bool), np.ones((1, 1), bool),
+             np.ones((5, 7), bool), np.zeros((4, 4), bool), np.eye(6, dtype=bool), np.eye(6, dtype=bool)[::-1],
+             (np.indices((9, 11)).sum(axis=0) % 2 == 0),  # checkerboard: one diagonal component
+             np.ones((1, 13), bool), np.ones((13, 1), bool), rng.random((1, 40)) < 0.5, rng.random((40, 1)) < 0.5]
+    # a U: two arms that join only in the last row (a later root merges into an earlier one)
+    u = np.zeros((6, 7), bool)
+    u[:, 0] = u[:, 6] = u[5] = True
+    cases.append(u)
+    # a staircase joined at corners, and runs that touch two runs of the row above
+    w = np.zeros((6, 9), bool)
+    w[0, [0, 3, 6]] = True
+    w[1, 1:6] = True
+    w[2, 7] = True
+    w[3, 6] = True
+    cases.append(w)
+    for shape in ((17, 23), (40, 31), (64, 64)):
+        for p in (0.1, 0.3, 0.45, 0.6, 0.9):
+            cases.append(rng.random(shape) < p)
+    return cases
+
+
+@pytest.mark.parametrize("mask", _label8_cases())
+def test_label8_equals_scipy_label(mask):
+    """hygiene.label8 (runs and union-find) numbers the 8-connected components exactly as
+    scipy.ndimage.label with a 3 x 3 structure: the same ids in raster order of first cells."""
+    from topomap.hygiene import label8
+
+    ids, n = label8(mask)
+    if mask.size == 0:
+        want, want_n = np.zeros(mask.shape, np.int32), 0
+    else:
+        want, want_n = ndimage.label(mask, structure=EIGHT)
+    assert ids.dtype == np.int32 and ids.shape == mask.shape
+    assert n == want_n
+    np.testing.assert_array_equal(ids, want)
+
+
 @pytest.mark.parametrize("seed", range(20))
 def test_sq_distance_equals_scipy_edt(seed):
     rng = np.random.default_rng(seed)

@@ -132,7 +132,8 @@ def _grow(owner, allowed, queue):  # pragma: no cover - compiled
     are queued in raster order). ``owner`` is updated in place; ``queue`` is int64 scratch of
     ``owner.size`` (allocated by the caller: see :func:`_scratch`)."""
     H, W = owner.shape
-    tail = np.int64(0)  # int64, not a literal 0: see _label8
+    # int64, not a literal 0: numba compiles a callee once per literal argument value
+    tail = np.int64(0)
     for r in range(H):
         for c in range(W):
             if owner[r, c] > 0:
@@ -254,24 +255,81 @@ def sq_distance(feature) -> np.ndarray:
 
 
 @njit(cache=True)
-def _label8(mask, ids, queue):  # pragma: no cover - compiled
-    """8-connected components of ``mask`` by flood fill into ``ids`` ((H, W) int32 zeros):
-    ids 1..n in raster order of first cells (the numbering of ``scipy.ndimage.label``);
-    returns n. ``queue``: int64 scratch of at least the mask's cells. Touches only the
-    mask's cells besides one scan, unlike a union-find over every cell."""
+def _root(parent, x):  # pragma: no cover - compiled
+    """Root of run ``x`` in the union-find forest ``parent`` (``parent[x] <= x``), with path
+    compression."""
+    root = x
+    while parent[root] != root:
+        root = parent[root]
+    while parent[x] != root:
+        nxt = parent[x]
+        parent[x] = root
+        x = nxt
+    return root
+
+
+@njit(cache=True)
+def _label8(mask, ids, row_ptr, lo, hi, parent):  # pragma: no cover - compiled
+    """8-connected components of ``mask`` into ``ids`` ((H, W) int32 zeros): ids 1..n in
+    raster order of first cells (the numbering of ``scipy.ndimage.label``); returns n.
+
+    Over runs of mask cells along the rows, not cells: each run is united with the runs of the
+    row above that 8-touch it (columns ``[lo', hi')`` and ``[lo, hi)`` with ``lo' <= hi`` and
+    ``lo <= hi'``), in a union-find forest whose roots are the smallest run index of their set
+    (a later root is linked to the earlier one). Runs are numbered in raster order, so a
+    component's root is the run holding its first cell, and numbering the roots in order is
+    the raster order of first cells. ``row_ptr`` ((H + 1,) int64) and ``lo``, ``hi``,
+    ``parent`` (int64, at least the mask's number of runs): scratch of the caller (on the
+    2050 x 2314 benchmark map 7-9 ms a call, against 50-90 ms for a breadth-first flood fill)."""
     H, W = mask.shape
     n = 0
-    for r0 in range(H):
-        for c0 in range(W):
-            if not mask[r0, c0] or ids[r0, c0] != 0:
+    for r in range(H):
+        row_ptr[r] = n
+        c = 0
+        while c < W:
+            if not mask[r, c]:
+                c += 1
                 continue
+            a = c
+            while c < W and mask[r, c]:
+                c += 1
+            lo[n] = a
+            hi[n] = c
+            parent[n] = n
             n += 1
-            ids[r0, c0] = n
-            queue[0] = r0 * W + c0
-            # int64 arguments, not literals: numba compiles a callee once per literal value
-            # (0, 1 here and 0, 0 in _grow's first typing pass: three compiles of _spread).
-            _spread(ids, mask, queue, np.int64(0), np.int64(1))
-    return n
+        if r == 0:
+            continue
+        p = row_ptr[r - 1]
+        p_end = row_ptr[r]
+        for i in range(p_end, n):
+            while p < p_end and hi[p] < lo[i]:
+                p += 1  # ends left of run i's left neighbour: no later run reaches it either
+            q = p
+            while q < p_end and lo[q] <= hi[i]:
+                x = _root(parent, i)
+                y = _root(parent, q)
+                if x < y:
+                    parent[y] = x
+                elif y < x:
+                    parent[x] = y
+                q += 1
+    row_ptr[H] = n
+    # Labels, stored as -id in parent: a run's parent is an earlier run (or itself, a root),
+    # already given its component's -id when the loop reaches it.
+    k = 0
+    for i in range(n):
+        j = parent[i]
+        if j == i:
+            k += 1
+            parent[i] = -k
+        else:
+            parent[i] = parent[j]
+    for r in range(H):
+        for i in range(row_ptr[r], row_ptr[r + 1]):
+            v = np.int32(-parent[i])
+            for c in range(lo[i], hi[i]):
+                ids[r, c] = v
+    return k
 
 
 def label8(mask) -> tuple[np.ndarray, int]:
@@ -279,7 +337,12 @@ def label8(mask) -> tuple[np.ndarray, int]:
     raster order of their first cells like ``scipy.ndimage.label`` with a 3 x 3 structure."""
     m = np.ascontiguousarray(mask, dtype=np.bool_)
     ids = np.zeros(m.shape, dtype=np.int32)
-    n = _label8(m, ids, np.empty(max(1, int(np.count_nonzero(m))), dtype=np.int64))
+    if m.ndim != 2 or m.size == 0:
+        return ids, 0
+    # runs: a mask cell at the start of a row or after a cell off the mask
+    n_runs = max(1, int(np.count_nonzero(m[:, 0])) + int(np.count_nonzero(m[:, 1:] > m[:, :-1])))
+    n = _label8(m, ids, np.empty(m.shape[0] + 1, np.int64), np.empty(n_runs, np.int64),
+                np.empty(n_runs, np.int64), np.empty(n_runs, np.int64))
     return ids, int(n)
 
 
