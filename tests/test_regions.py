@@ -444,6 +444,29 @@ def test_correction_matches_recomputing_regions_every_pass(seed):
         np.testing.assert_array_equal(out, expect)
 
 
+@pytest.mark.parametrize("seed", range(10))
+def test_label_components_runs_equal_scipy_per_label(seed):
+    # The run-based union-find: ids in raster order of first cells (scipy.ndimage.label per
+    # label, renumbered), their count, and each id's first cell; blocky rasters make runs of
+    # equal labels that touch runs of other labels end to end.
+    from tests.naive_regions import naive_raster_ids
+    from topomap.regions import _label_components
+
+    rng = np.random.default_rng(900 + seed)
+    H, W = (int(v) for v in rng.integers(1, 40, size=2))
+    lab = rng.integers(-1, 3, size=(H, W)).astype(np.int64)
+    if seed % 2:
+        lab = np.repeat(np.repeat(lab, 3, axis=0), 2, axis=1)[:H, :W].copy()
+    ids, n, first = _label_components(lab)
+    want = naive_raster_ids(lab)
+    assert ids.dtype == np.int32
+    np.testing.assert_array_equal(ids, want)
+    assert n == int(want.max()) if want.size else n == 0
+    flat = want.ravel()
+    want_first = np.array([int(np.flatnonzero(flat == k)[0]) for k in range(1, n + 1)], np.int64)
+    np.testing.assert_array_equal(first, want_first)
+
+
 @pytest.mark.parametrize("seed", range(8))
 def test_label_mask_equals_scipy_label_with_eight_connectivity(seed):
     from scipy import ndimage

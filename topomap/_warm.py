@@ -46,7 +46,8 @@ GROUPS: dict[str, list[tuple[str, str, str]]] = {
          "A(float64, 2), A(float64, 2), A(float64, 1), A(float64, 1))"),
     ],
     "graph": [
-        ("regions", "_label_components_into", "(A(int64, 2), A(int64, 1), A(int32, 2), A(int32, 1), A(int64, 1))"),
+        ("regions", "_label_runs_into", "(A(int64, 2), A(int32, 2), A(int64, 1), A(int64, 1), A(int64, 1), "
+         "A(int64, 1), A(int64, 1), bool)"),
         ("regions", "_touching_pairs_into", "(A(int32, 2), int64, A(int64, 1), A(float64, 1), A(float64, 1), "
          "A(bool, 1), bool)"),
         ("regions", "_merge_roots", "(A(int64, 1), A(int64, 1), A(int64, 1), A(bool, 1))"),

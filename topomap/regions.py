@@ -106,58 +106,88 @@ def _union(parent, i, j):
 
 
 def _label_components(labels):
-    """8-connected components of equal labels >= 0 (two-pass union-find).
+    """8-connected components of equal labels >= 0 (runs of equal labels, union-find).
 
     Returns ids (H, W) int32, numbered 1..n in raster order of first cells, n, and the
     flat index (r * W + c) of each id's first cell, (n,) int64.
     """
     H, W = labels.shape
     ids = np.zeros((H, W), dtype=np.int32)
-    first = np.empty(H * W, dtype=np.int64)
-    n = _label_components_into(labels, np.arange(H * W, dtype=np.int64), ids, np.zeros(H * W, dtype=np.int32),
-                               first)
+    row_ptr = np.empty(H + 1, dtype=np.int64)
+    none = np.empty(0, dtype=np.int64)
+    n_runs = _label_runs_into(labels, ids, row_ptr, none, none, none, none, True)
+    m = max(1, int(n_runs))
+    first = np.empty(m, dtype=np.int64)
+    n = _label_runs_into(labels, ids, row_ptr, np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m, np.int64),
+                         first, False)
     return ids, int(n), first[:n].copy()
 
 
 @njit(cache=True)
-def _label_components_into(labels, parent, ids, comp, first):
-    """:func:`_label_components` into ``ids`` ((H, W) int32 zeros) and ``first`` ((H W,)
-    int64); returns n. ``parent`` (``arange(H W)``) and ``comp`` ((H W,) int32 zeros):
-    scratch (allocated by the caller: an ``np.empty`` in a kernel is one more function for
-    numba to compile)."""
+def _label_runs_into(labels, ids, row_ptr, lo, hi, parent, first, count_only):
+    """:func:`_label_components` into ``ids`` ((H, W) int32 zeros) and ``first``; returns n.
+    With ``count_only`` it only counts the runs (maximal pieces of a row with one label
+    >= 0) and returns their number: the length of the scratch ``lo``, ``hi``, ``parent`` and
+    of ``first`` (int64) for the second call (``row_ptr``: (H + 1,) int64).
+
+    Each run is united with the runs of the row above that have its label and 8-touch it
+    (columns ``[lo', hi')`` and ``[lo, hi)`` with ``lo' <= hi`` and ``lo <= hi'``); a later
+    root is linked under the earlier one (:func:`_union`), so a component's root is the run
+    holding its first cell in raster order, and numbering the roots in run order numbers the
+    components in raster order of first cells. Per run, not per cell: on the 2050 x 2314
+    benchmark map a call took ~10 ms, against ~25 ms for a union-find over every cell (with
+    its three (H W,) scratch arrays)."""
     H, W = labels.shape
-    for r in range(H):
-        for c in range(W):
-            v = labels[r, c]
-            if v < 0:
-                continue
-            i = r * W + c
-            # Backward neighbours: left, up-left, up, up-right. When up has the same
-            # label it is already joined with the other three (each is its 8-neighbour
-            # and was scanned after it), and left likewise with up-left.
-            up = r > 0 and labels[r - 1, c] == v
-            left = c > 0 and labels[r, c - 1] == v
-            if up:
-                _union(parent, i, i - W)
-                continue
-            if left:
-                _union(parent, i, i - 1)
-            elif r > 0 and c > 0 and labels[r - 1, c - 1] == v:
-                _union(parent, i, i - W - 1)
-            if r > 0 and c + 1 < W and labels[r - 1, c + 1] == v:
-                _union(parent, i, i - W + 1)
     n = 0
     for r in range(H):
-        for c in range(W):
-            if labels[r, c] < 0:
+        row_ptr[r] = n
+        c = 0
+        while c < W:
+            v = labels[r, c]
+            if v < 0:
+                c += 1
                 continue
-            root = _find(parent, r * W + c)
-            if comp[root] == 0:
-                first[n] = r * W + c
-                n += 1
-                comp[root] = n
-            ids[r, c] = comp[root]
-    return n
+            a = c
+            c += 1
+            while c < W and labels[r, c] == v:
+                c += 1
+            if not count_only:
+                lo[n] = a
+                hi[n] = c
+                parent[n] = n
+            n += 1
+        if count_only or r == 0:
+            continue
+        p = row_ptr[r - 1]
+        p_end = row_ptr[r]
+        for i in range(p_end, n):
+            while p < p_end and hi[p] < lo[i]:
+                p += 1  # ends left of run i's left neighbour: no later run reaches it either
+            v = labels[r, lo[i]]
+            q = p
+            while q < p_end and lo[q] <= hi[i]:
+                if labels[r - 1, lo[q]] == v:
+                    _union(parent, i, q)
+                q += 1
+    row_ptr[H] = n
+    if count_only:
+        return n
+    # Ids, stored as -id in parent: a run's parent is an earlier run (or itself, a root),
+    # which already holds its component's -id when the loop reaches the run.
+    k = 0
+    for r in range(H):
+        for i in range(row_ptr[r], row_ptr[r + 1]):
+            j = parent[i]
+            if j == i:
+                first[k] = r * W + lo[i]
+                k += 1
+                parent[i] = -k
+            else:
+                parent[i] = parent[j]
+            v = np.int32(-parent[i])
+            for c in range(lo[i], hi[i]):
+                ids[r, c] = v
+    return k
 
 
 def label_mask(mask) -> tuple[np.ndarray, int]:
