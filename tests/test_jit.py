@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import ast
+import os
+import subprocess
+import sys
 import threading
+from pathlib import Path
 
 import pytest
 
@@ -110,3 +115,70 @@ def test_run_beside_returns_raises_and_runs_its_chunks_on_its_own_thread(three_t
 
     with pytest.raises(ValueError, match="beside"):
         _jit.run_beside(bad).result()
+
+
+def _njit_options(fn: ast.FunctionDef) -> dict | None:
+    """The keyword options of ``fn``'s ``@njit(...)`` decorator ({} for a bare ``@njit``), or None."""
+    for dec in fn.decorator_list:
+        call = dec if isinstance(dec, ast.Call) else None
+        target = call.func if call else dec
+        if getattr(target, "id", getattr(target, "attr", None)) == "njit":
+            return {k.arg: k.value for k in (call.keywords if call else []) if k.arg}
+    return None
+
+
+def test_inner_kernels_are_called_only_from_kernels():
+    """A kernel made with ``njit(inner=True)`` has no Python entry point (calling it from Python
+    crashes the process): every reference to one, in the package, the tests and the benchmarks,
+    is in the body of another kernel."""
+    root = Path(_jit.__file__).resolve().parent
+    trees = {p: ast.parse(p.read_text(), str(p)) for d in (root, root.parent / "tests", root.parent / "benchmarks")
+             for p in sorted(d.rglob("*.py"))}
+    inner = set()
+    for p, tree in trees.items():
+        if p.parent != root:
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, ast.FunctionDef):
+                opts = _njit_options(node)
+                if opts and isinstance(opts.get("inner"), ast.Constant) and opts["inner"].value is True:
+                    inner.add(node.name)
+    assert {"_scan_features", "_search_one", "neighbour8", "_find"} <= inner
+
+    bad, seen = [], 0
+
+    def visit(node, in_kernel: bool, where: str) -> None:
+        nonlocal seen
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+            in_kernel = isinstance(node, ast.FunctionDef) and _njit_options(node) is not None
+        name = node.id if isinstance(node, ast.Name) else node.attr if isinstance(node, ast.Attribute) else None
+        if name in inner and isinstance(getattr(node, "ctx", None), ast.Load):
+            seen += 1
+            if not in_kernel:
+                bad.append(f"{where}:{node.lineno} {name}")
+        for child in ast.iter_child_nodes(node):
+            visit(child, in_kernel, where)
+
+    for p, tree in trees.items():
+        visit(tree, False, p.name)
+    assert seen >= len(inner)  # every inner kernel is used, and the walk saw the uses
+    assert not bad, bad
+
+
+def test_an_inner_kernel_runs_inside_a_kernel_from_a_cold_and_a_warm_cache(tmp_path):
+    """A kernel calling an inner one compiles, runs and loads from numba's cache (a second process)."""
+    mod = tmp_path / "inner_mod.py"
+    mod.write_text(
+        "from topomap._jit import njit\n"
+        "@njit(cache=True, inner=True)\n"
+        "def _twice(x):\n    return 2 * x\n"
+        "@njit(cache=True)\n"
+        "def outer(a):\n    s = 0\n    for v in a:\n        s += _twice(v)\n    return s\n")
+    code = "import numpy as np, inner_mod; print(inner_mod.outer(np.arange(5)))"
+    env = {**os.environ, "PYTHONPATH": f"{tmp_path}{os.pathsep}{Path(_jit.__file__).resolve().parents[1]}",
+           "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    env.pop("NUMBA_DISABLE_JIT", None)
+    for _ in range(2):
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        assert out.stdout.strip() == "20"
+    assert any((tmp_path / "cache").rglob("*.nbi"))

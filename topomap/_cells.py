@@ -10,7 +10,7 @@ DR8 = (-1, -1, -1, 0, 0, 1, 1, 1)
 DC8 = (-1, 0, 1, -1, 1, -1, 0, 1)
 
 
-@njit(cache=True)
+@njit(cache=True, inner=True)
 def neighbour8(r, c, k, h, w):  # pragma: no cover - compiled
     """The ``k``-th (0..7, order of ``DR8``/``DC8``) 8-neighbour ``(rr, cc)`` of cell
     ``(r, c)`` and whether it lies on the ``h`` x ``w`` map."""

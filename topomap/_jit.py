@@ -42,12 +42,28 @@ import os
 import threading
 
 import numba
-from numba import njit, prange
+from numba import prange
 from numba.core import event
 
 from topomap import _notice
 
 __all__ = ["compiled_any", "njit", "num_threads", "prange", "run_beside", "run_chunks"]
+
+
+def njit(*args, inner: bool = False, **options):
+    """``numba.njit`` without the wrappers a kernel does not use.
+
+    numba compiles two entry points around every kernel besides the kernel itself: a C-callable
+    one ("cfunc", used only when a kernel is passed as a first-class function value, which
+    topomap never does) and the one Python calls (unboxing every argument: ~10 CPU-ms per array
+    argument on a cold cache). No kernel gets the first. ``inner=True`` marks a kernel that only
+    other kernels call (they call the compiled function directly) and drops the second too:
+    **calling an inner kernel from Python crashes the process**; tests/test_jit.py checks that
+    every call of one is in a kernel's body. The compiled code is the same either way."""
+    options.setdefault("no_cfunc_wrapper", True)
+    if inner:
+        options["no_cpython_wrapper"] = True
+    return numba.njit(*args, **options)
 
 
 def num_threads() -> int:

@@ -215,7 +215,7 @@ _BIG = np.int64(1) << 40
 WALL_WINDOW_M = 0.3
 
 
-@njit(cache=True)
+@njit(cache=True, inner=True)
 def _edt_1d(f, n, v, z, best_d, best_q):  # pragma: no cover - compiled
     """Lower envelope of parabolas (Felzenszwalb & Huttenlocher 2012) of ``f[0..n)``:
     ``best_d[q] = min_p (q - p)^2 + f[p]`` and its first minimiser ``best_q[q]``."""
@@ -305,7 +305,7 @@ def _nearest_blocking_into(blocking, col_d, col_r, near_r, near_c, iwork, z):  #
                 near_c[r, c] = q
 
 
-@njit(cache=True)
+@njit(cache=True, inner=True)
 def _ray(blocking, y, x, dy, dx, cap, out=None):  # pragma: no cover - compiled
     """Exact traversal from the point (y, x) (row, col coordinates, cell (r, c) spans
     [r, r + 1) x [c, c + 1)) along the unit vector (dy, dx): the distance to where the ray
@@ -341,7 +341,7 @@ def _ray(blocking, y, x, dy, dx, cap, out=None):  # pragma: no cover - compiled
             out[r, c] = True
 
 
-@njit(cache=True)
+@njit(cache=True, inner=True)
 def _blocked_run(blocking, y, x, dy, dx, need):  # pragma: no cover - compiled
     """True when the wall goes on beyond an opening: from the point (y, x) where the ray
     along (dy, dx) enters a blocking cell, at every whole cell step up to ``need`` along
@@ -366,7 +366,7 @@ def _blocked_run(blocking, y, x, dy, dx, need):  # pragma: no cover - compiled
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inner=True)
 def _chord(blocking, y, x, dy, dx, cap):  # pragma: no cover - compiled
     """Free length through the point (y, x) along ±(dy, dx), each way capped at ``cap``."""
     a, _r, _c = _ray(blocking, y, x, dy, dx, cap)
@@ -419,7 +419,7 @@ def _wall_axes(blocking, half, ay, ax):  # pragma: no cover - compiled
             ax[r, c] = np.cos(th)
 
 
-@njit(cache=True)
+@njit(cache=True, inner=True)
 def _line_test(blocking, y0, x0, vy, vx, w_min, w_max, margin, depth, jamb, cap):  # pragma: no cover
     """The door-line test of the cell centred at (y0, x0) along the unit vector (vy, vx)."""
     h, w = blocking.shape

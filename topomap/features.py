@@ -343,7 +343,7 @@ def spec_from_config(cfg: Any) -> FeatureSpec:
 # --------------------------------------------------------------------------- kernels
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, inner=True)
 def _max_of(a, n):
     """max(a[:n], 0) of values known to be finite and >= 0.
 
@@ -375,7 +375,7 @@ def _max_of(a, n):
     return max(max(max(v0, v1), max(v2, v3)), max(max(v4, v5), max(v6, v7)))
 
 
-@njit(**_KERNEL_OPTS)
+@njit(inner=True, **_KERNEL_OPTS)
 def _scan_features(row, cos_t, sin_t, max_range, alpha, cyclic, clip_th, gap_th, taus, out, d, x, y, dl, rho, r,
                    mpos, mval):
     """Features of one scan into ``out``; returns the number of NaN/negative beams.
@@ -650,7 +650,7 @@ def _scan_features(row, cos_t, sin_t, max_range, alpha, cyclic, clip_th, gap_th,
     return nbad
 
 
-@njit(**_KERNEL_OPTS)
+@njit(inner=True, **_KERNEL_OPTS)
 def _two_deepest_minima(d, m, alpha, cyclic, mpos, mval):
     """(distance m, angle °) between the two deepest local minima of ``d[:m]``.
 

@@ -264,7 +264,7 @@ _MOVES = np.array([(0, 1, 1.0), (1, 0, 1.0), (0, -1, 1.0), (-1, 0, 1.0),
 _NB = 8  # circular buckets of width 1 cell: keys in reach span at most 1 + √5 < 4 buckets
 
 
-@njit(cache=True)
+@njit(cache=True, inner=True)
 def _search_one(ids, is_extra, src, box, allow_ptr, allow_ids, tgt_ptr, tgt, moves, t, out, iwork, fwork, ok, done,
                 mark, dist):  # pragma: no cover
     """Task ``t`` of :func:`_path_lengths`: writes its targets' lengths into ``out``.

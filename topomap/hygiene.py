@@ -105,7 +105,7 @@ class Places:
         return int(np.count_nonzero(self.excluded))
 
 
-@njit(cache=True)
+@njit(cache=True, inner=True)
 def _spread(owner, allowed, queue, head, tail):  # pragma: no cover - compiled
     """Breadth-first spread from the queued cells ``queue[head:tail]`` (flat indices, their
     ``owner`` set): each cell dequeued gives its label to its 8 neighbours that are

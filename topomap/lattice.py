@@ -70,7 +70,7 @@ def lattice_cells(free: np.ndarray, stride: int) -> np.ndarray:
     return on & free
 
 
-@njit(cache=True)
+@njit(cache=True, inner=True)
 def _box_free(free, r0, c0, r1, c1):  # pragma: no cover - compiled
     """True when every cell of the box spanned by (r0, c0) and (r1, c1) is free."""
     ra, rb = (r0, r1) if r0 <= r1 else (r1, r0)
@@ -82,7 +82,7 @@ def _box_free(free, r0, c0, r1, c1):  # pragma: no cover - compiled
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inner=True)
 def _margin_class(z, r, c, k):  # pragma: no cover - compiled
     """(most likely class, margin over the second) of z[r, c, :k]; first class on ties."""
     best = 0

@@ -84,7 +84,7 @@ class Regions:
         return np.sort(np.concatenate([b[a == region_id], a[b == region_id]]))
 
 
-@njit(cache=True)
+@njit(cache=True, inner=True)
 def _find(parent, i):
     # Path halving keeps the trees flat without recursion.
     while parent[i] != i:
@@ -93,7 +93,7 @@ def _find(parent, i):
     return i
 
 
-@njit(cache=True)
+@njit(cache=True, inner=True)
 def _union(parent, i, j):
     ri = _find(parent, i)
     rj = _find(parent, j)

@@ -289,7 +289,7 @@ class RelaxedField:
         return out
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, inner=True)
 def _max_abs_diff(a, b, n):  # pragma: no cover - compiled
     # max |a[i] - b[i]| over i < n; four independent maxima (max is exact in any order).
     v0 = 0.0
