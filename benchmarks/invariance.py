@@ -24,6 +24,15 @@ would break its one-pixel lines. The furnished map is scored against the same ro
 benchmark does. The size filter of rooms and segments (more than 100 pixels at 0.05 m) is
 kept as an area: more than 0.25 m².
 
+Rooms are then what the benchmark calls a room on its own picture: 8-connected pieces of one
+room id's free cells (:func:`room_pieces`). As given every id is one piece (the benchmark's
+rooms are 8-connected components), so nothing changes there; on a transformed map a room that
+the transformation itself cut into pieces (Freiburg101's 0.3 m² sliver of free cells between
+two walls, one to three pixels wide and drawn diagonally, falls into 3-6 pieces of at most 90
+pixels at 17°-45°, which no connected segment can cover beyond the size filter) is scored
+piece by piece, each with the size filter, as a room that shrank under the filter already
+is. The columns ``Rw`` / ``Pw`` score the whole ids instead (the figures before session 12).
+
     python benchmarks/invariance.py [--maps a,b] [--conditions as_given,rot17,res0.025]
                                     [--plain-only] [--pictures DIR] [--set KEY=VALUE]
 """
@@ -149,6 +158,25 @@ def gt_room_ids(gt_grey: np.ndarray, *, free_above=250, min_pixels=100) -> np.nd
     return new[rooms]
 
 
+def room_pieces(rooms: np.ndarray) -> np.ndarray:
+    """Each 8-connected piece of one room id's cells as a room of its own (ids 1..n, 0 elsewhere):
+    the benchmark's rooms are the 8-connected free components of its picture."""
+    from scipy import ndimage
+
+    out = np.zeros(rooms.shape, np.int32)
+    n = 0
+    objs = ndimage.find_objects(rooms)
+    for rid, sl in enumerate(objs, start=1):
+        if sl is None:
+            continue
+        pieces, k = ndimage.label(rooms[sl] == rid, structure=np.ones((3, 3), bool))
+        view = out[sl]
+        on = pieces > 0
+        view[on] = pieces[on] + n
+        n += k
+    return out
+
+
 def score(segments: np.ndarray, rooms: np.ndarray, *, min_pixels: float):
     """Benchmark recall / precision (%) of ``segments`` against room ids ``rooms``, with the
     size filter ``> min_pixels`` on rooms and segments. Returns (R, P, n_segments, n_rooms)."""
@@ -181,7 +209,8 @@ def run_one(free: np.ndarray, rooms: np.ndarray, resolution: float, model, confi
     c0 = time.process_time()
     result = build(grid, model, config, doors_as_edges=True)
     wall, cpu = time.perf_counter() - t, time.process_time() - c0
-    r, p, ns, ng = score(result.segments, rooms, min_pixels=MIN_AREA_M2 / resolution ** 2)
+    r, p, ns, ng = score(result.segments, room_pieces(rooms), min_pixels=MIN_AREA_M2 / resolution ** 2)
+    rw, pw, _, _ = score(result.segments, rooms, min_pixels=MIN_AREA_M2 / resolution ** 2)
     if picture is not None:
         from topomap.render import DEFAULT_PALETTE
         from topomap.render import png_bytes, render_overlay
@@ -190,7 +219,7 @@ def run_one(free: np.ndarray, rooms: np.ndarray, resolution: float, model, confi
                              colours=DEFAULT_PALETTE[: len(model.classes)], to_cell=grid.world_to_cell_float,
                              classes=model.classes)
         Path(picture).write_bytes(png_bytes(img))
-    return r, p, ns, ng, wall, cpu
+    return r, p, ns, ng, wall, cpu, rw, pw
 
 
 def main() -> None:
@@ -226,7 +255,7 @@ def main() -> None:
         pics.mkdir(parents=True, exist_ok=True)
     print(f"# invariance benchmark, model {args.model or 'default'}, {load()}")
     print(f"{'map':22s} {'condition':10s} {'kind':9s} {'R':>6s} {'P':>6s} {'segs':>5s} {'rooms':>5s} "
-          f"{'wall s':>7s} {'cpu s':>7s}", flush=True)
+          f"{'wall s':>7s} {'cpu s':>7s} {'Rw':>6s} {'Pw':>6s}", flush=True)
     res: dict = {}
     for name in names:
         gt = np.asarray(Image.open(MAPS / f"{name}_gt_segmentation.png").convert("L"))
@@ -247,24 +276,28 @@ def main() -> None:
                 if not identity:
                     free = transform_free(free, cond.angle_deg, scale)
                 pic = pics / f"{name}_{cond.name}_{kind}.png" if pics else None
-                r, p, ns, ng, wall, cpu = run_one(free, rooms, cond.resolution, model, config, picture=pic)
-                res[(name, cond.name, kind)] = (r, p, wall, cpu)
-                print(f"{name:22s} {cond.name:10s} {kind:9s} {r:6.1f} {p:6.1f} {ns:5d} {ng:5d} "
-                      f"{wall:7.2f} {cpu:7.2f}", flush=True)
+                r, p, ns, ng, wall, cpu, rw, pw = run_one(free, rooms, cond.resolution, model, config,
+                                                          picture=pic)
+                res[(name, cond.name, kind)] = (r, p, wall, cpu, rw, pw)
+                print(f"{name:22s} {cond.name:10s} {kind:9s} {r:6.2f} {p:6.2f} {ns:5d} {ng:5d} "
+                      f"{wall:7.2f} {cpu:7.2f} {rw:6.2f} {pw:6.2f}", flush=True)
     print(f"\n# mean over {len(names)} maps: R / P (difference to as given), time per map")
     for kind in kinds:
         base = None
         for cond in conds:
             rows = [res[(n, cond.name, kind)] for n in names]
-            m = np.mean([[x[0], x[1]] for x in rows], axis=0)
+            m = np.mean([[x[0], x[1], x[4], x[5]] for x in rows], axis=0)
             wall = np.median([x[2] for x in rows])
             cpu = np.median([x[3] for x in rows])
             if cond.name == "as_given":
                 base = m
             diff = "" if base is None or cond.name == "as_given" else \
-                f"  ({m[0] - base[0]:+5.1f} / {m[1] - base[1]:+5.1f})"
-            print(f"{kind:9s} {cond.name:10s} R {m[0]:5.1f}  P {m[1]:5.1f}{diff:18s}  "
-                  f"median {wall:5.2f} s wall, {cpu:5.2f} s cpu", flush=True)
+                f"  ({m[0] - base[0]:+5.2f} / {m[1] - base[1]:+5.2f})"
+            diffw = "" if base is None or cond.name == "as_given" else \
+                f"  ({m[2] - base[2]:+5.2f} / {m[3] - base[3]:+5.2f})"
+            print(f"{kind:9s} {cond.name:10s} R {m[0]:6.2f}  P {m[1]:6.2f}{diff:20s}  "
+                  f"median {wall:5.2f} s wall, {cpu:5.2f} s cpu;  whole ids Rw {m[2]:6.2f}  Pw {m[3]:6.2f}{diffw}",
+                  flush=True)
     print(f"# {load()}")
 
 
