@@ -49,6 +49,28 @@ def _label8_cases():
     return cases
 
 
+@pytest.mark.parametrize("seed", range(12))
+def test_grow_labels_equals_naive_first_arrival_bfs(seed):
+    """hygiene.grow_labels gives every allowed cell the label of the first breadth-first wave
+    that reaches it, as the naive queue of tests/naive_hygiene.py (sources in raster order,
+    neighbours in raster order): also at the map's border rows and columns, on one-row and
+    one-column maps, and where waves of several labels meet."""
+    from tests.naive_hygiene import _grow as naive_grow
+    from topomap.hygiene import grow_labels
+
+    rng = np.random.default_rng(40 + seed)
+    H, W = ((1, 30), (30, 1), (2, 2))[seed] if seed < 3 else tuple(int(v) for v in rng.integers(3, 35, size=2))
+    allowed = rng.random((H, W)) < rng.uniform(0.4, 0.95)
+    owner = np.zeros((H, W), np.int32)
+    src = rng.random((H, W)) < rng.uniform(0.01, 0.2)
+    owner[src] = rng.integers(1, 6, size=int(src.sum()))
+    before = owner.copy()
+    out = grow_labels(owner, allowed)
+    np.testing.assert_array_equal(out, naive_grow(owner, allowed))
+    np.testing.assert_array_equal(owner, before)  # the input is not modified
+    assert out.dtype == np.int32
+
+
 @pytest.mark.parametrize("mask", _label8_cases())
 def test_label8_equals_scipy_label(mask):
     """hygiene.label8 (runs and union-find) numbers the 8-connected components exactly as
