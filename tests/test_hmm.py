@@ -308,3 +308,28 @@ def test_random_trajectory_no_room():
     with pytest.raises(TrajectoryError, match="no free cell"):
         random_trajectory(np.zeros((3, 3), bool), resolution=0.05, to_world=lambda r, c: (c, r),
                           length_m=1.0, rng=0)
+
+
+def test_hmm_leaves_logs_unimported_until_a_moved_name_is_used():
+    # Loading a model imports topomap.hmm for its HMM parts; topomap.logs (~15-20 ms) is no part
+    # of a build, so the names that moved there are imported on first use only.
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, topomap.hmm as h\n"
+        "print('topomap.logs' in sys.modules)\n"
+        "from topomap.hmm import LaserReading, parse_carmen, resample_scan\n"
+        "import topomap.logs as logs\n"
+        "print(LaserReading is logs.LaserReading, parse_carmen is logs.parse_carmen, resample_scan is logs.resample_scan)\n"
+        "try:\n"
+        "    h.no_such_name\n"
+        "except AttributeError as exc:\n"
+        "    print('AttributeError', exc)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.strip().splitlines()
+    assert lines[0] == "False"
+    assert lines[1] == "True True True"
+    assert lines[2].startswith("AttributeError") and "no_such_name" in lines[2]

@@ -31,7 +31,19 @@ import numpy as np
 
 from topomap._jit import njit
 from topomap.errors import LabelError, TrajectoryError
-from topomap.logs import LaserReading, parse_carmen, resample_scan  # noqa: F401  (moved to topomap.logs)
+
+#: Names that moved to :mod:`topomap.logs`, still importable from here. Imported on first use
+#: (PEP 562), not with this module: loading a model imports this module for its HMM parts, and
+#: ``topomap.logs`` (~15-20 ms) is no part of a build.
+_MOVED_TO_LOGS = ("LaserReading", "parse_carmen", "resample_scan")
+
+
+def __getattr__(name: str):
+    if name in _MOVED_TO_LOGS:
+        from topomap import logs
+
+        return getattr(logs, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
     "observation_likelihood",
