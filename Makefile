@@ -45,7 +45,8 @@ test-nojit: $(TSTAMP)
 # Long: the first run on a clean numba cache (against the commit before the compile-time work),
 # speed (ray casting, features, training, the largest map, warm builds against the baseline
 # commit in the same run: benchmarks/speed.py), accuracy on the shared
-# benchmark maps (leave-one-map-out, segmentation, HMM) and 10,000 property examples per loader.
+# benchmark maps (leave-one-map-out, segmentation, rotated and resampled maps, HMM), the raw SLAM
+# maps' graphs (issue 16) and 10,000 property examples per loader.
 bench: $(TSTAMP) $(TRAIN)
 	$(BIN)/python benchmarks/first_run.py
 	$(BIN)/python benchmarks/raycast.py
@@ -54,6 +55,8 @@ bench: $(TSTAMP) $(TRAIN)
 	$(BIN)/python benchmarks/large.py
 	$(BIN)/python benchmarks/speed.py
 	$(BIN)/python benchmarks/segmentation.py
+	$(BIN)/python benchmarks/invariance.py
+	$(BIN)/python benchmarks/realmaps.py
 	$(BIN)/python benchmarks/real_rates.py topomap/data/default_model.json
 	$(BIN)/python benchmarks/plans.py
 	$(BIN)/python benchmarks/loo.py --save-models build/loo
