@@ -14,6 +14,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q -e .
+	$(BIN)/python -m compileall -q topomap  # bytecode, as a wheel install writes it (even with PYTHONDONTWRITEBYTECODE set)
 	touch $@
 
 $(TSTAMP): $(STAMP)
