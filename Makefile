@@ -47,7 +47,8 @@ test-nojit: $(TSTAMP)
 # speed (ray casting, features, training, the largest map, warm builds against the baseline
 # commit in the same run: benchmarks/speed.py), accuracy on the shared
 # benchmark maps (leave-one-map-out, segmentation, rotated and resampled maps, HMM), the raw SLAM
-# maps' graphs (issue 16) and 10,000 property examples per loader.
+# maps' graphs (issue 16), 10,000 property examples per loader, batches, the real laser logs
+# (Freiburg 079 place labels, log reading speed), simulated sensor realism and what a cold build compiles.
 bench: $(TSTAMP) $(TRAIN)
 	$(BIN)/python benchmarks/first_run.py
 	$(BIN)/python benchmarks/raycast.py
@@ -66,6 +67,10 @@ bench: $(TSTAMP) $(TRAIN)
 	$(BIN)/python benchmarks/hmm.py --model default
 	$(BIN)/python benchmarks/properties.py
 	$(BIN)/python benchmarks/batch.py
+	$(BIN)/python benchmarks/freiburg79.py
+	$(BIN)/python benchmarks/logs.py
+	$(BIN)/python benchmarks/sensor.py
+	NUMBA_CACHE_DIR=$$(mktemp -d) $(BIN)/python benchmarks/compile_events.py
 
 # The 96 synthetic buildings of the two laser models (also extra training maps in make bench);
 # the default model's are these kinds plus polyrings and passages (build/train_default, below).
