@@ -1,7 +1,7 @@
 """Warm build speed against a baseline commit, in the same run (issue 17 goal 2).
 
     python benchmarks/speed.py [--baseline COMMIT] [--maps a,b,...] [--runs 3] [--no-large]
-                               [--set scan.exact=true]
+                               [--set scan.exact=true] [--no-bytecode]
 
 For each map, the whole command ``topomap build MAP -o G --doors-as-edges --segments S -q``
 (start-up, loading, the build, writing) runs as its own process, this tree and the baseline
@@ -11,6 +11,12 @@ Per run: wall seconds, CPU seconds (user + system, all threads) and the process'
 resident memory. Then the build stages in one process per tree (each map built once untimed,
 then ``--runs`` times): wall and CPU seconds of every stage (places, classify, relax, doors,
 regions + correction, region classes, graph). Medians; the load average before each run.
+Before the runs each tree's package is compiled to bytecode (``python -m compileall``), as
+any install does (pip writes it for an installed package; an editable install writes it at the
+first import): with ``PYTHONDONTWRITEBYTECODE`` set, as on the shared machine, no command would
+ever write it, and each one compiled topomap's ~35 modules from source first (~0.15 CPU-s of
+the demo map's 1.8 s command: 5 runs each, alternating, load 3.3-3.6). ``--no-bytecode`` leaves
+the trees as they are.
 Maps: the shared benchmark plans (``../shared/data/ipa/maps``; default the largest, office_c,
 and two furnished ones) and the 2050 × 2314 map of ``benchmarks/large.py``.
 """
@@ -131,13 +137,16 @@ def main() -> None:
     ap.add_argument("--no-large", action="store_true", help="skip the 2050 x 2314 map")
     ap.add_argument("--no-stages", action="store_true", help="whole commands only")
     ap.add_argument("--set", action="append", default=[], help="a setting for this tree's runs (not the baseline's)")
+    ap.add_argument("--no-bytecode", action="store_true",
+                    help="do not compile the trees' modules to bytecode first (see the module docstring)")
     args = ap.parse_args()
     sha = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", args.baseline], check=True,
                          capture_output=True, text=True).stdout.strip()
     head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
                           text=True).stdout.strip()
     print(f"# speed: this tree ({head}{', ' + ' '.join(args.set) if args.set else ''}) vs baseline {sha}; "
-          f"{args.runs} runs; {load()}")
+          f"{args.runs} runs; bytecode {'as found' if args.no_bytecode else 'compiled'} "
+          f"(PYTHONDONTWRITEBYTECODE={os.environ.get('PYTHONDONTWRITEBYTECODE', '')!r}); {load()}")
     with tempfile.TemporaryDirectory(prefix="topomap-speed-") as tmp:
         tmp = Path(tmp)
         base = worktree(sha, tmp / "base")
@@ -151,6 +160,10 @@ def main() -> None:
                 yamls.append(make_map(big))
             trees = {"new": ROOT, "base": base}
             sets = {"new": args.set, "base": []}
+            if not args.no_bytecode:  # as an install does (module docstring)
+                for tree in trees.values():
+                    subprocess.run([sys.executable, "-m", "compileall", "-q", str(tree / "topomap")], check=True,
+                                   capture_output=True)
             for name, tree in trees.items():  # warm-up: numba's cache of each tree
                 command(tree, yamls[0], tmp / f"warm-{name}", sets[name])
             whole: dict[tuple[str, str], list[tuple[float, float, float]]] = {}
