@@ -116,7 +116,8 @@ def _grow(owner, allowed, queue):  # pragma: no cover - compiled
     A queued cell is one word, ``row << 32 | column`` (no division to find its row), and the
     cells off the map's border rows and columns skip the bounds tests of their neighbours: on
     the 2050 x 2314 benchmark map ~2.2x faster than flat indices with every neighbour tested
-    (the doors' area spaces: 22-24 against 50-51 ms a call), the same queue order."""
+    (the doors' area spaces: 20-24 against 50-51 ms a call), the same queue order. One loop
+    for both kinds of cell, not two: the same speed, ~0.05 CPU-s less to compile."""
     H, W = owner.shape
     low = np.int64(0xFFFFFFFF)
     tail = np.int64(0)
@@ -132,22 +133,14 @@ def _grow(owner, allowed, queue):  # pragma: no cover - compiled
         r = x >> 32
         c = x & low
         o = owner[r, c]
-        if 0 < r < H - 1 and 0 < c < W - 1:
-            for k in range(8):
-                rr = r + DR8[k]
-                cc = c + DC8[k]
-                if owner[rr, cc] == 0 and allowed[rr, cc]:
-                    owner[rr, cc] = o
-                    queue[tail] = (rr << 32) | cc
-                    tail += 1
-        else:
-            for k in range(8):
-                rr = r + DR8[k]
-                cc = c + DC8[k]
-                if 0 <= rr < H and 0 <= cc < W and owner[rr, cc] == 0 and allowed[rr, cc]:
-                    owner[rr, cc] = o
-                    queue[tail] = (rr << 32) | cc
-                    tail += 1
+        inner = 0 < r < H - 1 and 0 < c < W - 1  # all 8 neighbours on the map
+        for k in range(8):
+            rr = r + DR8[k]
+            cc = c + DC8[k]
+            if (inner or (0 <= rr < H and 0 <= cc < W)) and owner[rr, cc] == 0 and allowed[rr, cc]:
+                owner[rr, cc] = o
+                queue[tail] = (rr << 32) | cc
+                tail += 1
 
 
 def grow_labels(owner, allowed) -> np.ndarray:
