@@ -392,7 +392,10 @@ def _scan_features(row, cos_t, sin_t, max_range, alpha, cyclic, clip_th, gap_th,
     npair = m if cyclic else m - 1  # neighbour pairs (i, i+1)
     fp = float(npair)
     sin_a = np.sin(alpha)
-    chord2 = 4.0 * np.sin(0.5 * alpha) ** 2  # |p_i − p_j|² = Δ² + chord2 · d_i d_j
+    # x * x, not x ** 2 (here and below): the same product, without numba compiling its integer
+    # power function for the kernel on a cold cache
+    sin_h = np.sin(0.5 * alpha)
+    chord2 = 4.0 * (sin_h * sin_h)  # |p_i − p_j|² = Δ² + chord2 · d_i d_j
 
     # Pass 0: clip at the maximum range, count bad beams, end points.
     nbad = 0
@@ -607,7 +610,8 @@ def _scan_features(row, cos_t, sin_t, max_range, alpha, cyclic, clip_th, gap_th,
     u12 = a12 / 60.0
 
     tr = u20 + u02
-    dif = np.sqrt((u20 - u02) ** 2 + 4.0 * u11 * u11)
+    du = u20 - u02
+    dif = np.sqrt(du * du + 4.0 * u11 * u11)
     lam1 = 0.5 * (tr + dif)
     lam2 = max(0.5 * (tr - dif), 0.0)
     major = 4.0 * np.sqrt(lam1 / u00)
@@ -637,7 +641,8 @@ def _scan_features(row, cos_t, sin_t, max_range, alpha, cyclic, clip_th, gap_th,
     q1 = e30 - 3.0 * e12
     q2 = 3.0 * e21 - e03
     out[k] = e20 + e02
-    out[k + 1] = (e20 - e02) ** 2 + 4.0 * e11 * e11
+    de = e20 - e02
+    out[k + 1] = de * de + 4.0 * e11 * e11
     out[k + 2] = q1 * q1 + q2 * q2
     out[k + 3] = t1 * t1 + t2 * t2
     out[k + 4] = q1 * t1 * (t1 * t1 - 3.0 * t2 * t2) + q2 * t2 * (3.0 * t1 * t1 - t2 * t2)
@@ -749,7 +754,8 @@ def _two_deepest_minima(d, m, alpha, cyclic, mpos, mval):
         va = v1
     ang = np.pi * best / m if cyclic else best  # radians
     s = np.sin(0.5 * ang)
-    dist = np.sqrt((va - vb) ** 2 + 4.0 * va * vb * s * s)
+    dv = va - vb
+    dist = np.sqrt(dv * dv + 4.0 * va * vb * s * s)
     return dist, (best * 180.0 / m if cyclic else best * 180.0 / np.pi)
 
 

@@ -547,6 +547,12 @@ _SQUARE_SEGMENTS = np.array([
     [2, 3, -1, -1], [0, 3, -1, -1], [2, 0, -1, -1], [-1, -1, -1, -1]], dtype=np.int64)
 
 
+#: Where a square's edge 0 top, 1 bottom, 2 left, 3 right has its midpoint, on the doubled grid
+#: relative to the square's top left corner (row, col).
+_EDGE_ROW = np.array([0, 2, 1, 1], dtype=np.int64)
+_EDGE_COL = np.array([1, 1, 0, 2], dtype=np.int64)
+
+
 @njit(cache=True)  # serial: once per region (see topomap/_jit.py)
 def _outer_ring_into(ids, rid, r0, r1, c0, c1, cases, count_only, slot_key, slot_id, pt, nxt, first, last,
                      alive, out):  # pragma: no cover - compiled
@@ -590,10 +596,10 @@ def _outer_ring_into(ids, rid, r0, r1, c0, c1, cases, count_only, slot_key, slot
                     continue
                 b = cases[case, s + 1]
                 # 0 top, 1 bottom, 2 left, 3 right
-                fr = 2 * sr + (2 if a == 1 else 1 if a >= 2 else 0)
-                fc = 2 * sc + (0 if a == 2 else 2 if a == 3 else 1)
-                tr = 2 * sr + (2 if b == 1 else 1 if b >= 2 else 0)
-                tc = 2 * sc + (0 if b == 2 else 2 if b == 3 else 1)
+                fr = 2 * sr + _EDGE_ROW[a]  # tables, not nested conditionals: fewer blocks to compile
+                fc = 2 * sc + _EDGE_COL[a]
+                tr = 2 * sr + _EDGE_ROW[b]
+                tc = 2 * sc + _EDGE_COL[b]
                 f_key = fr * W2 + fc
                 t_key = tr * W2 + tc
                 # tail: the contour starting at to; head: the contour ending at from (popped)

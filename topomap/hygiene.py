@@ -364,7 +364,9 @@ def _union_cells(comp, k, free, r0, r1, c0, c1, rr2, pr, pc):  # pragma: no cove
             if not free[r, c]:
                 continue
             for i in range(n):
-                if (pr[i] - r) ** 2 + (pc[i] - c) ** 2 <= rr2:
+                dr = pr[i] - r
+                dc = pc[i] - c
+                if dr * dr + dc * dc <= rr2:  # not ** 2: numba compiles its power function per type
                     count += 1
                     break
     return count
