@@ -168,3 +168,14 @@ def test_evaluate_segments_reports_recall_precision_mcc_and_iou(tmp_path, capsys
     code, out, err = run(["evaluate", "segments", tmp_path / "segs.png", tmp_path / "gt.png"], capsys)
     assert code == 0, err
     assert "MCC 0.526" in out and "IoU rooms 75.0% segments 66.7%" in out
+
+
+def test_compile_settings_sets_llvm_level_two_unless_the_user_chose_one():
+    from topomap.cli import compile_settings
+
+    env: dict[str, str] = {}
+    compile_settings(env)
+    assert env == {"NUMBA_OPT": "2"}
+    env = {"NUMBA_OPT": "3", "X": "y"}
+    compile_settings(env)
+    assert env == {"NUMBA_OPT": "3", "X": "y"}

@@ -193,11 +193,11 @@ def _label_runs_into(labels, ids, row_ptr, lo, hi, parent, first, count_only):
 def label_mask(mask) -> tuple[np.ndarray, int]:
     """8-connected components of a bool mask: ``(ids (H, W) int32, n)``, ids 1..n in raster order
     of their first cells, 0 off the mask (the numbering of ``scipy.ndimage.label`` with a 3 x 3
-    structure)."""
-    mask = np.asarray(mask, dtype=np.bool_)
-    # int64 labels, as region_graph passes them: one compiled specialisation
-    ids, n, _first = _label_components(np.where(mask, np.int64(0), np.int64(-1)))
-    return ids, int(n)
+    structure): :func:`topomap.hygiene.label8`, whose kernel labels the mask's runs directly
+    (no int64 copy of the mask as labels of one value)."""
+    from topomap.hygiene import label8
+
+    return label8(mask)
 
 
 def _check_labels(labels, name="labels") -> np.ndarray:

@@ -7,6 +7,7 @@ Heavy imports (numba kernels, networkx) happen inside the commands, so ``--help`
 
 from __future__ import annotations
 
+import os
 import sys
 
 import typer
@@ -90,4 +91,19 @@ def console_main() -> None:
     from topomap import _notice
 
     _notice.stream = sys.stderr
+    compile_settings(os.environ)
     sys.exit(main())
+
+
+def compile_settings(environ) -> None:
+    """LLVM's optimisation level 2 for the kernels a command compiles (``NUMBA_OPT``, numba's
+    default 3), unless the user set one. On a cold cache LLVM is about a third of the
+    compile time; the demo build from a clean cache took 13.6 s (13.1, 13.6, 14.3) at 2 against
+    15.1 s (15.1, 15.0, 15.8) at 3 (``python benchmarks/first_run.py --no-baseline --repeat 3``,
+    load 0.4-1.2), while warm builds were as fast (the 2050 x 2314 map's command 5.98-6.79 s
+    against 5.77-7.10, office_c 2.13-2.94 against 2.25-2.64, 3 alternations, load ~1.3) and
+    outputs are byte-identical: labels, segments and GraphML of the 24 shared maps, 3 SLAM maps
+    and the demo, with and without doors as edges. numba reads the variable again before every
+    compile, and its cache does not depend on it. Only the command sets it (the compile helper
+    it starts inherits it); ``import topomap`` leaves a program's environment alone."""
+    environ.setdefault("NUMBA_OPT", "2")
