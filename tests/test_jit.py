@@ -143,7 +143,7 @@ def test_inner_kernels_are_called_only_from_kernels():
                 opts = _njit_options(node)
                 if opts and isinstance(opts.get("inner"), ast.Constant) and opts["inner"].value is True:
                     inner.add(node.name)
-    assert {"_scan_features", "_search_one", "neighbour8", "_find"} <= inner
+    assert {"_scan_features", "_search_one", "neighbour8", "find_root"} <= inner
 
     bad, seen = [], 0
 

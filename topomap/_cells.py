@@ -1,4 +1,4 @@
-"""Cell-neighbourhood helpers shared by the numba kernels of several stages."""
+"""Cell-neighbourhood and union-find helpers shared by the numba kernels of several stages."""
 
 from __future__ import annotations
 
@@ -17,3 +17,26 @@ def neighbour8(r, c, k, h, w):  # pragma: no cover - compiled
     rr = r + DR8[k]
     cc = c + DC8[k]
     return rr, cc, 0 <= rr < h and 0 <= cc < w
+
+
+@njit(cache=True, inner=True)
+def find_root(parent, i):  # pragma: no cover - compiled
+    """Root of ``i`` in the union-find forest ``parent``; path halving keeps the trees flat
+    without recursion."""
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+@njit(cache=True, inner=True)
+def union_roots(parent, i, j):  # pragma: no cover - compiled
+    """Join the sets of ``i`` and ``j``, the larger root linked under the smaller: a set's
+    root stays its smallest index (a raster scan's first cell or run)."""
+    ri = find_root(parent, i)
+    rj = find_root(parent, j)
+    if ri != rj:
+        if ri < rj:
+            parent[rj] = ri
+        else:
+            parent[ri] = rj

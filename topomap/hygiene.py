@@ -55,7 +55,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from topomap._cells import DC8, DR8, neighbour8
+from topomap._cells import DC8, DR8, neighbour8, union_roots
 from topomap._jit import njit, run_chunks
 from topomap.errors import ConfigError, MapError
 from topomap.grid import FREE, UNKNOWN, Grid
@@ -255,20 +255,6 @@ def sq_distance(feature) -> np.ndarray:
     return out
 
 
-@njit(cache=True, inner=True)
-def _root(parent, x):  # pragma: no cover - compiled
-    """Root of run ``x`` in the union-find forest ``parent`` (``parent[x] <= x``), with path
-    compression."""
-    root = x
-    while parent[root] != root:
-        root = parent[root]
-    while parent[x] != root:
-        nxt = parent[x]
-        parent[x] = root
-        x = nxt
-    return root
-
-
 @njit(cache=True)
 def _label8(mask, ids, row_ptr, lo, hi, parent):  # pragma: no cover - compiled
     """8-connected components of ``mask`` into ``ids`` ((H, W) int32 zeros): ids 1..n in
@@ -277,9 +263,9 @@ def _label8(mask, ids, row_ptr, lo, hi, parent):  # pragma: no cover - compiled
     Over runs of mask cells along the rows, not cells: each run is united with the runs of the
     row above that 8-touch it (columns ``[lo', hi')`` and ``[lo, hi)`` with ``lo' <= hi`` and
     ``lo <= hi'``), in a union-find forest whose roots are the smallest run index of their set
-    (a later root is linked to the earlier one). Runs are numbered in raster order, so a
-    component's root is the run holding its first cell, and numbering the roots in order is
-    the raster order of first cells. ``row_ptr`` ((H + 1,) int64) and ``lo``, ``hi``,
+    (:func:`topomap._cells.union_roots`, as :func:`topomap.regions._label_runs_into` does).
+    Runs are numbered in raster order, so a component's root is the run holding its first
+    cell, and numbering the roots in order is the raster order of first cells. ``row_ptr`` ((H + 1,) int64) and ``lo``, ``hi``,
     ``parent`` (int64, at least the mask's number of runs): scratch of the caller (on the
     2050 x 2314 benchmark map 7-9 ms a call, against 50-90 ms for a breadth-first flood fill)."""
     H, W = mask.shape
@@ -307,12 +293,7 @@ def _label8(mask, ids, row_ptr, lo, hi, parent):  # pragma: no cover - compiled
                 p += 1  # ends left of run i's left neighbour: no later run reaches it either
             q = p
             while q < p_end and lo[q] <= hi[i]:
-                x = _root(parent, i)
-                y = _root(parent, q)
-                if x < y:
-                    parent[y] = x
-                elif y < x:
-                    parent[x] = y
+                union_roots(parent, i, q)
                 q += 1
     row_ptr[H] = n
     # Labels, stored as -id in parent: a run's parent is an earlier run (or itself, a root),

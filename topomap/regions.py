@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from topomap._cells import find_root, union_roots
 from topomap._jit import njit
 from topomap.errors import ConfigError, LabelError
 
@@ -84,27 +85,6 @@ class Regions:
         return np.sort(np.concatenate([b[a == region_id], a[b == region_id]]))
 
 
-@njit(cache=True, inner=True)
-def _find(parent, i):
-    # Path halving keeps the trees flat without recursion.
-    while parent[i] != i:
-        parent[i] = parent[parent[i]]
-        i = parent[i]
-    return i
-
-
-@njit(cache=True, inner=True)
-def _union(parent, i, j):
-    ri = _find(parent, i)
-    rj = _find(parent, j)
-    if ri != rj:
-        # Link the larger root under the smaller: roots stay first cells.
-        if ri < rj:
-            parent[rj] = ri
-        else:
-            parent[ri] = rj
-
-
 def _label_components(labels):
     """8-connected components of equal labels >= 0 (runs of equal labels, union-find).
 
@@ -132,7 +112,7 @@ def _label_runs_into(labels, ids, row_ptr, lo, hi, parent, first, count_only):
 
     Each run is united with the runs of the row above that have its label and 8-touch it
     (columns ``[lo', hi')`` and ``[lo, hi)`` with ``lo' <= hi`` and ``lo <= hi'``); a later
-    root is linked under the earlier one (:func:`_union`), so a component's root is the run
+    root is linked under the earlier one (:func:`topomap._cells.union_roots`), so a component's root is the run
     holding its first cell in raster order, and numbering the roots in run order numbers the
     components in raster order of first cells. Per run, not per cell: on the 2050 x 2314
     benchmark map a call took ~10 ms, against ~25 ms for a union-find over every cell (with
@@ -167,7 +147,7 @@ def _label_runs_into(labels, ids, row_ptr, lo, hi, parent, first, count_only):
             q = p
             while q < p_end and lo[q] <= hi[i]:
                 if labels[r - 1, lo[q]] == v:
-                    _union(parent, i, q)
+                    union_roots(parent, i, q)
                 q += 1
     row_ptr[H] = n
     if count_only:
@@ -497,9 +477,9 @@ def _merge_roots(parent, a, b, join):
     n = parent.shape[0] - 1
     for t in range(a.shape[0]):
         if join[t]:
-            _union(parent, a[t], b[t])
+            union_roots(parent, a[t], b[t])
     for i in range(n + 1):
-        parent[i] = _find(parent, i)
+        parent[i] = find_root(parent, i)
 
 
 def _joined_ids(n: int, a, b, join):
