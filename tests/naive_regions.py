@@ -101,6 +101,26 @@ def naive_touching_pairs(ids, n):
     return tuple(np.concatenate(x) for x in (codes, mid_r, mid_c, edge))
 
 
+def naive_sorted_connections(ids, n):
+    """:func:`topomap.regions._connections` as it was computed from :func:`naive_touching_pairs`
+    (direction by direction): the pairs sorted by midpoint with a stable ``np.lexsort``, then
+    per pair the border, contacts, mean midpoint and the touching pair nearest to it (the first
+    in that order on ties). ``(pairs, border, contacts, contact)``."""
+    code, mr, mc, is_edge = naive_touching_pairs(ids, n)
+    if code.size == 0:
+        return np.zeros((0, 2), np.int32), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 2))
+    order = np.lexsort((mc, mr))
+    code, mr, mc, is_edge = code[order], mr[order], mc[order], is_edge[order]
+    uniq, inv, counts = np.unique(code, return_inverse=True, return_counts=True)
+    border = np.bincount(inv, weights=is_edge, minlength=uniq.size).astype(np.int64)
+    mean_r = np.bincount(inv, weights=mr, minlength=uniq.size) / counts
+    mean_c = np.bincount(inv, weights=mc, minlength=uniq.size) / counts
+    d2 = (mr - mean_r[inv]) ** 2 + (mc - mean_c[inv]) ** 2
+    pick = np.lexsort((d2, inv))[np.r_[0, np.cumsum(counts)[:-1]]]
+    pairs = np.stack([uniq // (n + 1), uniq % (n + 1)], axis=1).astype(np.int32)
+    return pairs, border, counts.astype(np.int64), np.stack([mr[pick], mc[pick]], axis=1)
+
+
 def naive_raster_ids(labels):
     """Region ids 1..n numbered in raster order of first cells, from scipy.ndimage.label."""
     part = naive_region_partition(labels)

@@ -399,7 +399,7 @@ def test_relaxed_field_reads_equal_numpy_on_the_full_array(seed):
     R = rng.uniform(-0.5, 0.5, (4, 4))
     field = relax_field(z, free, R, n_iter=int(seed), tol=0.0)
     p = field.array()
-    for k in (1, 3):
+    for k in (1, 2, 3):
         want = np.where(free, np.argmax(p[..., :k], axis=2), -1).astype(np.int16)
         got = field.argmax(k)
         assert got.dtype == np.int16 and np.array_equal(got, want)

@@ -401,8 +401,37 @@ def test_ids_and_touching_pairs_match_numpy_reference(seed):
         assert reg.label[i] == lab[reg.ids == i + 1][0]
     got = _touching_pairs(reg.ids, reg.n)
     ref = naive_touching_pairs(reg.ids, reg.n)
+    # The same pairs, in raster order of their midpoints (row, then column).
+    code, mr, mc, _ = got
+    assert np.all((np.diff(mr) > 0) | ((np.diff(mr) == 0) & (np.diff(mc) >= 0)))
+    key = lambda x: np.lexsort((x[0], x[2], x[1]))  # noqa: E731 - midpoint, then code
     for g, r in zip(got, ref):
-        np.testing.assert_array_equal(g, r)
+        np.testing.assert_array_equal(g[key(got)], r[key(ref)])
+
+
+@pytest.mark.parametrize("seed", range(16))
+def test_connections_equal_the_direction_by_direction_reference(seed):
+    # Sorted by midpoint, the pairs' order is the stable lexsort of the pairs taken direction by
+    # direction except between the two diagonals of a 2 x 2 block (one midpoint); every result
+    # of _connections, the contact points' snap included, must be exactly the same.
+    from tests.naive_regions import naive_sorted_connections
+    from topomap.regions import _connections
+
+    rng = np.random.default_rng(700 + seed)
+    shape = tuple(int(v) for v in rng.integers(1, 30, size=2))
+    lab = random_labels(rng, shape, k=int(rng.integers(2, 5)), p_free=rng.uniform(0.5, 1))
+    if seed % 4 == 0:  # checkerboards of two labels: diagonal pairs at every block's midpoint
+        rr, cc = np.indices(shape)
+        lab = np.where(rng.random(shape) < 0.8, (rr + cc) % 2, lab)
+    reg = find_regions(lab)
+    got = _connections(reg.ids, reg.n)
+    ref = naive_sorted_connections(reg.ids, reg.n)
+    for g, r in zip(got, ref):
+        assert g.dtype == r.dtype and g.shape == r.shape
+        assert g.tobytes() == r.tobytes()
+    pairs, border, contacts, _ = _connections(reg.ids, reg.n, contact_points=False)
+    for g, r in zip((pairs, border, contacts), ref):
+        assert g.tobytes() == r.tobytes()
 
 
 def test_label_components_snake_and_checkerboard():
@@ -632,3 +661,18 @@ def test_absorb_regions_matches_one_pass_of_the_reference_choice(seed):
                 j = min(nbs[i], key=lambda t: (-t[1], -t[2], -int(reg.n_cells[t[0] - 1]), t[0]))[0]
                 want[reg.ids == i] = reg.label[j - 1]
         np.testing.assert_array_equal(absorb_regions(lab, mark), want)
+
+
+@pytest.mark.parametrize("shape", [(0, 3), (6, 7)])
+def test_correction_and_absorb_return_new_arrays_and_leave_the_input(shape):
+    from topomap.regions import absorb_regions
+
+    rng = np.random.default_rng(5)
+    lab = random_labels(rng, shape).astype(np.int64)  # the dtype the functions work in: no conversion
+    before = lab.copy()
+    nothing = np.zeros(shape, bool)
+    for out in (correct_labels(lab, classes=["room", "corridor", "doorway"], resolution=0.5),
+                absorb_regions(lab, nothing), absorb_regions(lab, lab >= 0)):
+        assert not np.shares_memory(out, lab)
+        out[...] = 7
+        np.testing.assert_array_equal(lab, before)

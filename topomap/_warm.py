@@ -48,8 +48,8 @@ GROUPS: dict[str, list[tuple[str, str, str]]] = {
     "graph": [
         ("regions", "_label_runs_into", "(A(int64, 2), A(int32, 2), A(int64, 1), A(int64, 1), A(int64, 1), "
          "A(int64, 1), A(int64, 1), bool)"),
-        ("regions", "_touching_pairs_into", "(A(int32, 2), int64, A(int64, 1), A(float64, 1), A(float64, 1), "
-         "A(bool, 1), bool)"),
+        ("regions", "_touching_pairs_into", "(A(int32, 2), int64, A(int64, 1), A(int64, 1), A(float64, 1), "
+         "A(float64, 1), A(bool, 1), bool, int64, int64)"),
         ("regions", "_merge_roots", "(A(int64, 1), A(int64, 1), A(int64, 1), A(bool, 1))"),
         ("regions", "_paint", "(A(int32, 2), A(int64, 1), A(int64, 1), A(int64, 2))"),
         ("regions", "_wall_contacts", "(A(int32, 2), A(int64, 1), A(int64, 1))"),

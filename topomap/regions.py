@@ -30,18 +30,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from topomap._cells import find_root, union_roots
-from topomap._jit import njit
+from topomap._jit import njit, run_chunks
 from topomap.errors import ConfigError, LabelError
 
 __all__ = ["Regions", "find_regions", "correct_labels", "label_mask", "border_length", "merge_open_regions",
            "absorb_regions"]
 
 logger = logging.getLogger(__name__)
-
-# Forward neighbour offsets (drow, dcol): each unordered 8-neighbour pair of cells is
-# visited exactly once. The first entry and the third are the 4-neighbours (the order
-# _touching_pairs visits them in).
-_FORWARD = ((0, 1), (1, -1), (1, 0), (1, 1))
 
 
 @dataclass(frozen=True)
@@ -196,51 +191,80 @@ def _check_labels(labels, name="labels") -> np.ndarray:
 def _touching_pairs(ids, n):
     """Every 8-adjacent cell pair of two different regions, visited once.
 
-    Order: forward direction (``_FORWARD``) first, then raster order of the first cell.
-    Returns code ``a (n + 1) + b`` (a < b the two ids) int64, midpoint row and column
-    float64, and whether the pair shares an edge (4-adjacent), each of length m.
+    Order: raster order of the pairs' midpoints (row, then column; :func:`_touching_pairs_into`),
+    the order :func:`_connections` needs. Returns code ``a (n + 1) + b`` (a < b the two ids)
+    int64, midpoint row and column float64, and whether the pair shares an edge (4-adjacent),
+    each of length m.
     """
+    H, W = ids.shape
+    row_ptr = np.zeros(H + 1, np.int64)
     none = np.empty(0, np.int64)
-    m = _touching_pairs_into(ids, n, none, np.empty(0), np.empty(0), np.empty(0, np.bool_), False)
+    empty = (none, np.empty(0), np.empty(0), np.empty(0, np.bool_))
+    # Rows are independent: counted on threads, then (at the offsets of the counts) filled.
+    run_chunks(lambda lo, hi: _touching_pairs_into(ids, n, row_ptr, *empty, False, lo, hi), H, _PAIR_ROWS)
+    np.cumsum(row_ptr, out=row_ptr)
+    m = int(row_ptr[H])
     code = np.empty(m, np.int64)
     mr = np.empty(m, np.float64)
     mc = np.empty(m, np.float64)
     edge = np.empty(m, np.bool_)
-    _touching_pairs_into(ids, n, code, mr, mc, edge, True)
+    if m:
+        run_chunks(lambda lo, hi: _touching_pairs_into(ids, n, row_ptr, code, mr, mc, edge, True, lo, hi), H,
+                   _PAIR_ROWS)
     return code, mr, mc, edge
 
 
-@njit(cache=True)
-def _touching_pairs_into(ids, n, code, mr, mc, edge, fill):
-    """The number of pairs of :func:`_touching_pairs`, written into ``code, mr, mc, edge``
-    when ``fill``. The caller counts first, then allocates (an ``np.empty`` in a kernel is
-    one more function for numba to compile)."""
+#: Rows per chunk of :func:`_touching_pairs` (a chunk is a few ms on a large map).
+_PAIR_ROWS = 128
+
+
+@njit(cache=True, nogil=True)
+def _touching_pairs_into(ids, n, row_ptr, code, mr, mc, edge, fill, lo, hi):  # pragma: no cover - compiled
+    """The touching pairs of :func:`_touching_pairs` whose first cell is in rows ``lo .. hi``.
+
+    Without ``fill`` it counts them: ``row_ptr[r + 1]`` = the pairs of row r (``row_ptr``
+    (H + 1,) int64 zeros). With ``fill`` (``row_ptr`` then the running sums of those counts, the
+    outputs of the total length) it writes row r's pairs from ``row_ptr[r]`` on, in raster order
+    of their midpoints: first the row's 4-adjacent pairs across it (midpoint row r), then those
+    down to row r + 1 (midpoint row r + 0.5), cell by cell, each cell's to the lower left, below
+    and lower right (midpoint columns c - 0.5, c, c + 0.5). Only the two diagonals of one 2 x 2
+    block share a midpoint, and which of them comes first changes none of :func:`_connections`'
+    results. One sweep of the row pair per direction class instead of one sweep of the whole map
+    per direction; the caller allocates (an ``np.empty`` in a kernel is one more function for
+    numba to compile)."""
     H, W = ids.shape
-    drs = (0, 1, 1, 1)  # _FORWARD
-    dcs = (1, -1, 0, 1)
-    t = 0
-    for k in range(4):
-        dr = drs[k]
-        dc = dcs[k]
-        c0 = max(0, -dc)
-        c1 = W - max(0, dc)
-        for r in range(H - dr):
-            for c in range(c0, c1):
+    for r in range(lo, hi):
+        t = row_ptr[r] if fill else 0
+        for c in range(W - 1):
+            p = ids[r, c]
+            q = ids[r, c + 1]
+            if p > 0 and q > 0 and q != p:
+                if fill:
+                    code[t] = np.int64(min(p, q)) * (n + 1) + np.int64(max(p, q))
+                    mr[t] = r
+                    mc[t] = c + 0.5
+                    edge[t] = True
+                t += 1
+        if r + 1 < H:
+            for c in range(W):
                 p = ids[r, c]
                 if p <= 0:
                     continue
-                q = ids[r + dr, c + dc]
-                if q <= 0 or q == p:
-                    continue
-                if fill:
-                    a = min(p, q)
-                    b = max(p, q)
-                    code[t] = np.int64(a) * (n + 1) + np.int64(b)
-                    mr[t] = r + 0.5 * dr
-                    mc[t] = c + 0.5 * dc
-                    edge[t] = (k & 1) == 0
-                t += 1
-    return t
+                for dc in range(-1, 2):
+                    cc = c + dc
+                    if cc < 0 or cc >= W:
+                        continue
+                    q = ids[r + 1, cc]
+                    if q <= 0 or q == p:
+                        continue
+                    if fill:
+                        code[t] = np.int64(min(p, q)) * (n + 1) + np.int64(max(p, q))
+                        mr[t] = r + 0.5
+                        mc[t] = c + 0.5 * dc
+                        edge[t] = dc == 0
+                    t += 1
+        if not fill:
+            row_ptr[r + 1] = t
 
 
 def _connections(ids: np.ndarray, n: int, *, contact_points: bool = True):
@@ -256,9 +280,7 @@ def _connections(ids: np.ndarray, n: int, *, contact_points: bool = True):
         border = np.bincount(inv, weights=is_edge, minlength=uniq.size).astype(np.int64)
         pairs = np.stack([uniq // (n + 1), uniq % (n + 1)], axis=1).astype(np.int32)
         return pairs, border, counts.astype(np.int64), None
-    # Raster order of the touching pairs (by midpoint) makes the snap tie-break stable.
-    order = np.lexsort((mc, mr))
-    code, mr, mc, is_edge = code[order], mr[order], mc[order], is_edge[order]
+    # The touching pairs come in raster order of their midpoints: the snap tie-break is stable.
     uniq, inv, counts = np.unique(code, return_inverse=True, return_counts=True)
     border = np.bincount(inv, weights=is_edge, minlength=uniq.size).astype(np.int64)
     mean_r = np.bincount(inv, weights=mr, minlength=uniq.size) / counts
@@ -393,12 +415,12 @@ def absorb_regions(labels, cells) -> np.ndarray:
     a cell of ``cells`` ((H, W) bool) given the label of the neighbour it shares most border
     with, as rule 1 of :func:`correct_labels` chooses it (:func:`_best_neighbour`); a region
     without neighbours keeps its label. All at once, from the regions of ``labels``."""
-    lab = _check_labels(labels).copy()
+    lab = _check_labels(labels)  # read only: the result is new[ids] or a copy
     cells = np.asarray(cells, dtype=np.bool_)
     if cells.shape != lab.shape:
         raise LabelError(f"cells {cells.shape} and labels {lab.shape} must have the same shape")
     if lab.size == 0 or not (cells & (lab >= 0)).any():
-        return lab
+        return lab.copy()
     ids, n, first = _label_components(lab)
     n_cells = np.bincount(ids.ravel(), minlength=n + 1)[1:].astype(np.int64)
     pairs, border, contacts, _ = _connections(ids, n, contact_points=False)
@@ -754,7 +776,7 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
     LabelError
         If ``labels`` is malformed or has a class index outside ``classes``.
     """
-    lab = _check_labels(labels).copy()
+    lab = _check_labels(labels)  # read only: the result is painted anew
     classes = list(classes)
     if not (np.isfinite(resolution) and resolution > 0):
         raise ConfigError(f"resolution must be a positive number of metres, found {resolution}")
@@ -782,7 +804,7 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
     # Regions are found once; later passes update the region graph (_relabelled_graph),
     # which gives the same regions as recomputing them from the repainted raster.
     if lab.size == 0:
-        return lab
+        return lab.copy()
     ids, n, first = _label_components(lab)
     n_cells = np.bincount(ids.ravel(), minlength=n + 1)[1:].astype(np.int64)
     pairs, border, contacts, _ = _connections(ids, n, contact_points=False)
