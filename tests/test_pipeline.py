@@ -134,8 +134,10 @@ def test_a_build_imports_neither_scipy_special_nor_ndimage_nor_linalg(tiny_model
 
 def test_a_warm_build_loads_its_kernels_without_numbas_registries(tiny_model_path, building_dir, tmp_path):
     # topomap._jit: loading a cached kernel skips numba's context refresh (its random, typed
-    # containers, polynomial, ... registries, ~0.3-0.5 s of every warm command); compiling
-    # afterwards still works (numba's compiler refreshes the contexts itself).
+    # containers, polynomial, ... registries, ~0.3-0.5 s of every warm command) and numba's
+    # numpy implementations (arraymath, linalg: imported at the first compile); compiling
+    # afterwards still works (numba's compiler refreshes the contexts itself), without the
+    # BLAS probe's scipy.linalg.
     import subprocess
     import sys
 
@@ -147,7 +149,8 @@ def test_a_warm_build_loads_its_kernels_without_numbas_registries(tiny_model_pat
         "assert rc == 0, rc\n"
         "from topomap import lattice, raycast\n"
         "hits = sum(sum(k.stats.cache_hits.values()) for k in (raycast._cast_rays, lattice._fill_level))\n"
-        "reg = sorted(m for m in ('numba.typed.dictimpl', 'numba.np.random.generator_methods') if m in sys.modules)\n"
+        "reg = sorted(m for m in ('numba.typed.dictimpl', 'numba.np.random.generator_methods', 'numba.np.arraymath',\n"
+        "                         'numba.np.linalg') if m in sys.modules)\n"
         "from numba import njit\n"
         "@njit\n"
         "def f(n):\n"
@@ -155,14 +158,14 @@ def test_a_warm_build_loads_its_kernels_without_numbas_registries(tiny_model_pat
         "    for i in range(n):\n"
         "        d[i] = i * 0.5\n"
         "    return len(d), d[n - 1]\n"
-        "print(hits, reg, f(5))\n"
+        "print(hits, reg, f(5), 'numba.np.arraymath' in sys.modules, 'scipy.linalg' in sys.modules)\n"
     )
     outs = []
     for _ in range(2):  # the first may compile (a cold cache); the second loads from the cache
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
         assert out.returncode == 0, out.stderr
         outs.append(out.stdout.strip().splitlines()[-1])
-    assert outs[1] == "2 [] (5, 2.0)"
+    assert outs[1] == "2 [] (5, 2.0) True False"
 
 
 def test_build_is_deterministic_across_threads(tiny_model_path, building_dir, tmp_path, capsys):

@@ -204,6 +204,7 @@ def compiled_any() -> bool:
 class _CompileListener(event.Listener):
     def on_start(self, ev) -> None:
         global _compiled
+        _import_arraymath_without_blas_probe()  # before the compiler refreshes its contexts
         dispatcher = ev.data.get("dispatcher")
         module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
         if module.startswith("topomap."):
@@ -224,13 +225,19 @@ if not any(isinstance(x, _CompileListener) for x in event._registered.get("numba
 def _import_arraymath_without_blas_probe() -> None:
     """Import ``numba.np.arraymath`` without its BLAS probe importing ``scipy.linalg``.
 
-    numba loads ``arraymath`` with its typing registries when the first kernel of a process
-    runs (also one loaded from the cache), and ``arraymath`` asks at import whether BLAS is
-    there by importing ``scipy.linalg.cython_blas``: all of ``scipy.linalg``, ~0.2 s of every
-    warm command, for no kernel of topomap's uses ``np.dot``. The answer is the same without
-    the import (scipy is a dependency; a missing one still answers no); numba's linear-algebra
-    implementations import ``scipy.linalg`` themselves when a kernel needs them. Any surprise
-    in numba's internals: the plain import."""
+    numba imports ``arraymath`` with its typing registries when it refreshes its contexts,
+    and ``arraymath`` asks at import whether BLAS is there by importing
+    ``scipy.linalg.cython_blas``: all of ``scipy.linalg``, ~0.2 s, for no kernel of topomap's
+    uses ``np.dot``. The answer is the same without the import (scipy is a dependency; a
+    missing one still answers no); numba's linear-algebra implementations import
+    ``scipy.linalg`` themselves when a kernel needs them. Any surprise in numba's internals:
+    the plain import.
+
+    Only compiling refreshes the contexts (loading a cached kernel does not:
+    :func:`_load_cached_without_refresh`), so this runs at the first compile of a process,
+    from the compile listener: numba fires its compile event before the compiler refreshes.
+    A warm command never imports ``arraymath`` nor ``numba.np.linalg`` (~0.05 s of every
+    command when this ran at import)."""
     import importlib.util
     import sys
 
@@ -255,8 +262,6 @@ def _import_arraymath_without_blas_probe() -> None:
     finally:
         linalg.ensure_blas = real
 
-
-_import_arraymath_without_blas_probe()
 
 
 def _load_cached_without_refresh() -> None:
