@@ -179,3 +179,40 @@ def test_compile_settings_sets_llvm_level_two_unless_the_user_chose_one():
     env = {"NUMBA_OPT": "3", "X": "y"}
     compile_settings(env)
     assert env == {"NUMBA_OPT": "3", "X": "y"}
+
+
+_CONSOLE = (
+    "import atexit, sys, threading, time\n"
+    "from pathlib import Path\n"
+    "marker = Path(sys.argv.pop(1))\n"
+    "atexit.register(lambda: (marker.parent / 'atexit').write_text('ran'))\n"
+    "if sys.argv.pop(1) == 'thread':  # another library's thread, still working when main() returns\n"
+    "    threading.Thread(target=lambda: (time.sleep(0.5), (marker.parent / 'thread').write_text('done'))).start()\n"
+    "class Teardown:\n"
+    "    def __del__(self):\n"
+    "        (marker.parent / 'teardown').write_text('ran')\n"
+    "keep = Teardown()  # a module global: only the interpreter's teardown deletes it\n"
+    "from topomap.cli import console_main\n"
+    "sys.argv[0] = 'topomap'\n"
+    "console_main()\n"
+)
+
+
+@pytest.mark.parametrize("thread", ["none", "thread"])
+def test_console_command_exits_without_the_teardown(room_map, tmp_path, thread):
+    # topomap.cli.exit_now: stdout complete, atexit handlers run, the interpreter's teardown
+    # skipped; with a non-daemon thread of someone else's still running, the usual exit.
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _CONSOLE, str(tmp_path / "m"), thread, "info", str(room_map),
+                          "--json"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["n_free"] == 1200
+    assert (tmp_path / "atexit").read_text() == "ran"
+    assert (tmp_path / "thread").exists() == (thread == "thread")
+    assert (tmp_path / "teardown").exists() == (thread == "thread")
+    bad = subprocess.run([sys.executable, "-c", _CONSOLE, str(tmp_path / "m"), "none", "info",
+                          str(tmp_path / "missing.yaml")], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 1 and bad.stdout == ""
+    assert bad.stderr.strip().splitlines() == [f"topomap: error: {tmp_path / 'missing.yaml'}: does not exist"]

@@ -92,7 +92,42 @@ def console_main() -> None:
 
     _notice.stream = sys.stderr
     compile_settings(os.environ)
-    sys.exit(main())
+    code = main()
+    exit_now(code)
+    sys.exit(code)
+
+
+def exit_now(code: int) -> None:
+    """End the command's process at once with ``code``, without the interpreter's teardown.
+
+    A ``topomap build`` leaves ~900 modules loaded (numpy, numba and llvmlite with its compiled
+    kernels, networkx, typer, pydantic); clearing them one by one at exit took ~0.2-0.3 s of
+    every command (office_c: 0.21-0.33 s between the end of :func:`main` and the end of the
+    process, against 0.05-0.07 s here, 5 runs each, load ~2.5). What an exit must do still
+    happens: stdout and stderr are flushed, and the ``atexit`` handlers run (logging's flush,
+    the compile helper's stop, numba's, multiprocessing's, Dask's), as at a normal exit. Files
+    are complete before this (written whole, then renamed). Only the console command does this
+    (not :func:`main`, which tests and programs call), and only when no thread of another
+    library is still running (non-daemon threads other than :func:`topomap._jit.run_chunks`'
+    idle workers): then it returns and the caller exits as usual."""
+    import atexit
+    import threading
+
+    run_exitfuncs = getattr(atexit, "_run_exitfuncs", None)
+    if run_exitfuncs is None:  # pragma: no cover - not CPython
+        return
+    main_thread = threading.main_thread()
+    for t in threading.enumerate():
+        if t is not main_thread and not t.daemon and not t.name.startswith("topomap-chunks"):
+            return
+    run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream is not None:
+                stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing more can be said there
+            pass
+    os._exit(int(code))
 
 
 def compile_settings(environ) -> None:
