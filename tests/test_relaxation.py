@@ -368,3 +368,60 @@ def test_freeze_must_be_non_negative():
     z, free, R = _random_case(np.random.default_rng(0), 4, 4, 2)
     with pytest.raises(ValueError, match="freeze"):
         relax(z, free, R, freeze=-1.0)
+
+
+@pytest.mark.parametrize("rows_per_chunk", [1, 2, 3, 5])
+def test_in_place_update_across_chunk_boundaries_matches_naive(monkeypatch, rows_per_chunk):
+    # The kernel updates the planes in place, chunk by chunk of rows on several threads; each
+    # chunk's first and last rows (which the chunks next to it read) go in only after all
+    # chunks are done. Chunks of 1, 2, 3 and 5 rows put every row next to a chunk boundary
+    # (the default chunk is 32 rows, more than these grids have).
+    import topomap.relaxation as relaxation
+
+    monkeypatch.setattr(relaxation, "_ROWS_PER_CHUNK", rows_per_chunk)
+    rng = np.random.default_rng(200 + rows_per_chunk)
+    H, W, K = 11, 37, 3
+    z, free, R = _random_case(rng, H, W, K, p_free=0.85)
+    free[0, 0] = free[H - 1, W - 1] = True
+    expect = naive_initial(z, free)
+    for _ in range(4):
+        expect = naive_relax_step(expect, free, R)
+    res = relax(z, free, R, n_iter=4, tol=0.0)
+    np.testing.assert_allclose(res.p, expect, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("rows_per_chunk", [1, 2, 7])
+def test_freeze_across_chunk_boundaries_matches_naive(monkeypatch, rows_per_chunk):
+    # Frozen blocks keep their values in place: with chunk boundaries everywhere, the blocks
+    # that stop, wake and stop again still match the reference.
+    import topomap.relaxation as relaxation
+
+    monkeypatch.setattr(relaxation, "_ROWS_PER_CHUNK", rows_per_chunk)
+    rng = np.random.default_rng(19)
+    H, W, K = 9, 50, 3
+    free = rng.random((H, W)) < 0.95
+    free[0, :] = free[-1, :] = free[:, 0] = free[:, -1] = True  # the box is the whole map
+    z = rng.dirichlet(np.ones(K) * 0.5, size=(H, W))
+    R = np.full((K + 1, K + 1), -0.2)
+    np.fill_diagonal(R, 0.6)
+    R[K, :] = R[:, K] = 0.0
+    res = relax(z, free, R, n_iter=30, tol=0.0, freeze=0.03)
+    np.testing.assert_allclose(res.p, naive_relax_frozen(z, free, R, n_iter=30, freeze=0.03), rtol=1e-12, atol=1e-12)
+
+
+def test_relaxed_field_probability_and_argmax_of_every_label():
+    from topomap.relaxation import relax_field
+
+    rng = np.random.default_rng(5)
+    z, free, R = _random_case(rng, 12, 15, 3)
+    free[0] = False  # a wall row: the box is smaller than the map
+    field = relax_field(z, free, R, n_iter=3, tol=0.0)
+    p = field.array()
+    assert field.planes.shape[0] == 3  # the classes; p(wall) is not stored
+    labels = rng.integers(-1, 4, size=free.shape)  # wall (3) on free cells and walls too
+    expect = np.where(labels >= 0, np.take_along_axis(p, np.maximum(labels, 0)[..., None], axis=2)[..., 0], 0.0)
+    np.testing.assert_array_equal(field.probability(labels), expect)
+    for k in (1, 2, 3):
+        np.testing.assert_array_equal(field.argmax(k), np.where(free, p[..., :k].argmax(axis=2), -1))
+    with pytest.raises(ValueError, match="labels must lie in -1..3"):
+        field.probability(np.full(free.shape, 4))

@@ -37,13 +37,14 @@ import tempfile
 GROUPS: dict[str, list[tuple[str, str, str]]] = {
     "relax": [
         ("relaxation", "_initial_planes",
-         "(A(float32, 3), A(bool, 2, 'C', True), int64, int64, A(float64, 3), A(float64, 3), A(bool, 2), A(int64, 1), "
-         "int64, int64)"),
+         "(A(float32, 3), A(bool, 2, 'C', True), int64, int64, A(float64, 3), A(bool, 2), A(int64, 1), int64, int64)"),
         ("relaxation", "_row_runs", "(A(bool, 2), int64, A(int64, 1), A(int64, 1), A(int64, 1), bool)"),
         ("relaxation", "_wall_neighbours", "(A(bool, 2), A(uint8, 2))"),
-        ("relaxation", "_relax_step", "(A(float64, 3), A(float64, 3), A(bool, 2), A(uint8, 2), A(float64, 2), "
-         "A(float64, 2), A(bool, 2), A(int64, 2), int64, A(int64, 1), A(int64, 1), A(int64, 1), int64, int64, int64, "
-         "A(float64, 2), A(float64, 2), A(float64, 1), A(float64, 1))"),
+        ("relaxation", "_relax_step", "(A(float64, 3), A(bool, 2), A(uint8, 2), A(float64, 2), A(float64, 2), "
+         "A(bool, 2), A(int64, 1), A(int64, 1), A(int64, 1), int64, int64, int64, A(float64, 3), A(float64, 2), "
+         "A(float64, 2), A(float64, 1), A(float64, 1))"),
+        ("relaxation", "_commit_rows", "(A(float64, 3), A(float64, 4), int64, int64, A(bool, 2), A(int64, 1), "
+         "A(int64, 1), A(int64, 1), int64)"),
     ],
     "graph": [
         ("regions", "_label_runs_into", "(A(int64, 2), A(int32, 2), A(int64, 1), A(int64, 1), A(int64, 1), "

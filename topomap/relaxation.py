@@ -40,8 +40,6 @@ _ROWS_PER_CHUNK = 32
 _MERGE_GAP = 8
 # Columns per block of the local convergence test (relax_field's freeze).
 _BLOCK_W = 16
-#: ``since`` of a block that is active (see :func:`_relax_step`).
-_ACTIVE = 2 ** 62
 
 # The eight neighbours of eq. (1.10) as (row, column) offsets.
 _OFFSETS = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
@@ -224,10 +222,12 @@ class RelaxedField:
 
     Attributes
     ----------
-    planes : (L, h + 2, w + 2) ndarray of float64
-        ``planes[l, 1 + r - r0, 1 + c - c0]`` = p(l) of map cell (r, c) inside the bounding
-        box of the free cells (r0 ≤ r < r0 + h, c0 ≤ c < c0 + w), with a one-cell ring of wall
-        around it. Every cell outside the box is wall with certainty.
+    planes : (K, h + 2, w + 2) ndarray of float64
+        ``planes[l, 1 + r - r0, 1 + c - c0]`` = p(l) of class l < K at map cell (r, c) inside
+        the bounding box of the free cells (r0 ≤ r < r0 + h, c0 ≤ c < c0 + w), with a one-cell
+        ring of wall around it (0 there and on every other wall). The wall label K has no
+        plane: p(wall) is 0 on free cells (the update keeps it so) and 1 on all others. Every
+        cell outside the box is wall with certainty.
     free : (h + 2, w + 2) ndarray of bool
         The free cells in the same padded layout.
     r0, c0 : int
@@ -249,24 +249,22 @@ class RelaxedField:
     max_change: float
 
     def argmax(self, k: int) -> np.ndarray:
-        """``(H, W) int16``: on free cells the index of the largest of the first ``k`` labels
+        """``(H, W) int16``: on free cells the index of the largest of the first ``k`` ≤ K labels
         (the first one on ties, like ``np.argmax``), −1 elsewhere."""
-        # numpy, not a kernel: once per map, not worth a compile on the first run. One strict
-        # comparison per label instead of np.argmax(axis=0) over the planes (which walks them
-        # across the planes, cell by cell): the same first index on ties, since the planes are
-        # finite (relax_field checks z and R); 72 -> 40 ms on the 2050 x 2314 benchmark map.
+        # numpy, not a kernel: once per map, not worth a compile on the first run. A running
+        # maximum over the planes, not np.argmax over axis 0 (0.03 instead of 0.08 s on the
+        # 2050 x 2314 benchmark map); ">" keeps the first of equal values.
         out = np.full(self.shape, -1, dtype=np.int16)
         h2, w2 = self.free.shape
         if h2 > 2 and w2 > 2:
             planes = self.planes[:, 1:-1, 1:-1]
-            inner = np.zeros(planes.shape[1:], dtype=np.int16)
-            best = planes[0]
-            for j in range(1, int(k)):
-                inner[planes[j] > best] = j
-                best = np.maximum(best, planes[j])
-            free = self.free[1:-1, 1:-1]
+            best = planes[0].copy()
+            inner = np.zeros(best.shape, dtype=np.int16)
+            for label in range(1, int(k)):
+                inner[planes[label] > best] = label
+                np.maximum(best, planes[label], out=best)
             sub = out[self.r0:self.r0 + h2 - 2, self.c0:self.c0 + w2 - 2]
-            sub[free] = inner[free]
+            np.copyto(sub, inner, where=self.free[1:-1, 1:-1])
         return out
 
     def probability(self, labels: np.ndarray) -> np.ndarray:
@@ -274,19 +272,19 @@ class RelaxedField:
         labels = np.ascontiguousarray(labels)
         if labels.shape != self.shape:
             raise ValueError(f"labels must be {self.shape}, got {labels.shape}")
-        if labels.size and (labels.min() < -1 or labels.max() >= self.planes.shape[0]):
-            raise ValueError(f"labels must lie in -1..{self.planes.shape[0] - 1}")
+        K, h2, w2 = self.planes.shape
+        if labels.size and (labels.min() < -1 or labels.max() > K):
+            raise ValueError(f"labels must lie in -1..{K}")
         # numpy, not a kernel (see argmax). Off the box every cell is a wall: p = the one-hot.
-        n_labels, h2, w2 = self.planes.shape
-        out = np.where(labels == n_labels - 1, 1.0, 0.0)
+        out = np.where(labels == K, 1.0, 0.0)
         if h2 > 2 and w2 > 2:
             sub = labels[self.r0:self.r0 + h2 - 2, self.c0:self.c0 + w2 - 2]
-            box = out[self.r0:self.r0 + h2 - 2, self.c0:self.c0 + w2 - 2]
-            box[...] = 0.0
-            # Each label's plane copied onto its cells (the values np.take_along_axis picks,
-            # without its (h, w) index arrays): 68 -> 23 ms on the 2050 x 2314 benchmark map.
-            for k in range(n_labels):
-                np.copyto(box, self.planes[k, 1:-1, 1:-1], where=sub == k)
+            # label by label, not np.take_along_axis (a gather: 0.07 s on the benchmark map)
+            vals = out[self.r0:self.r0 + h2 - 2, self.c0:self.c0 + w2 - 2]  # a view: 0 or p(wall)
+            for label in range(K):
+                np.copyto(vals, self.planes[label, 1:-1, 1:-1], where=sub == label)
+            if (sub == K).any():  # p(wall): 1 off the free cells, 0 on them
+                vals[(sub == K) & self.free[1:-1, 1:-1]] = 0.0
         return out
 
     def to_result(self) -> RelaxationResult:
@@ -296,80 +294,62 @@ class RelaxedField:
     def array(self) -> np.ndarray:
         """``(H, W, L) float64``: p of every cell (walls and cells off the box: the wall one-hot)."""
         h2, w2 = self.free.shape
-        out = np.empty((*self.shape, self.planes.shape[0]), dtype=np.float64)
-        _unpad_planes(self.planes, out, self.r0, self.r0 + h2 - 2, self.c0, self.c0 + w2 - 2)
+        out = np.empty((*self.shape, self.planes.shape[0] + 1), dtype=np.float64)
+        _unpad_planes(self.planes, self.free, out, self.r0, self.r0 + h2 - 2, self.c0, self.c0 + w2 - 2)
         return out
 
 
-@njit(cache=True, fastmath=True, inner=True)
-def _max_abs_diff(a, b, n):  # pragma: no cover - compiled
-    # max |a[i] - b[i]| over i < n; four independent maxima (max is exact in any order).
-    v0 = 0.0
-    v1 = 0.0
-    v2 = 0.0
-    v3 = 0.0
-    i = 0
-    while i + 4 <= n:
-        v0 = max(v0, abs(a[i] - b[i]))
-        v1 = max(v1, abs(a[i + 1] - b[i + 1]))
-        v2 = max(v2, abs(a[i + 2] - b[i + 2]))
-        v3 = max(v3, abs(a[i + 3] - b[i + 3]))
-        i += 4
-    while i < n:
-        v0 = max(v0, abs(a[i] - b[i]))
-        i += 1
-    return max(max(v0, v1), max(v2, v3))
-
-
-@njit(cache=True, nogil=True, fastmath=True)
-def _relax_step(src, dst, free, n_wall, R, change, active, since, it, piece_ptr, piece_lo, piece_hi, block_w, i_lo,
-                i_hi, s, new, tot, acc):  # pragma: no cover - compiled
-    # src, dst: (L, h+2, w+2) label planes padded with the wall one-hot; free: (h+2, w+2).
+@njit(cache=True, nogil=True, fastmath=True, error_model="numpy")
+def _relax_step(p, free, n_wall, R, change, active, piece_ptr, piece_lo, piece_hi, block_w, i_lo, i_hi, rows, s,
+                new, tot, acc):  # pragma: no cover - compiled
+    # One synchronous update (eqs. 1.7, 1.8) of padded rows i_lo .. i_hi - 1, in place.
+    # p: (K, h+2, w+2) planes of the K class labels, 0 on walls; free, n_wall: (h+2, w+2).
     # Planar layout so that every inner loop runs along a row and vectorises (measured
     # ~3x faster than a cell-by-cell loop over interleaved (h, w, L) data).
-    # Row i is swept only over its pieces p = piece_ptr[i] .. piece_ptr[i+1] - 1, padded
-    # columns piece_lo[p] <= j < piece_hi[p]: the runs of free cells (merged across short wall
-    # gaps) cut at the column blocks of block_w cells; all other cells are walls, whose value
-    # is the same in src and dst, so they are skipped. A piece of a block that is not
-    # active[i, block] is copied (src -> dst) instead of updated; change[i, block] becomes the
-    # largest change of the block's cells (0 if it was copied). since[i, block] is the update
-    # ``it`` (0, 1, ...) from which on the block has not been active (a large number while it
-    # is): it is copied only in that first update, after which src and dst hold the same
-    # values for as long as it stays inactive (a copy then moved ~90 MB per update on the
-    # 2050 x 2314 benchmark map, most of the relaxation's time).
-    # The wall plane (the last) never changes: 1 on walls, and 0 on free cells, where
-    # p(wall) (1 + q(wall)) stays 0. So it is neither swept nor written, and its neighbour
-    # sum is the cell's count of wall neighbours, n_wall (the same value the sum of eight
-    # 0.0s and 1.0s gives, added in the same place). Both plane stacks hold it from the start.
-    # Padded rows i_lo .. i_hi - 1 only: relax_field hands chunks of rows to threads
-    # (topomap._jit.run_chunks; the kernel releases the GIL). Scratch s (L, max_piece), new
-    # (K, max_piece), tot and acc (max_piece) is the chunk's, allocated by the caller (an
-    # np.empty in a kernel is one more function for numba to compile).
-    # fastmath: all values are finite probabilities; it lets the sums and the division
-    # vectorise (~20 % faster; results move by ~1e-14).
-    n_labels, h2, w2 = src.shape
-    K = n_labels - 1  # the wall label
+    # Row i is swept only over its pieces r = piece_ptr[i] .. piece_ptr[i+1] - 1, padded
+    # columns piece_lo[r] <= j < piece_hi[r]: the runs of free cells (merged across short wall
+    # gaps) cut at the column blocks of block_w cells; all other cells are walls, which never
+    # change. Pieces of blocks that are not active[i, block] keep their values (nothing to
+    # copy: there is one copy of p); consecutive active pieces of a run are swept as one.
+    # change[i, block] becomes the largest change of the block's cells (0 if not active).
+    # In place, yet every cell is updated from the previous update's values (Jacobi): a row's
+    # new values wait in rows (3, K, w+2), the chunk's buffer, until the next row is done (it
+    # needs the old ones); the chunk's first and last rows, which the chunks next to it read,
+    # stay in rows[0] and rows[1 + (i_hi - i_lo - 2) % 2] for _commit_rows after every chunk
+    # is done. Half the memory of two plane stacks (no wall plane either): on the 2050 x 2314
+    # benchmark map 110 instead of 295 MB, whose first touch cost 0.05-0.6 s on this machine.
+    # The wall plane: 1 on walls, 0 on free cells, where p(wall) (1 + q(wall)) stays 0; so its
+    # neighbour sum is the cell's count of wall neighbours, n_wall (the same value the sum of
+    # eight 0.0s and 1.0s gives, added in the same place).
+    # relax_field hands chunks of rows to threads (topomap._jit.run_chunks; the kernel releases
+    # the GIL). Scratch s (K + 1, max_run), new (K, max_run), tot and acc (max_run) is the
+    # chunk's, allocated by the caller (an np.empty in a kernel is one more function for numba
+    # to compile).
+    # fastmath: all values are finite probabilities; it lets the sums vectorise (~20 % faster;
+    # results move by ~1e-14). error_model="numpy": no zero test before each division (which
+    # kept the division loop scalar); every divisor is > 0.
+    K, h2, w2 = p.shape
     for i in range(i_lo, i_hi):
+        out = rows[0] if i == i_lo else rows[1 + (i - i_lo - 1) % 2]
         for bb in range(change.shape[1]):
             change[i, bb] = 0.0
-        for r in range(piece_ptr[i], piece_ptr[i + 1]):
-            j0 = piece_lo[r] - 1
-            n = piece_hi[r] - piece_lo[r]
-            blk = piece_lo[r] // block_w
-            if not active[i, blk]:
-                if since[i, blk] < it:
-                    continue  # copied when it stopped: src and dst are the same
-                for k in range(K):
-                    b = src[k, i, j0:]
-                    d = dst[k, i, j0:]
-                    for j in range(n):
-                        d[j + 1] = b[j + 1]
+        r = piece_ptr[i]
+        r_end = piece_ptr[i + 1]
+        while r < r_end:
+            if not active[i, piece_lo[r] // block_w]:
+                r += 1
                 continue
+            # one sweep over the span of consecutive active pieces of one run
+            r2 = r + 1
+            while r2 < r_end and piece_lo[r2] == piece_hi[r2 - 1] and active[i, piece_lo[r2] // block_w]:
+                r2 += 1
+            j0 = piece_lo[r] - 1
+            n = piece_hi[r2 - 1] - piece_lo[r]
             # s[k, j]: sum of label k over the 8 neighbours of cell (i, j0 + j + 1).
             for k in range(K):
-                a = src[k, i - 1, j0:]
-                b = src[k, i, j0:]
-                c = src[k, i + 1, j0:]
+                a = p[k, i - 1, j0:]
+                b = p[k, i, j0:]
+                c = p[k, i + 1, j0:]
                 for j in range(n):
                     s[k, j] = (a[j] + a[j + 1] + a[j + 2] + b[j] + b[j + 2]
                                + c[j] + c[j + 1] + c[j + 2])
@@ -381,36 +361,72 @@ def _relax_step(src, dst, free, n_wall, R, change, active, since, it, piece_ptr,
             for k in range(K):
                 for j in range(n):
                     acc[j] = 1.0
-                for k2 in range(n_labels):
+                for k2 in range(K + 1):
                     rk = 0.125 * R[k, k2]
                     for j in range(n):
                         acc[j] += rk * s[k2, j]
-                b = src[k, i, j0:]
+                b = p[k, i, j0:]
                 for j in range(n):
                     v = b[j + 1] * acc[j]
                     new[k, j] = v
                     tot[j] += v
             # Walls keep their one-hot; a free cell whose every label is contradicted by
-            # all neighbours (only possible with r = -1 exactly) keeps its old distribution.
+            # all neighbours (only possible with r = -1 exactly) keeps its old distribution:
+            # its new values become the old ones over a total of 1 (x / 1.0 == x), so that the
+            # division below has no branch.
             f = free[i, j0:]
             for j in range(n):
                 if not f[j + 1] or tot[j] <= 0.0:
-                    tot[j] = -1.0
-            m = change[i, blk]
+                    tot[j] = 1.0
+                    for k in range(K):
+                        new[k, j] = p[k, i, j0 + j + 1]
+            # acc[j]: the cell's largest change over the labels
+            for j in range(n):
+                acc[j] = 0.0
             for k in range(K):
-                b = src[k, i, j0:]
-                d = dst[k, i, j0:]
+                b = p[k, i, j0:]
+                d = out[k, j0:]
                 for j in range(n):
-                    t = tot[j]
-                    v = new[k, j] / t
-                    d[j + 1] = v if t > 0.0 else b[j + 1]
-                m = max(m, _max_abs_diff(d[1:], b[1:], n))
-            change[i, blk] = m
-        for bb in range(change.shape[1]):
-            if active[i, bb]:
-                since[i, bb] = _ACTIVE
-            elif since[i, bb] == _ACTIVE:
-                since[i, bb] = it
+                    v = new[k, j] / tot[j]
+                    d[j + 1] = v
+                    acc[j] = max(acc[j], abs(v - b[j + 1]))
+            # change of each block: the largest over its pieces (a block can hold the end of
+            # one run and the start of the next)
+            for rr in range(r, r2):
+                o = piece_lo[rr] - piece_lo[r]
+                bk = piece_lo[rr] // block_w
+                m = change[i, bk]
+                for j in range(o, o + piece_hi[rr] - piece_lo[rr]):
+                    m = max(m, acc[j])
+                change[i, bk] = m
+            r = r2
+        if i - 1 > i_lo:  # row i - 1 is no longer read: its new values go in
+            _put_row(p, rows[1 + (i - i_lo) % 2], i - 1, active, piece_ptr, piece_lo, piece_hi, block_w)
+
+
+@njit(cache=True, nogil=True, inner=True)
+def _put_row(p, buf, i, active, piece_ptr, piece_lo, piece_hi, block_w):  # pragma: no cover - compiled
+    # p[:, i] = buf over the active pieces of row i (the cells _relax_step updated).
+    for r in range(piece_ptr[i], piece_ptr[i + 1]):
+        if active[i, piece_lo[r] // block_w]:
+            for k in range(p.shape[0]):
+                d = p[k, i]
+                b = buf[k]
+                for j in range(piece_lo[r], piece_hi[r]):
+                    d[j] = b[j]
+
+
+@njit(cache=True, nogil=True)
+def _commit_rows(p, rows, n_rows, chunk, active, piece_ptr, piece_lo, piece_hi, block_w):  # pragma: no cover - compiled
+    # After all chunks of one update: the first and the last row of every chunk of ``chunk``
+    # padded rows (1 + c * chunk .. 1 + min(n_rows, (c + 1) * chunk) - 1) from rows[c] (see
+    # _relax_step).
+    for c in range(rows.shape[0]):
+        lo = 1 + c * chunk
+        hi = 1 + min(n_rows, (c + 1) * chunk)
+        _put_row(p, rows[c, 0], lo, active, piece_ptr, piece_lo, piece_hi, block_w)
+        if hi - 1 > lo:
+            _put_row(p, rows[c, 1 + (hi - lo - 2) % 2], hi - 1, active, piece_ptr, piece_lo, piece_hi, block_w)
 
 
 def _pieces(run_ptr, run_lo, run_hi, block_w):
@@ -504,17 +520,19 @@ def _row_runs(free, merge_gap, ptr, lo, hi, fill):  # pragma: no cover - compile
 
 
 @njit(cache=True)  # serial: once per map (see topomap/_jit.py)
-def _unpad_planes(src, out, r0, r1, c0, c1):  # pragma: no cover - compiled
-    # out (H, W, L): inside rows r0..r1, columns c0..c1 the padded label planes src
-    # (L, r1 - r0 + 2, c1 - c0 + 2) cell by cell, outside the wall one-hot. One pass that
-    # writes every value once (a transposing numpy copy after a zero fill took 3x longer).
+def _unpad_planes(src, free, out, r0, r1, c0, c1):  # pragma: no cover - compiled
+    # out (H, W, K + 1): inside rows r0..r1, columns c0..c1 the padded class planes src
+    # (K, r1 - r0 + 2, c1 - c0 + 2) cell by cell and p(wall) = not free, outside the wall
+    # one-hot. One pass that writes every value once (a transposing numpy copy after a zero
+    # fill took 3x longer).
     H, W, L = out.shape
     for r in range(H):
         inside = r0 <= r < r1
         for c in range(W):
             if inside and c0 <= c < c1:
-                for k in range(L):
+                for k in range(L - 1):
                     out[r, c, k] = src[k, r - r0 + 1, c - c0 + 1]
+                out[r, c, L - 1] = 0.0 if free[r - r0 + 1, c - c0 + 1] else 1.0
             else:
                 for k in range(L - 1):
                     out[r, c, k] = 0.0
@@ -597,9 +615,7 @@ def relax_field(z, free, R, *, n_iter=50, tol=1e-4, freeze=0.0) -> RelaxedField:
 
     rows = np.flatnonzero(free.any(axis=1))
     if rows.size == 0:  # all wall
-        planes = np.zeros((L, 2, 2))
-        planes[K] = 1.0
-        return RelaxedField(planes, np.zeros((2, 2), np.bool_), 0, 0, (H, W), 0, 0.0)
+        return RelaxedField(np.zeros((K, 2, 2)), np.zeros((2, 2), np.bool_), 0, 0, (H, W), 0, 0.0)
     cols = np.flatnonzero(free.any(axis=0))
     r0, r1 = int(rows[0]), int(rows[-1]) + 1
     c0, c1 = int(cols[0]), int(cols[-1]) + 1
@@ -607,60 +623,57 @@ def relax_field(z, free, R, *, n_iter=50, tol=1e-4, freeze=0.0) -> RelaxedField:
     if not (z.dtype == np.float32 or z.dtype == np.float64):
         z = z.astype(np.float64)
     free = np.ascontiguousarray(free)
-    # src and dst both start as p(0) (walls never change, so the kernel writes free cells only)
-    src = np.empty((L, h + 2, w + 2), dtype=np.float64)
-    dst = np.empty_like(src)
+    # p(0) of the K classes; zeros from the OS: the pages that hold walls only are never
+    # written (walls never change), and the kernels write the free cells only
+    planes = np.zeros((K, h + 2, w + 2), dtype=np.float64)
     free_pad = np.empty((h + 2, w + 2), dtype=np.bool_)
     status = np.zeros(h + 2, dtype=np.int64)
-    run_chunks(lambda lo, hi: _initial_planes(z, free, r0, c0, src, dst, free_pad, status, lo, hi), h + 2, 64)
+    run_chunks(lambda lo, hi: _initial_planes(z, free, r0, c0, planes, free_pad, status, lo, hi), h + 2, 64)
     if (status == 1).any():
         raise ValueError("z of free cells must be finite and non-negative")
     if (status == 2).any():
         raise ValueError("z of a free cell sums to 0")
     run_ptr, run_lo, run_hi = _free_runs(free_pad, _MERGE_GAP)
     piece_ptr, piece_lo, piece_hi = _pieces(run_ptr, run_lo, run_hi, _BLOCK_W)
-    max_piece = int((piece_hi - piece_lo).max())
+    max_run = int((run_hi - run_lo).max())  # a sweep covers at most one run
     n_wall = np.zeros((h + 2, w + 2), dtype=np.uint8)
     _wall_neighbours(free_pad, n_wall)
     n_blocks = (w + 2 + _BLOCK_W - 1) // _BLOCK_W
     block_change = np.zeros((h + 2, n_blocks), dtype=np.float64)
     active = np.ones((h + 2, n_blocks), dtype=np.bool_)
-    since = np.full((h + 2, n_blocks), _ACTIVE, dtype=np.int64)
+    chunk = _ROWS_PER_CHUNK
+    # every chunk's buffer of new rows (see _relax_step); its first and last rows wait there
+    # until all chunks are done
+    new_rows = np.empty(((h + chunk - 1) // chunk, 3, K, w + 2), dtype=np.float64)
+
+    def step(lo, hi):
+        _relax_step(planes, free_pad, n_wall, R, block_change, active, piece_ptr, piece_lo, piece_hi, _BLOCK_W,
+                    1 + lo, 1 + hi, new_rows[lo // chunk], np.empty((L, max_run)), np.empty((K, max_run)),
+                    np.empty(max_run), np.empty(max_run))
 
     done = 0
     change = 0.0
-    for it in range(n_iter):
-        # chunks of rows handed out one by one to the threads: load balance
-        run_chunks(lambda lo, hi, a=src, b=dst: _relax_step(a, b, free_pad, n_wall, R, block_change, active, since, it,
-                                                            piece_ptr, piece_lo, piece_hi, _BLOCK_W, 1 + lo, 1 + hi,
-                                                            np.empty((L, max_piece)), np.empty((L - 1, max_piece)),
-                                                            np.empty(max_piece), np.empty(max_piece)),
-                   h, _ROWS_PER_CHUNK)
-        src, dst = dst, src
+    for _ in range(n_iter):
+        run_chunks(step, h, chunk)  # chunks of rows handed out one by one to the threads
+        _commit_rows(planes, new_rows, h, chunk, active, piece_ptr, piece_lo, piece_hi, _BLOCK_W)
         done += 1
         change = float(block_change.max())
         if change < tol:
             break
         if freeze > 0:
             _grow_active(block_change, freeze, active)
-    return RelaxedField(src, free_pad, r0, c0, (H, W), done, change)
+    return RelaxedField(planes, free_pad, r0, c0, (H, W), done, change)
 
 
 @njit(cache=True, nogil=True)
-def _initial_planes(z, free, r0, c0, src, dst, free_pad, status, i_lo, i_hi):  # pragma: no cover - compiled
-    # p(0) into both padded plane stacks: z renormalised with p(wall) = 0 on free cells, the
-    # wall one-hot elsewhere; status[i] = 1 if a free cell of padded row i has a negative or
-    # non-finite z, 2 if its z sums to 0. One parallel pass (numpy's gather, zero fill and
-    # copy took ~1 s on a 2050 x 2314 map). Padded rows i_lo .. i_hi - 1: relax_field hands
-    # chunks of rows to threads (the kernel releases the GIL).
-    n_labels, h2, w2 = src.shape
-    K = n_labels - 1
+def _initial_planes(z, free, r0, c0, planes, free_pad, status, i_lo, i_hi):  # pragma: no cover - compiled
+    # p(0) of the K classes on the free cells of padded rows i_lo .. i_hi - 1 (planes holds
+    # zeros): z renormalised; free_pad: the free cells; status[i] = 1 if a free cell of padded
+    # row i has a negative or non-finite z, 2 if its z sums to 0. One parallel pass (numpy's
+    # gather, zero fill and copy took ~1 s on a 2050 x 2314 map): relax_field hands chunks of
+    # rows to threads (the kernel releases the GIL).
+    K, h2, w2 = planes.shape
     for i in range(i_lo, i_hi):
-        for k in range(n_labels):
-            v = 1.0 if k == K else 0.0
-            for j in range(w2):
-                src[k, i, j] = v
-                dst[k, i, j] = v
         for j in range(w2):
             free_pad[i, j] = False
         if i == 0 or i == h2 - 1:
@@ -682,8 +695,4 @@ def _initial_planes(z, free, r0, c0, src, dst, free_pad, status, i_lo, i_hi):  #
                     status[i] = 2
                 continue
             for k in range(K):
-                v = np.float64(z[r, c, k]) / tot
-                src[k, i, j] = v
-                dst[k, i, j] = v
-            src[K, i, j] = 0.0
-            dst[K, i, j] = 0.0
+                planes[k, i, j] = np.float64(z[r, c, k]) / tot
