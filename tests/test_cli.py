@@ -186,12 +186,19 @@ _CONSOLE = (
     "from pathlib import Path\n"
     "marker = Path(sys.argv.pop(1))\n"
     "atexit.register(lambda: (marker.parent / 'atexit').write_text('ran'))\n"
+    "# run by the interpreter's own shutdown (before atexit), which exit_now skips\n"
+    "threading._register_atexit(lambda: (marker.parent / 'shutdown').write_text('ran'))\n"
+    "import topomap.cli as cli\n"
+    "returned, real = threading.Event(), cli.main\n"
+    "def main(argv=None):\n"
+    "    try:\n"
+    "        return real(argv)\n"
+    "    finally:\n"
+    "        returned.set()\n"
+    "cli.main = main\n"
     "if sys.argv.pop(1) == 'thread':  # another library's thread, still working when main() returns\n"
-    "    threading.Thread(target=lambda: (time.sleep(0.5), (marker.parent / 'thread').write_text('done'))).start()\n"
-    "class Teardown:\n"
-    "    def __del__(self):\n"
-    "        (marker.parent / 'teardown').write_text('ran')\n"
-    "keep = Teardown()  # a module global: only the interpreter's teardown deletes it\n"
+    "    threading.Thread(target=lambda: (returned.wait(), time.sleep(1.0),\n"
+    "                                     (marker.parent / 'thread').write_text('done'))).start()\n"
     "from topomap.cli import console_main\n"
     "sys.argv[0] = 'topomap'\n"
     "console_main()\n"
@@ -211,8 +218,48 @@ def test_console_command_exits_without_the_teardown(room_map, tmp_path, thread):
     assert json.loads(out.stdout)["n_free"] == 1200
     assert (tmp_path / "atexit").read_text() == "ran"
     assert (tmp_path / "thread").exists() == (thread == "thread")
-    assert (tmp_path / "teardown").exists() == (thread == "thread")
+    assert (tmp_path / "shutdown").exists() == (thread == "thread")
     bad = subprocess.run([sys.executable, "-c", _CONSOLE, str(tmp_path / "m"), "none", "info",
                           str(tmp_path / "missing.yaml")], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 1 and bad.stdout == ""
     assert bad.stderr.strip().splitlines() == [f"topomap: error: {tmp_path / 'missing.yaml'}: does not exist"]
+
+
+_COLLECTOR = (
+    "import atexit, gc, sys\n"
+    "import topomap.api as api\n"
+    "seen = []\n"
+    "real = api.build_loaded\n"
+    "def build_loaded(*a, **k):\n"
+    "    seen.append(gc.isenabled())\n"
+    "    return real(*a, **k)\n"
+    "api.build_loaded = build_loaded\n"
+    "atexit.register(lambda: print('collector', seen, gc.isenabled(), gc.get_freeze_count() > 0, file=sys.stderr))\n"
+    "from topomap.cli import console_main\n"
+    "sys.argv[0] = 'topomap'\n"
+    "console_main()\n"
+)
+
+
+def test_console_build_pauses_the_collector_for_its_first_map_only(room_map, tmp_path):
+    # topomap.cli.pause_collector / resume_collector: paused from the start to the first map's
+    # outcome of a build, resumed (with the objects alive then frozen) for the maps after it and
+    # at the start of any other command; main() called from Python leaves the collector alone.
+    import shutil
+    import subprocess
+    import sys
+
+    other = tmp_path / "other"
+    other.mkdir()
+    for f in room_map.parent.glob("room.*"):
+        shutil.copy(f, other / f.name)
+    (other / "room.yaml").rename(other / "room2.yaml")
+    argv = [sys.executable, "-c", _COLLECTOR, "build", str(room_map), str(other / "room2.yaml"), "-o",
+            str(tmp_path / "out")]
+    out = subprocess.run(argv, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stderr.strip().splitlines()[-1] == "collector [False, True] True True"
+    out = subprocess.run([sys.executable, "-c", _COLLECTOR, "info", str(room_map)], capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stderr.strip().splitlines()[-1] == "collector [] True True"

@@ -14,6 +14,15 @@ def test_configs_default_yaml_equals_the_code_defaults():
     assert data == Config().to_dict()
 
 
+def test_shipped_yaml_reads_the_same_with_either_parser():
+    from topomap.config import default_config, load_shipped_yaml
+
+    for name in ("default.yaml", "legend.yaml", "legend_ipa.yaml"):
+        text = (ROOT / "configs" / name).read_text()
+        assert load_shipped_yaml(text) == yaml.safe_load(text), name
+    assert default_config() == Config()
+
+
 def test_file_then_overrides(tmp_path):
     cfg = tmp_path / "c.yaml"
     cfg.write_text("scan:\n  n_beams: 180\nrelaxation:\n  iterations: 7\n")

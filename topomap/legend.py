@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from topomap.config import parse_yaml
+from topomap.config import load_shipped_yaml, parse_yaml
 from topomap.errors import LabelError
 
 WALL = "wall"
@@ -141,4 +141,5 @@ def load_legend(path: str | Path | None = None) -> Legend:
             text = path.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
             raise LabelError(f"{path}: cannot read legend ({exc.__class__.__name__})") from None
-    return parse_legend(parse_yaml(text, where, LabelError), where=where)
+    data = load_shipped_yaml(text) if name is not None else parse_yaml(text, where, LabelError)
+    return parse_legend(data, where=where)

@@ -34,10 +34,13 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _root(
+    ctx: typer.Context,
     version: bool = typer.Option(False, "--version", help="Print the version and exit.", callback=_version,
                                  is_eager=True),
 ) -> None:
     """Semantic topological maps from occupancy grids."""
+    if ctx.invoked_subcommand != "build":  # build resumes it after its first map
+        resume_collector()
 
 
 from topomap.cli import (  # noqa: E402  (the modules register their commands on ``app``)
@@ -92,9 +95,47 @@ def console_main() -> None:
 
     _notice.stream = sys.stderr
     compile_settings(os.environ)
+    pause_collector()
     code = main()
     exit_now(code)
     sys.exit(code)
+
+
+#: Whether :func:`pause_collector` has paused Python's cyclic garbage collector.
+_collector_paused = False
+
+
+def pause_collector() -> None:
+    """Pause Python's cyclic garbage collector (``gc.disable``) while the command starts and
+    ``topomap build`` builds its first map; :func:`resume_collector` resumes it.
+
+    A command imports ~900 modules (numpy, numba, networkx, typer, pydantic) and the collector
+    passes over their objects again and again while it does: 230 young, 21 middle and 2 full
+    collections, 0.10-0.18 s of the office_c command (``gc.callbacks``, 3 runs, load 2.6-3.3),
+    while the garbage in reference cycles a build leaves is ~1,300 objects (``gc.collect()``
+    after it). Only the console command does this; :func:`main` and the library leave the
+    collector alone."""
+    import gc
+
+    global _collector_paused
+    if gc.isenabled():
+        gc.disable()
+        _collector_paused = True
+
+
+def resume_collector() -> None:
+    """Resume the collector :func:`pause_collector` paused, with everything alive now frozen
+    (``gc.freeze``: the modules, kernels and model stay for the whole process; no collection
+    passes over them again). Called when a command other than ``build`` starts, and by
+    ``build`` after each map, so that a long batch (or train, track, ...) collects its cycles
+    as usual."""
+    import gc
+
+    global _collector_paused
+    if _collector_paused:
+        _collector_paused = False
+        gc.freeze()
+        gc.enable()
 
 
 def exit_now(code: int) -> None:

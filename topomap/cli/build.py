@@ -239,6 +239,7 @@ def _run(tasks, *, jobs: int, dask: str | None, client, reporter: Reporter, quie
     outcomes in the order of the maps."""
     from topomap import _notice, _warm
     from topomap.batch import run_dask, run_pool, run_serial
+    from topomap.cli import resume_collector
     from topomap.cli.progress import ProgressBar, stage_fraction
 
     n = len(tasks)
@@ -275,6 +276,7 @@ def _run(tasks, *, jobs: int, dask: str | None, client, reporter: Reporter, quie
     bar.update(0, "starting" if n > 1 else "", force=True)
     try:
         for i, outcome in results:
+            resume_collector()  # paused by the console command until the first map is built
             outcomes[i] = outcome
             done += 1
             if outcome.stdout is not None:
