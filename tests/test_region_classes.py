@@ -108,6 +108,13 @@ def test_region_features_of_a_known_plan():
     z[lab >= 0] = (0.2, 0.7, 0.1)
     X = region_features(reg, z, classes=CLASSES, resolution=0.5)
     assert X.shape == (reg.n, len(FEATURE_NAMES)) and X.dtype == np.float32
+    # The free cells' distances computed beforehand (as a build does, beside classification).
+    from topomap.region_classes import free_distance
+
+    given = region_features(reg, z, classes=CLASSES, resolution=0.5, free_dist=free_distance(lab >= 0))
+    assert given.tobytes() == X.tobytes()
+    with pytest.raises(ValueError, match="free_dist"):
+        region_features(reg, z, classes=CLASSES, resolution=0.5, free_dist=np.zeros((2, 2)))
     f = {name: X[:, i] for i, name in enumerate(FEATURE_NAMES)}
     corridor = int(reg.ids[1, 1]) - 1
     big = int(reg.ids[10, 5]) - 1
@@ -237,7 +244,7 @@ def test_bad_region_classes_are_refused(trained, tmp_path, edit, match):
         load_model(path)
 
 
-def test_build_applies_region_classes_and_a_setting_turns_them_off(trained, building_dir):
+def test_build_applies_region_classes_and_a_setting_turns_them_off(trained, building_dir, monkeypatch):
     from topomap.config import load_config
     from topomap.grid import load_map
     from topomap.pipeline import build
@@ -245,6 +252,15 @@ def test_build_applies_region_classes_and_a_setting_turns_them_off(trained, buil
     grid = load_map(building_dir / "synth_000.yaml")
     on = build(grid, trained, load_config())
     off = build(grid, trained, load_config(None, ["region_classes.enabled=false"]))
+    # The regions cover exactly the places: their distances to the walls are the free cells'
+    # (which a warm build computes beside the classification, a cold one after the regions).
+    assert np.array_equal(on.regions.ids > 0, on.places.mask)
+    import topomap._jit
+
+    for cold in (False, True):
+        monkeypatch.setattr(topomap._jit, "compiled_any", lambda cold=cold: cold)
+        again = build(grid, trained, load_config())
+        assert np.array_equal(again.labels, on.labels) and np.array_equal(again.segments, on.segments)
     assert np.array_equal(off.labels, off.corrected_labels)
     assert np.array_equal(on.corrected_labels, off.labels)
     # With the step on, each non-doorway region of the corrected labels carries one class.

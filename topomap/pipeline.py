@@ -216,6 +216,16 @@ def _segment(grid: Grid, model, config: Config, tell, seconds: dict) -> dict:
             return door_geometry(blocking, resolution=grid.resolution, **geometry_settings)
 
         early = run_beside(geometry_here) if settings["n_directions"] == 0 and not compiled_any() else None
+    region_classes = config.region_classes.enabled and model.region_classifier is not None
+    free_dist = None
+    if region_classes:
+        # The region features' distances to the walls depend on the free cells alone (the
+        # regions cover them exactly): beside the classification too (~45 ms serial on the
+        # 2050 x 2314 benchmark map), on a warm cache.
+        from topomap._jit import compiled_any, run_beside
+        from topomap.region_classes import free_distance
+
+        free_dist = None if compiled_any() else run_beside(lambda: free_distance(free))
     t = time.perf_counter()
     z = classify_cells(grid, model, config, progress=lambda f: tell("classify", f))
     seconds["classify"] = time.perf_counter() - t
@@ -269,14 +279,15 @@ def _segment(grid: Grid, model, config: Config, tell, seconds: dict) -> dict:
     regions = find_regions(labels)
     seconds["regions"] = time.perf_counter() - t
     corrected = labels
-    if config.region_classes.enabled and model.region_classifier is not None:
+    if region_classes:
         # Each non-doorway region takes the class its votes and shape say (issue 19). The
         # regions stay as segmentation found them (region_classes.merge: false), or regions of
         # the same class that now touch become one.
         from topomap.region_classes import apply_region_classes, relabel_regions
 
         t = time.perf_counter()
-        labels = apply_region_classes(regions, labels, z, model.region_classifier, resolution=grid.resolution)
+        labels = apply_region_classes(regions, labels, z, model.region_classifier, resolution=grid.resolution,
+                                      free_dist=free_dist.result() if free_dist is not None else None)
         if not np.array_equal(labels, corrected):
             regions = find_regions(labels) if config.region_classes.merge else relabel_regions(regions, labels)
         if not config.region_classes.merge and config.region_classes.merge_open_m > 0:

@@ -84,7 +84,16 @@ def _chamfer(mask):
     return _region_distance(np.asarray(mask).astype(np.int32))
 
 
-@njit(cache=True)
+def free_distance(free) -> np.ndarray:
+    """``(H, W) float64``: the chamfer distance (cells) of every free cell to the nearest cell
+    that is not free (the map's border counts as not free), 0 off ``free`` ((H, W) bool): the
+    ``width_free`` distances of :func:`region_features`, whose regions cover exactly the free
+    cells. It depends on the map alone, so a build computes it beside the classification
+    (:mod:`topomap.pipeline`) and passes it in."""
+    return _chamfer(free)
+
+
+@njit(cache=True, nogil=True)  # nogil: runs beside the classification (free_distance)
 def _region_distance(ids):  # pragma: no cover - compiled
     """Chamfer distance (cells) from each cell to the nearest cell of another region or not
     free (the map border counts as outside); 0 where the id is 0."""
@@ -178,7 +187,8 @@ def _cell_sums(ids, z, dfree, dreg, cnt, vote, raw, dist, moments, first):  # pr
             moments[i, 4] += dr * dc
 
 
-def region_features(regions, z: np.ndarray, *, classes, resolution: float) -> np.ndarray:
+def region_features(regions, z: np.ndarray, *, classes, resolution: float,
+                    free_dist: np.ndarray | None = None) -> np.ndarray:
     """Features of every region, ``(n, F) float32`` in the order of :func:`feature_names`.
 
     Parameters
@@ -191,6 +201,9 @@ def region_features(regions, z: np.ndarray, *, classes, resolution: float) -> np
         The K class names (``regions.label`` indexes them).
     resolution : float
         Metres per cell.
+    free_dist : (H, W) ndarray of float64, optional
+        :func:`free_distance` of the regions' cells (``regions.ids > 0``), computed beforehand;
+        None: computed here.
 
     Notes
     -----
@@ -234,7 +247,12 @@ def region_features(regions, z: np.ndarray, *, classes, resolution: float) -> np
     # on gathered float64 copies took 0.7 s on the 2050 x 2314 benchmark map).
     z = np.asarray(z)
     z = np.ascontiguousarray(z, dtype=z.dtype if z.dtype in (np.float32, np.float64) else np.float64)
-    dfree = _chamfer(ids > 0)
+    if free_dist is None:
+        dfree = free_distance(ids > 0)
+    else:
+        dfree = np.ascontiguousarray(free_dist, dtype=np.float64)
+        if dfree.shape != ids.shape:
+            raise ValueError(f"free_dist {dfree.shape} and the regions {ids.shape} must have the same shape")
     dreg = _region_distance(ids)
     vote, raw = np.zeros((n, k)), np.zeros((n, k))
     dist = np.zeros((n, 4))  # sum and max of dfree, sum and max of dreg
@@ -541,14 +559,15 @@ def fit_region_classifier(X: np.ndarray, y: np.ndarray, weight: np.ndarray, *, c
 
 
 def apply_region_classes(regions, labels: np.ndarray, z: np.ndarray, classifier: RegionClassifier, *,
-                         resolution: float) -> np.ndarray:
+                         resolution: float, free_dist: np.ndarray | None = None) -> np.ndarray:
     """New ``(H, W) int16`` labels: every non-doorway region painted with its region class.
 
     Doorway regions and cells off the free space keep their labels. ``labels`` is not modified.
+    ``free_dist``: see :func:`region_features`.
     """
     classes = classifier.classes
     door = classes.index(DOOR_CLASS) if DOOR_CLASS in classes else -1
-    X = region_features(regions, z, classes=classes, resolution=resolution)
+    X = region_features(regions, z, classes=classes, resolution=resolution, free_dist=free_dist)
     new = np.asarray(regions.label, dtype=np.int64).copy()
     change = new != door
     if change.any():
