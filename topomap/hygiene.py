@@ -503,10 +503,10 @@ def find_places(state, *, resolution: float, robot_radius_m: float = 0.2, min_ar
     pieces, n_pieces = label8(rest)
     near_open = _dilate8(open_side)
     if n_pieces:
-        bad = np.zeros(n_pieces + 1, dtype=bool)
-        bad[np.unique(pieces[near_open & rest])] = True
-        bad[0] = True
-        allowed = reach | ~bad[pieces]
+        good = np.ones(n_pieces + 1, dtype=bool)  # (repeated ids in a fancy assignment: fine, no np.unique)
+        good[pieces[near_open & rest]] = False
+        good[0] = False
+        allowed = reach | good[pieces]
     else:
         allowed = reach
 
@@ -514,7 +514,7 @@ def find_places(state, *, resolution: float, robot_radius_m: float = 0.2, min_ar
     keep = _footprint_cells(comp, n, free, footprint, r_cells, min_cells) >= min_cells
     keep[0] = False
 
-    owner = np.where(keep[comp], comp, 0).astype(np.int32)
+    owner = np.where(keep, np.arange(n + 1), 0).astype(np.int32)[comp]  # one gather of the ids kept
     _grow(owner, allowed, np.empty(owner.size, np.int64))
     seamed = owner.copy()
     _seam(owner, seamed)
@@ -535,9 +535,11 @@ def find_places(state, *, resolution: float, robot_radius_m: float = 0.2, min_ar
     if n_spaces:
         shut = np.ones(n_spaces + 1, dtype=bool)
         shut[spaces[(near_open | _dilate8(owner > 0)) & others]] = False  # open, or part of a place
-        shut &= np.bincount(spaces.ravel(), minlength=n_spaces + 1) >= math.pi * r_cells * r_cells
+        # Only the few cells of ``others`` have a space: counted and painted there alone.
+        at = spaces[others]
+        shut &= np.bincount(at, minlength=n_spaces + 1) >= math.pi * r_cells * r_cells
         shut[0] = False
-        owner = np.where(shut[spaces], spaces + n_owner, owner).astype(np.int32)
+        owner[others] = np.where(shut[at], at + n_owner, owner[others])  # (owner: this function's own array)
         n_owner += n_spaces
     # Number the components 1..n in raster order of their first cells.
     ids = np.zeros(owner.shape, dtype=np.int32)
