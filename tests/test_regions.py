@@ -486,6 +486,8 @@ def test_label_components_runs_equal_scipy_per_label(seed):
     lab = rng.integers(-1, 3, size=(H, W)).astype(np.int64)
     if seed % 2:
         lab = np.repeat(np.repeat(lab, 3, axis=0), 2, axis=1)[:H, :W].copy()
+    if seed == 4:
+        lab[:] = -1  # no runs at all
     ids, n, first = _label_components(lab)
     want = naive_raster_ids(lab)
     assert ids.dtype == np.int32
@@ -494,6 +496,13 @@ def test_label_components_runs_equal_scipy_per_label(seed):
     flat = want.ravel()
     want_first = np.array([int(np.flatnonzero(flat == k)[0]) for k in range(1, n + 1)], np.int64)
     np.testing.assert_array_equal(first, want_first)
+    # ... and the cells of each id, from its runs
+    from topomap.regions import _components
+
+    ids2, n2, first2, n_cells = _components(lab)
+    assert n2 == n and np.array_equal(ids2, ids) and np.array_equal(first2, first)
+    assert n_cells.dtype == np.int64
+    np.testing.assert_array_equal(n_cells, [int((flat == k).sum()) for k in range(1, n + 1)])
 
 
 @pytest.mark.parametrize("seed", range(8))

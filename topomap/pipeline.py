@@ -308,10 +308,12 @@ def node_segments(ids: np.ndarray, graph) -> np.ndarray:
     n = int(ids.max())
     is_node = np.zeros(n + 1, dtype=bool)
     is_node[[int(v) for v in graph.nodes if 0 < int(v) <= n]] = True
-    gone = (ids > 0) & ~is_node[ids]
+    is_gone = ~is_node
+    is_gone[0] = False  # (is_node[0] is False too: id 0 is no region)
+    gone = is_gone[ids]
     if not gone.any():
         return ids
-    keep = (ids > 0) & is_node[ids]
+    keep = is_node[ids]
     if not keep.any():
         return ids
     from topomap.hygiene import nearest_cells  # scipy.ndimage's feature transform, without importing it

@@ -86,16 +86,24 @@ def _label_components(labels):
     Returns ids (H, W) int32, numbered 1..n in raster order of first cells, n, and the
     flat index (r * W + c) of each id's first cell, (n,) int64.
     """
+    return _components(labels)[:3]
+
+
+def _components(labels):
+    """:func:`_label_components` and the number of cells of each id, (n,) int64: the lengths of
+    its runs added up (a few runs per row, instead of ``np.bincount`` over every cell)."""
     H, W = labels.shape
     ids = np.zeros((H, W), dtype=np.int32)
     row_ptr = np.empty(H + 1, dtype=np.int64)
     none = np.empty(0, dtype=np.int64)
-    n_runs = _label_runs_into(labels, ids, row_ptr, none, none, none, none, True)
-    m = max(1, int(n_runs))
+    n_runs = int(_label_runs_into(labels, ids, row_ptr, none, none, none, none, True))
+    m = max(1, n_runs)
     first = np.empty(m, dtype=np.int64)
-    n = _label_runs_into(labels, ids, row_ptr, np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m, np.int64),
-                         first, False)
-    return ids, int(n), first[:n].copy()
+    lo, hi, parent = np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m, np.int64)
+    n = int(_label_runs_into(labels, ids, row_ptr, lo, hi, parent, first, False))
+    # parent[i] is now -(id of run i) (see _label_runs_into); integer sums in float64 are exact.
+    n_cells = np.bincount(-parent[:n_runs], weights=hi[:n_runs] - lo[:n_runs], minlength=n + 1)[1:]
+    return ids, n, first[:n].copy(), n_cells.astype(np.int64)
 
 
 @njit(cache=True)
@@ -402,9 +410,10 @@ def merge_open_regions(regions: Regions, *, min_border: float, min_open_share: f
     if not join.any():
         return regions
     old_to_new, n2, roots = _joined_ids(n, a, b, join)
-    ids = old_to_new[regions.ids].astype(np.int32)
+    ids = old_to_new.astype(np.int32)[regions.ids]
     label = regions.label[roots - 1].astype(np.int64)
-    n_cells = np.bincount(ids.ravel(), minlength=n2 + 1)[1:].astype(np.int64)
+    # The cells of each new id: those of the old ids it joins (exact integer sums).
+    n_cells = np.bincount(old_to_new[1:], weights=regions.n_cells, minlength=n2 + 1)[1:].astype(np.int64)
     pairs, border, contacts, contact = _connections(ids, n2)
     return Regions(ids=ids, label=label, n_cells=n_cells, pairs=pairs, border=border,
                    contacts=contacts, contact_rc=contact)
@@ -421,8 +430,7 @@ def absorb_regions(labels, cells) -> np.ndarray:
         raise LabelError(f"cells {cells.shape} and labels {lab.shape} must have the same shape")
     if lab.size == 0 or not (cells & (lab >= 0)).any():
         return lab.copy()
-    ids, n, first = _label_components(lab)
-    n_cells = np.bincount(ids.ravel(), minlength=n + 1)[1:].astype(np.int64)
+    ids, n, first, n_cells = _components(lab)
     pairs, border, contacts, _ = _connections(ids, n, contact_points=False)
     reg = _RegionGraph(label=lab.ravel()[first].astype(np.int64), n_cells=n_cells, pairs=pairs,
                        border=border, contacts=contacts)
@@ -464,10 +472,9 @@ def find_regions(labels) -> Regions:
         ids = np.zeros(lab.shape, np.int32)
         n = 0
         first = np.zeros(0, np.int64)
+        n_cells = np.zeros(0, np.int64)
     else:
-        ids, n, first = _label_components(lab)
-    flat = ids.ravel()
-    n_cells = np.bincount(flat, minlength=n + 1)[1:].astype(np.int64)
+        ids, n, first, n_cells = _components(lab)
     # The class of each region is the label of its first cell.
     label = lab.ravel()[first].astype(np.int64)
     pairs, border, contacts, contact = _connections(ids, n)
@@ -805,8 +812,7 @@ def correct_labels(labels, *, classes, resolution, min_room_area_m2=1.0,
     # which gives the same regions as recomputing them from the repainted raster.
     if lab.size == 0:
         return lab.copy()
-    ids, n, first = _label_components(lab)
-    n_cells = np.bincount(ids.ravel(), minlength=n + 1)[1:].astype(np.int64)
+    ids, n, first, n_cells = _components(lab)
     pairs, border, contacts, _ = _connections(ids, n, contact_points=False)
     wall = _wall_lengths(ids, n) if join_corridors and corridor_open_share > 0 else None
     reg = _RegionGraph(label=lab.ravel()[first].astype(np.int64), n_cells=n_cells,
