@@ -112,7 +112,8 @@ def test_a_build_imports_neither_scipy_special_nor_ndimage_nor_linalg(tiny_model
     # scipy.special + scipy.ndimage cost ~0.35 s at every start of a build process, and
     # scipy.linalg (numba's BLAS probe, skipped by topomap._jit) ~0.2 s; --doors-as-edges finds
     # the nearest node of a doorway cell with topomap's own copy of ndimage's transform; and
-    # numba's threading layer (multiprocessing) stays unlaunched (topomap._jit.num_threads).
+    # numba's threading layer (multiprocessing) stays unlaunched (topomap._jit.num_threads); and
+    # the command's graph is a topomap.simplegraph.Graph (networkx: ~285 modules).
     import subprocess
     import sys
 
@@ -125,7 +126,7 @@ def test_a_build_imports_neither_scipy_special_nor_ndimage_nor_linalg(tiny_model
         f" '-o', {str(tmp_path / 'g.json')!r}, '--overlay', {str(tmp_path / 'o.png')!r}, '-q', *{args!r}])\n"
         "assert rc == 0, rc\n"
         "print(sorted(m for m in sys.modules if m.startswith(('scipy.special', 'scipy.ndimage', 'scipy.linalg',\n"
-        "                                                     'multiprocessing'))))\n"
+        "                                                     'multiprocessing', 'networkx'))))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr

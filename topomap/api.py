@@ -332,14 +332,17 @@ def build(map_or_path, *, model=None, config=None, doors_as_edges: bool = False,
 
 
 def build_loaded(grid, model, config, *, doors_as_edges: bool = False, model_name: str = "model",
-                 progress: Callable[[str, float], None] | None = None) -> TopoMap:
+                 progress: Callable[[str, float], None] | None = None, graph_class=None) -> TopoMap:
     """:func:`build` on a loaded grid, model and settings (``model_name`` names the model in
-    errors); the one place both :func:`build` and ``topomap build`` run the pipeline."""
+    errors); the one place both :func:`build` and ``topomap build`` run the pipeline.
+    ``graph_class`` is the class of ``.graph``: ``networkx.Graph`` (None) or
+    :class:`topomap.simplegraph.Graph` (the command line's, which writes the same bytes
+    without importing networkx)."""
     from topomap.pipeline import build as pipeline_build
 
     t0 = time.perf_counter()
     result = pipeline_build(grid, model, config, doors_as_edges=bool(doors_as_edges), model_name=model_name,
-                            progress=progress)
+                            progress=progress, graph_class=graph_class)
     seconds = time.perf_counter() - t0
     return TopoMap(graph=result.graph, labels=result.labels, raw_labels=result.raw_labels,
                    segments=result.segments, classes=tuple(model.classes), grid=grid, seconds=seconds,

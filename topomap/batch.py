@@ -134,6 +134,7 @@ def _build_one(task: MapTask, progress, t0: float) -> Outcome:
     from topomap import api
     from topomap.config import load_config
     from topomap.io import atomic_write, check_writable
+    from topomap.simplegraph import Graph as SimpleGraph
 
     opts = task.options
     if opts.threads:
@@ -152,8 +153,9 @@ def _build_one(task: MapTask, progress, t0: float) -> Outcome:
     if any(f in ("labels", "raw_labels", "overlay") for f, _ in todo):
         api.check_legend(legend, model.classes)
     grid = api.load_map(task.map_path, resolution=opts.resolution, max_cells=cfg.map.max_cells)
+    # The graph only goes into the files: networkx's interface without its import (~0.1 s).
     tm = api.build_loaded(grid, model, cfg, doors_as_edges=opts.doors_as_edges,
-                          model_name=opts.model or "default model", progress=progress)
+                          model_name=opts.model or "default model", progress=progress, graph_class=SimpleGraph)
     blobs = [(p, tm.encode(f, legend=legend)) for f, p in todo]
     written, stdout = [], None
     for p, data in blobs:

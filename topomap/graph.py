@@ -28,12 +28,12 @@ import io
 import json
 from typing import Callable
 
-import networkx as nx
 import numpy as np
 
 from topomap._jit import njit, run_chunks
 from topomap.errors import LabelError, OutputError
 from topomap.regions import Regions
+from topomap.simplegraph import Graph as SimpleGraph
 
 __all__ = ["build_graph", "interior_points", "to_graphml", "to_json", "to_geojson", "read_graphml"]
 
@@ -753,7 +753,7 @@ def _ring_world(ring, r0: int, c0: int, to_world) -> list:
 
 def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
                 to_world: Callable, doors_as_edges=False, door_class="doorway",
-                graph_attrs=None, outline_tolerance_m=0.025) -> nx.Graph:
+                graph_attrs=None, outline_tolerance_m=0.025, graph_class=None) -> nx.Graph:
     """Topological graph: a node per region, an edge per connection.
 
     Parameters
@@ -781,6 +781,9 @@ def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
         converted to plain Python.
     outline_tolerance_m : float
         Douglas–Peucker tolerance (m) for simplifying region outlines; 0 keeps them whole.
+    graph_class : type, optional
+        The graph's class: ``networkx.Graph`` (None), or :class:`topomap.simplegraph.Graph`,
+        which has the same content without importing networkx (the command line's).
 
     Returns
     -------
@@ -845,7 +848,11 @@ def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
     for i, ring in zip(found, _approximate_polygons([rings[i] for i in found], tol)):
         rings[i] = ring
 
-    G = nx.Graph()
+    if graph_class is None:
+        import networkx as nx
+
+        graph_class = nx.Graph
+    G = graph_class()
     G.graph.update({"classes": classes, "resolution_m": res,
                     "doors_as_edges": bool(doors_as_edges)})
     if graph_attrs:
@@ -930,8 +937,10 @@ def _dumps(obj, **kw) -> str:
         raise OutputError(f"graph: cannot write a non-finite number as JSON ({exc})") from None
 
 
-def _canonical(G: nx.Graph, scalar_only: bool) -> nx.Graph:
-    """Copy with sorted nodes, edges and keys; plain values (JSON strings if scalar_only)."""
+def _canonical(G: nx.Graph, scalar_only: bool) -> SimpleGraph:
+    """Copy with sorted nodes, edges and keys; plain values (JSON strings if scalar_only).
+    ``G`` is a ``networkx.Graph`` or a :class:`topomap.simplegraph.Graph`; the copy is the
+    latter, so that the writers do not need networkx."""
 
     def conv(attrs):
         out = {}
@@ -945,7 +954,7 @@ def _canonical(G: nx.Graph, scalar_only: bool) -> nx.Graph:
             out[str(k)] = v
         return out
 
-    H = nx.Graph()
+    H = SimpleGraph()
     H.graph.update(conv(G.graph))
     for v in sorted(G.nodes):
         H.add_node(v, **conv(G.nodes[v]))
@@ -957,14 +966,108 @@ def _canonical(G: nx.Graph, scalar_only: bool) -> nx.Graph:
 def to_graphml(G: nx.Graph) -> bytes:
     """GraphML bytes; scalar attributes only, lists/dicts as JSON strings (sorted keys)."""
     H = _canonical(G, scalar_only=True)
-    text = "\n".join(nx.generate_graphml(H, encoding="utf-8", prettyprint=True))
+    text = "\n".join(_graphml_lines(H))
     return (text + "\n").encode("utf-8")
+
+
+#: GraphML's attr.type of each Python type, as networkx's writer names them.
+_GRAPHML_TYPES = {bool: "boolean", int: "long", float: "double", str: "string"}
+_GRAPHML_NS = {
+    "xmlns": "http://graphml.graphdrawing.org/xmlns",
+    "xmlns:xsi": "http://www.w3.org/2001/XMLSchema-instance",
+    "xsi:schemaLocation": "http://graphml.graphdrawing.org/xmlns http://graphml.graphdrawing.org/xmlns/1.0/graphml.xsd",
+}
+
+
+def _graphml_lines(H: SimpleGraph) -> list[str]:
+    """The lines of ``networkx.generate_graphml(H, encoding="utf-8", prettyprint=True)`` for
+    the undirected graph ``H`` with plain ``bool``/``int``/``float``/``str`` attributes,
+    written the way networkx 3's ``GraphMLWriter`` writes them (the same ElementTree calls in
+    the same order: keys numbered ``d0, d1, ...`` as first met, each inserted before the
+    others; graph, node and edge attributes as ``data`` elements in that order; networkx's
+    indentation), so that writing a graph needs no networkx; tests/test_graph.py compares the
+    two on random graphs and built maps."""
+    from xml.etree.ElementTree import Element, tostring
+
+    root = Element("graphml", dict(_GRAPHML_NS))
+    keys: dict[tuple[str, str, str], str] = {}
+    pending: list[tuple[Element, list]] = []
+
+    def key(name: str, attr_type: str, scope: str, default) -> str:
+        k = (name, attr_type, scope)
+        if k not in keys:
+            keys[k] = f"d{len(keys)}"
+            el = Element("key", **{"id": keys[k], "for": scope, "attr.name": name, "attr.type": attr_type})
+            if default is not None:
+                d = Element("default")
+                d.text = str(default)
+                el.append(d)
+            root.insert(0, el)
+        return keys[k]
+
+    def attributes(scope: str, el: Element, data: dict, default: dict) -> None:
+        if data:
+            pending.append((el, [(k, v, scope, default.get(k)) for k, v in data.items()]))
+
+    attrs = dict(H.graph)
+    graph_id = attrs.pop("id", None)
+    graph_el = Element("graph", edgedefault="undirected") if graph_id is None else \
+        Element("graph", edgedefault="undirected", id=graph_id)
+    attributes("graph", graph_el, {k: v for k, v in attrs.items() if k not in ("node_default", "edge_default")}, {})
+    node_default = attrs.get("node_default", {})
+    for n, data in H.nodes(data=True):
+        el = Element("node", id=str(n))
+        attributes("node", el, data, node_default)
+        graph_el.append(el)
+    edge_default = attrs.get("edge_default", {})
+    for u, v, data in H.edges(data=True):
+        el = Element("edge", source=str(u), target=str(v))
+        attributes("edge", el, data, edge_default)
+        graph_el.append(el)
+    for el, data in pending:
+        for k, v, scope, default in data:
+            attr_type = _GRAPHML_TYPES.get(type(v))
+            if attr_type is None:
+                raise OutputError(f"graph: GraphML cannot hold a {type(v).__name__} ({scope} attribute {k!r})")
+            d = Element("data", key=key(str(k), attr_type, scope, default))
+            d.text = str(v)
+            el.append(d)
+    root.append(graph_el)
+    _indent(root)
+    return tostring(root).decode("utf-8").splitlines()
+
+
+def _indent(elem, level: int = 0) -> None:
+    """networkx's GraphMLWriter.indent: two spaces a level, in place."""
+    i = "\n" + level * "  "
+    if len(elem):
+        if not elem.text or not elem.text.strip():
+            elem.text = i + "  "
+        if not elem.tail or not elem.tail.strip():
+            elem.tail = i
+        for child in elem:
+            _indent(child, level + 1)
+        if not child.tail or not child.tail.strip():
+            child.tail = i
+    elif level and (not elem.tail or not elem.tail.strip()):
+        elem.tail = i
+
+
+def _node_link_data(H: SimpleGraph) -> dict:
+    """``networkx.node_link_data(H, edges="edges")`` of the undirected graph ``H``."""
+    return {
+        "directed": False,
+        "multigraph": False,
+        "graph": H.graph,
+        "nodes": [{**H.nodes[n], "id": n} for n in H],
+        "edges": [{**d, "source": u, "target": v} for u, v, d in H.edges(data=True)],
+    }
 
 
 def to_json(G: nx.Graph) -> bytes:
     """networkx node-link JSON (``edges="edges"``), graph attributes included, sorted keys."""
     H = _canonical(G, scalar_only=False)
-    data = nx.node_link_data(H, edges="edges")
+    data = _node_link_data(H)
     data["nodes"].sort(key=lambda d: d["id"])
     for e in data["edges"]:
         if e["source"] > e["target"]:
@@ -1047,6 +1150,8 @@ def to_geojson(G: nx.Graph, *, frame="map") -> bytes:
 
 def read_graphml(data: bytes) -> nx.Graph:
     """Read :func:`to_graphml` output back (integer node ids; JSON strings stay strings)."""
+    import networkx as nx
+
     G = nx.read_graphml(io.BytesIO(data), node_type=int)
     # networkx's reader adds these bookkeeping entries; to_graphml never writes them.
     for key in ("node_default", "edge_default"):

@@ -136,7 +136,7 @@ def classify_cells(grid: Grid, model, config: Config, *, progress: Callable[[flo
 
 
 def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, model_name: str = "model",
-          progress: Callable[[str, float], None] | None = None) -> BuildResult:
+          progress: Callable[[str, float], None] | None = None, graph_class=None) -> BuildResult:
     """Run the whole pipeline on one map.
 
     With ``map.align: auto`` (default ``off``) a map whose walls run clearly off the grid's axes
@@ -144,7 +144,7 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
     (:mod:`topomap.align`); every output is on ``grid`` either way.
 
     Raises ModelError (naming ``model_name``) when the model was trained with other scan or
-    feature settings than ``config``.
+    feature settings than ``config``. ``graph_class``: see :func:`topomap.graph.build_graph`.
     """
     from topomap.align import align_summary, carry_back, choose_angle, rotate_grid
     from topomap.hygiene import find_places, place_grid
@@ -183,7 +183,7 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
     attrs["align"] = align_summary(config.map.align, angle, estimate)
     graph = build_graph(
         regions, labels, classes=model.classes, confidence=out["conf"], resolution=grid.resolution,
-        to_world=grid.cell_to_world, doors_as_edges=doors_as_edges, graph_attrs=attrs,
+        to_world=grid.cell_to_world, doors_as_edges=doors_as_edges, graph_attrs=attrs, graph_class=graph_class,
     )
     segments = node_segments(regions.ids, graph)
     seconds["graph"] = time.perf_counter() - t
