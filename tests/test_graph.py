@@ -641,3 +641,22 @@ def test_edge_lengths_equal_scipy_dijkstra(seed, doors_as_edges):
             assert length >= math.dist(a, p) + math.dist(p, b) - 1e-6
         if "doors" in e:
             assert e["length_m"] == min(e["doors_length_m"])
+
+
+def test_rounding_coordinates_at_once_equals_round_one_by_one():
+    # _rc_array must give round(x, 4) + 0.0 bit for bit: random values, exact binary ties
+    # (k / 32: x 10^4 a half-integer), values next to decimal ties, signed zeros, huge and
+    # tiny values, inf and nan (which go through round itself).
+    from topomap.graph import _rc, _rc_array
+
+    rng = np.random.default_rng(1)
+    ties = (np.arange(-5000, 5000) + 0.5) / 1e4
+    vals = np.concatenate([rng.uniform(-1000, 1000, 20000), rng.uniform(-1e8, 1e8, 2000), np.arange(-3200, 3200) / 32.0,
+                           ties, np.nextafter(ties, np.inf), np.nextafter(ties, -np.inf),
+                           [0.0, -0.0, 1e300, -1e300, 2.0**52, 2.0**53 + 2, 1e-320, -1e-320, -0.00005, -0.00004999]])
+    want = np.array([_rc(v) for v in vals.tolist()])
+    got = _rc_array(vals.reshape(-1, 2))
+    assert got.shape == (vals.size // 2, 2)
+    assert got.reshape(-1).tobytes() == want.tobytes()
+    odd = _rc_array(np.array([np.inf, -np.inf, np.nan]))
+    assert odd[0] == _rc(np.inf) == np.inf and odd[1] == -np.inf and np.isnan(odd[2]) and np.isnan(_rc(np.nan))

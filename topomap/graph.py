@@ -49,6 +49,28 @@ def _rv(v: float) -> float:
     return round(float(v), VALUE_DECIMALS) + 0.0
 
 
+def _rc_array(a) -> np.ndarray:
+    """:func:`_rc` of every element of ``a`` (float64), exactly: ``rint(a 10^d) / 10^d``.
+
+    Python's ``round(x, d)`` is the double nearest to ``D / 10^d``, D the exact value of
+    ``x 10^d`` rounded half to even; numpy's division of the integer ``rint(fl(x 10^d))`` by
+    ``10^d`` is the double nearest to that quotient too (IEEE division), so the two agree
+    whenever ``fl(x 10^d)`` rounds to D, i.e. unless ``x 10^d`` lies within its rounding error
+    (an ulp, < 1e-6 for |x| < 1e9 m) of a half-integer. Those few elements, and any beyond
+    2^52 or not finite, go through ``round`` itself."""
+    a = np.asarray(a, dtype=np.float64)
+    scale = 10.0 ** COORD_DECIMALS
+    s = a * scale
+    out = np.rint(s) / scale + 0.0
+    with np.errstate(invalid="ignore"):
+        unsure = ~(np.abs(np.abs(s - np.trunc(s)) - 0.5) > 1e-6) | ~(np.abs(s) < 2.0**52)
+    if unsure.any():
+        flat = out.reshape(-1)
+        for i in np.flatnonzero(unsure.reshape(-1)).tolist():
+            flat[i] = _rc(a.reshape(-1)[i])
+    return out
+
+
 def _world(to_world, rows, cols):
     x, y = to_world(np.asarray(rows, dtype=np.float64), np.asarray(cols, dtype=np.float64))
     return np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
@@ -134,7 +156,7 @@ def _border_distance_sq(ids):
     return out
 
 
-@njit(cache=True)  # serial: once per map (see topomap/_jit.py)
+@njit(cache=True, nogil=True)  # serial: once per map (see topomap/_jit.py); nogil: beside the outlines
 def _border_distance_sq_into(ids, g, dn, f, v, z, out):  # pragma: no cover - compiled
     """Squared Euclidean distance (cells²) from each free cell's centre to the nearest centre of
     a cell of another region (id 0 included; cells beyond the map count as another region),
@@ -209,7 +231,7 @@ def _border_distance_sq_into(ids, g, dn, f, v, z, out):  # pragma: no cover - co
             c = e
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _interior_points(ids, dist_sq, mean_r, mean_c, best, best_c, rc):  # pragma: no cover - compiled
     """Per region id 1..n the cell (row, col) farthest from the region's border (largest
     ``dist_sq``) into ``rc`` ((n + 1, 2) int64, -1 on entry); ties go to the cell nearest the
@@ -747,8 +769,9 @@ def _ring_world(ring, r0: int, c0: int, to_world) -> list:
     signed = 0.5 * float(np.dot(pts[:-1, 0], pts[1:, 1]) - np.dot(pts[1:, 0], pts[:-1, 1]))
     if signed < 0:
         pts = pts[::-1]
-    # _rc on plain floats (tolist): the same values, half the time of numpy scalars one by one
-    return [[round(px, COORD_DECIMALS) + 0.0, round(py, COORD_DECIMALS) + 0.0] for px, py in pts.tolist()]
+    # _rc of every coordinate at once (_rc_array: the same values; round() one by one took
+    # ~35 ms of a build of the 2050 x 2314 benchmark map)
+    return _rc_array(pts).tolist()
 
 
 def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
@@ -837,9 +860,12 @@ def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
     mean_conf = sum_conf / np.maximum(cnt, 1)
     cx, cy = _world(to_world, mean_r, mean_c)
     # The node's position: the region's cell farthest from its border (inside the region even
-    # where the centroid is not, e.g. an L-shaped corridor).
-    inner = interior_points(ids, mean_r, mean_c)
-    px_, py_ = _world(to_world, inner[:, 0], inner[:, 1])
+    # where the centroid is not, e.g. an L-shaped corridor). Its two passes over the map (nogil
+    # kernels) run on a thread of their own while this one traces the outlines (on a cold numba
+    # cache, where they compile, one after the other).
+    from topomap._jit import compiled_any, run_beside
+
+    inner_job = run_beside(lambda: interior_points(ids, mean_r, mean_c)) if n and not compiled_any() else None
     tol = float(outline_tolerance_m) / res
     # Outlines on each region's bbox slice; all simplified in one batch.
     ids32 = np.ascontiguousarray(ids, dtype=np.int32)
@@ -847,6 +873,8 @@ def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
     found = [i for i, ring in enumerate(rings) if ring is not None]
     for i, ring in zip(found, _approximate_polygons([rings[i] for i in found], tol)):
         rings[i] = ring
+    inner = inner_job.result() if inner_job is not None else interior_points(ids, mean_r, mean_c)
+    px_, py_ = _world(to_world, inner[:, 0], inner[:, 1])
 
     if graph_class is None:
         import networkx as nx
