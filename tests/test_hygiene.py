@@ -49,7 +49,7 @@ def _label8_cases():
     return cases
 
 
-@pytest.mark.parametrize("seed", range(12))
+@pytest.mark.parametrize("seed", range(18))
 def test_grow_labels_equals_naive_first_arrival_bfs(seed):
     """hygiene.grow_labels gives every allowed cell the label of the first breadth-first wave
     that reaches it, as the naive queue of tests/naive_hygiene.py (sources in raster order,
@@ -63,6 +63,8 @@ def test_grow_labels_equals_naive_first_arrival_bfs(seed):
     allowed = rng.random((H, W)) < rng.uniform(0.4, 0.95)
     owner = np.zeros((H, W), np.int32)
     src = rng.random((H, W)) < rng.uniform(0.01, 0.2)
+    if seed >= 12:  # dense sources, most with no cell left to give (those are not queued)
+        src = rng.random((H, W)) < rng.uniform(0.5, 0.95)
     owner[src] = rng.integers(1, 6, size=int(src.sum()))
     before = owner.copy()
     out = grow_labels(owner, allowed)

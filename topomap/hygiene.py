@@ -124,8 +124,18 @@ def _grow(owner, allowed, queue):  # pragma: no cover - compiled
     for r in range(H):
         for c in range(W):
             if owner[r, c] > 0:
-                queue[tail] = (np.int64(r) << 32) | c
-                tail += 1
+                # A source none of whose neighbours is an allowed cell without owner gives
+                # nothing when it is dequeued (such cells only get fewer): not queued, the other
+                # entries keep their order. Most sources are inside their component (the doors'
+                # area spaces: all disc centres).
+                inner = 0 < r < H - 1 and 0 < c < W - 1
+                for k in range(8):
+                    rr = r + DR8[k]
+                    cc = c + DC8[k]
+                    if (inner or (0 <= rr < H and 0 <= cc < W)) and owner[rr, cc] == 0 and allowed[rr, cc]:
+                        queue[tail] = (np.int64(r) << 32) | c
+                        tail += 1
+                        break
     head = np.int64(0)
     while head < tail:
         x = queue[head]
