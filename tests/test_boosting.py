@@ -265,6 +265,11 @@ def _boost_dict():
     (lambda d: d["alpha"].__setitem__(0, None), "alpha"),
     (lambda d: d["alpha"].__setitem__(0, "inf"), "finite"),
     (lambda d: d["theta1"].__setitem__(1, 3.0), "theta1 >= theta2"),
+    # bools are ints to Python, and NaN a float: neither passes the plain-number fast path
+    (lambda d: d["feature"].__setitem__(0, True), "expected an integer, found bool"),
+    (lambda d: d["polarity"].__setitem__(0, True), "expected an integer, found bool"),
+    (lambda d: d["alpha"].__setitem__(0, False), "expected a number, found bool"),
+    (lambda d: d["theta2"].__setitem__(0, float("nan")), "NaN"),
 ])
 def test_tampered_boost_dict_fails(tamper, match):
     d = _boost_dict()

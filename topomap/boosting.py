@@ -421,6 +421,10 @@ def _encode_float(v):
 
 
 def _decode_floats(values, key):
+    if all(type(v) is float or type(v) is int for v in values):  # plain numbers: the usual file
+        arr = np.array(values, dtype=np.float64)
+        if not np.isnan(arr).any():
+            return arr
     out = []
     for v in values:
         if isinstance(v, str):
@@ -437,6 +441,8 @@ def _decode_floats(values, key):
 
 
 def _decode_ints(values, key, allowed=None):
+    if all(type(v) is int for v in values) and (allowed is None or all(v in allowed for v in values)):
+        return list(values)
     out = []
     for v in values:
         if isinstance(v, bool) or not isinstance(v, int):
@@ -585,7 +591,8 @@ class BinaryBoost:
         if len(set(lengths.values())) != 1:
             raise ModelError(f"boost: lists must have equal lengths, found {lengths}")
         feature = _decode_ints(d["feature"], "feature")
-        if any(f < 0 or f > np.iinfo(np.int32).max for f in feature):
+        int32_max = int(np.iinfo(np.int32).max)
+        if any(f < 0 or f > int32_max for f in feature):
             raise ModelError("boost.feature: column indices must be non-negative int32")
         kind = _decode_ints(d["kind"], "kind", {THRESHOLD, INTERVAL})
         polarity = _decode_ints(d["polarity"], "polarity", {-1, 1})
