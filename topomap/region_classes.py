@@ -253,7 +253,15 @@ def region_features(regions, z: np.ndarray, *, classes, resolution: float,
         dfree = np.ascontiguousarray(free_dist, dtype=np.float64)
         if dfree.shape != ids.shape:
             raise ValueError(f"free_dist {dfree.shape} and the regions {ids.shape} must have the same shape")
-    dreg = _region_distance(ids)
+    from topomap._jit import compiled_any, run_beside
+
+    # The regions' own distances (one serial nogil pass over the map) on a thread of their own
+    # while this one labels the spaces (on a cold numba cache, where it compiles: here).
+    dreg_job = None if compiled_any() else run_beside(lambda: _region_distance(ids))
+    # The space of a region: its 8-connected component of non-doorway cells (columns at the end).
+    is_door = label == door
+    space, n_space = label_mask(np.r_[False, ~is_door][ids])
+    dreg = dreg_job.result() if dreg_job is not None else _region_distance(ids)
     vote, raw = np.zeros((n, k)), np.zeros((n, k))
     dist = np.zeros((n, 4))  # sum and max of dfree, sum and max of dreg
     moments = np.zeros((n, 5))  # sum of rows, of cols; central sums rr, cc, rc
@@ -287,7 +295,6 @@ def region_features(regions, z: np.ndarray, *, classes, resolution: float,
     both_b = np.concatenate([b, a])
     both_w = np.concatenate([border, border])
     out[:, next(col)] = np.bincount(both_a, minlength=n)[:n]
-    is_door = label == door
     n_doors = np.bincount(both_a, weights=is_door[both_b].astype(np.float64), minlength=n)[:n]
     out[:, next(col)] = n_doors
     out[:, next(col)] = n_doors / np.maximum(np.sqrt(area) * 4 / 10.0, 1e-9)
@@ -321,12 +328,11 @@ def region_features(regions, z: np.ndarray, *, classes, resolution: float,
     for c in range(k):
         out[:, next(col)] = shares[:, c]
     out[:, next(col)] = np.log(max_area + res * res)
-    # The space: joined non-doorway cells.
-    nd_mask = (ids > 0) & ~is_door[np.maximum(ids - 1, 0)]
-    space, n_space = label_mask(nd_mask)
-    space_cells = np.bincount(space.ravel(), minlength=n_space + 1).astype(np.float64)
-    space_cells[0] = 0.0
+    # The space: joined non-doorway cells. Its cells are those of the non-doorway regions in it
+    # (each lies in one space), added up per space (exact integer sums).
     first_space = np.where(first >= 0, space.ravel()[np.maximum(first, 0)], 0)  # any cell gives its space
+    space_cells = np.bincount(first_space[~is_door], weights=n_cells[~is_door], minlength=n_space + 1)
+    space_cells[0] = 0.0
     sa = space_cells[first_space] * res * res
     sa = np.where(first_space > 0, sa, area)
     out[:, next(col)] = np.log(sa)
