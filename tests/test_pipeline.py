@@ -298,6 +298,42 @@ def test_segments_are_node_ids_also_with_doors_as_edges(tiny_model_path, buildin
         assert all(e["length_m"] > 0 for *_, e in res.graph.edges(data=True))
 
 
+def test_graph_nodes_are_the_graphs_and_the_segments_the_same_either_way(tiny_model_path, building_dir, monkeypatch):
+    # pipeline.graph_nodes predicts build_graph's nodes (with and without doors as edges, on
+    # synthetic buildings and random regions), so a warm build's segments, computed beside the
+    # graph from that prediction, are those of the graph (and the same as a cold build's).
+    import networkx as nx
+
+    import topomap._jit
+    from topomap.graph import build_graph
+    from topomap.pipeline import build, graph_nodes, node_segments
+    from topomap.regions import find_regions
+
+    model = load_model(tiny_model_path)
+    for name in ("synth_000.yaml", "synth_001.yaml"):
+        grid = load_map(building_dir / name)
+        for dae in (False, True):
+            runs = []
+            for cold in (False, True):
+                monkeypatch.setattr(topomap._jit, "compiled_any", lambda cold=cold: cold)
+                runs.append(build(grid, model, load_config(), doors_as_edges=dae))
+            warm, cold = runs
+            assert np.array_equal(warm.segments, cold.segments)
+            assert graph_nodes(warm.regions, model.classes, doors_as_edges=dae).tolist() == sorted(warm.graph.nodes)
+            assert np.array_equal(warm.segments, node_segments(warm.regions.ids, warm.graph))
+    rng = np.random.default_rng(3)
+    classes = ["room", "corridor", "doorway"]
+    for _ in range(20):
+        lab = rng.integers(-1, 3, size=(int(rng.integers(2, 14)), int(rng.integers(2, 14))))
+        reg = find_regions(lab)
+        conf = np.where(lab >= 0, 0.5, 0.0)
+        for dae in (False, True):
+            G = build_graph(reg, lab, classes=classes, confidence=conf, resolution=0.1,
+                            to_world=lambda r, c: (np.asarray(c, float), np.asarray(r, float)), doors_as_edges=dae)
+            assert isinstance(G, nx.Graph)
+            assert graph_nodes(reg, classes, doors_as_edges=dae).tolist() == sorted(G.nodes)
+
+
 def test_node_segments_nearest_rule():
     import networkx as nx
 

@@ -683,7 +683,7 @@ def _voronoi_line(ri, ci, d, fixed, n, f, g):  # pragma: no cover - compiled
             ci[fixed, ii] = f[k, 1]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # nogil: pipeline.segments_of_nodes runs beside the graph
 def _feature_transform(feature, ri, ci, f, g):  # pragma: no cover - compiled
     """Row and column (``ri, ci``, (H, W) int32; ``ci`` zeros on entry) of a nearest
     ``feature`` cell of every cell. Maurer, Qi and Raghavan's linear-time transform, step for

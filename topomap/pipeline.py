@@ -181,11 +181,19 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
 
     attrs = graph_attributes(grid, model, config, doors_as_edges=doors_as_edges)
     attrs["align"] = align_summary(config.map.align, angle, estimate)
+    # The node id raster depends only on which regions stay nodes (graph_nodes): on a thread of
+    # its own while the graph is built (warm cache; checked against the graph's nodes).
+    from topomap._jit import compiled_any, run_beside
+
+    nodes = graph_nodes(regions, model.classes, doors_as_edges=doors_as_edges)
+    early = None if compiled_any() else run_beside(lambda: segments_of_nodes(regions.ids, nodes))
     graph = build_graph(
         regions, labels, classes=model.classes, confidence=out["conf"], resolution=grid.resolution,
         to_world=grid.cell_to_world, doors_as_edges=doors_as_edges, graph_attrs=attrs, graph_class=graph_class,
     )
-    segments = node_segments(regions.ids, graph)
+    segments = early.result() if early is not None else None
+    if segments is None or sorted(int(v) for v in graph.nodes) != nodes.tolist():
+        segments = node_segments(regions.ids, graph)
     seconds["graph"] = time.perf_counter() - t
     tell("graph", 1.0)
     return BuildResult(out["z"], out["raw"], out["relaxed"], labels, out["conf"], regions, graph, segments,
@@ -302,12 +310,36 @@ def _segment(grid: Grid, model, config: Config, tell, seconds: dict) -> dict:
             "regions": regions, "iterations": iterations}
 
 
+def graph_nodes(regions, classes, *, doors_as_edges: bool, door_class: str = DOOR_CLASS) -> np.ndarray:
+    """``(m,) int64``, sorted: the region ids that :func:`topomap.graph.build_graph` keeps as
+    nodes. All of them; with doors as edges, less each ``door_class`` region with two or more
+    neighbours of other classes (``graph._doors_to_edges``: such a door becomes edges between
+    them; removing one door changes no other door's neighbours of other classes)."""
+    n = regions.n
+    keep = np.ones(n + 1, dtype=bool)
+    keep[0] = False
+    classes = [str(c) for c in classes]
+    if doors_as_edges and door_class in classes and regions.pairs.shape[0]:
+        is_door = np.r_[False, np.asarray(regions.label) == classes.index(door_class)]
+        a = regions.pairs[:, 0].astype(np.int64)
+        b = regions.pairs[:, 1].astype(np.int64)
+        others = (np.bincount(a[~is_door[b]], minlength=n + 1)
+                  + np.bincount(b[~is_door[a]], minlength=n + 1))  # neighbours of other classes
+        keep &= ~(is_door & (others >= 2))
+    return np.flatnonzero(keep).astype(np.int64)
+
+
 def node_segments(ids: np.ndarray, graph) -> np.ndarray:
     """Region ids → node ids per cell: cells of regions that are no node (doorways turned
     into edges) take the id of the nearest cell of a region that is one."""
+    return segments_of_nodes(ids, [int(v) for v in graph.nodes])
+
+
+def segments_of_nodes(ids: np.ndarray, nodes) -> np.ndarray:
+    """:func:`node_segments` with the graph's node ids ``nodes`` (any iterable of ints)."""
     n = int(ids.max())
     is_node = np.zeros(n + 1, dtype=bool)
-    is_node[[int(v) for v in graph.nodes if 0 < int(v) <= n]] = True
+    is_node[[int(v) for v in nodes if 0 < int(v) <= n]] = True
     is_gone = ~is_node
     is_gone[0] = False  # (is_node[0] is False too: id 0 is no region)
     gone = is_gone[ids]
