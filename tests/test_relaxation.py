@@ -32,6 +32,16 @@ def _random_case(rng, H, W, K, p_free=0.7):
     return z, free, R
 
 
+def _check_steps_match_naive(z, free, R, n_iter):
+    """relax(n_iter steps, no tolerance) against the reference's steps; returns the result."""
+    expect = naive_initial(z, free)
+    for _ in range(n_iter):
+        expect = naive_relax_step(expect, free, R)
+    res = relax(z, free, R, n_iter=n_iter, tol=0.0)
+    np.testing.assert_allclose(res.p, expect, rtol=1e-12, atol=1e-12)
+    return res
+
+
 @pytest.mark.parametrize("seed", range(8))
 def test_one_and_three_steps_match_naive(seed):
     rng = np.random.default_rng(seed)
@@ -229,11 +239,7 @@ def test_rows_without_free_cells_and_ragged_spans_match_naive(seed):
         free[r, :a] = False
         free[r, b:] = False
     free[0, 3] = free[H - 1, W - 1] = True  # keep the box the whole grid
-    expect = naive_initial(z, free)
-    for _ in range(3):
-        expect = naive_relax_step(expect, free, R)
-    res = relax(z, free, R, n_iter=3, tol=0.0)
-    np.testing.assert_allclose(res.p, expect, rtol=1e-12, atol=1e-12)
+    _check_steps_match_naive(z, free, R, 3)
 
 
 def test_free_runs_split_and_merge():
@@ -301,11 +307,7 @@ def test_rows_with_many_runs_and_wall_gaps_match_naive(seed):
             free[r, c:c + gap] = False
             c += gap + int(rng.integers(1, 6))
     free[0, 0] = free[H - 1, W - 1] = True
-    expect = naive_initial(z, free)
-    for _ in range(3):
-        expect = naive_relax_step(expect, free, R)
-    res = relax(z, free, R, n_iter=3, tol=0.0)
-    np.testing.assert_allclose(res.p, expect, rtol=1e-12, atol=1e-12)
+    res = _check_steps_match_naive(z, free, R, 3)
     assert np.all(res.p[~free][:, K] == 1.0)
 
 
@@ -348,12 +350,18 @@ def test_freeze_matches_naive_and_barely_moves_the_result(seed):
     assert np.array_equal(res.p[free].argmax(axis=1), full.p[free].argmax(axis=1))
 
 
-def test_blocks_that_freeze_wake_and_freeze_again_match_naive():
+@pytest.mark.parametrize("H, rows_per_chunk", [(6, None), (9, 1), (9, 2), (9, 7)])
+def test_blocks_that_freeze_wake_and_freeze_again_match_naive(monkeypatch, H, rows_per_chunk):
     # A noisy map and a coarse freeze: blocks stop, a neighbour's change wakes them, they stop
     # again (a stopped block is copied only in its first update, so this case checks that a
-    # block that woke up is copied again when it stops).
+    # block that woke up is copied again when it stops). Frozen blocks keep their values in
+    # place: with chunk boundaries everywhere (rows_per_chunk), they still match the reference.
+    import topomap.relaxation as relaxation
+
+    if rows_per_chunk is not None:
+        monkeypatch.setattr(relaxation, "_ROWS_PER_CHUNK", rows_per_chunk)
     rng = np.random.default_rng(19)
-    H, W, K = 6, 50, 3
+    W, K = 50, 3
     free = rng.random((H, W)) < 0.95
     free[0, :] = free[-1, :] = free[:, 0] = free[:, -1] = True  # the box is the whole map
     z = rng.dirichlet(np.ones(K) * 0.5, size=(H, W))
@@ -383,30 +391,7 @@ def test_in_place_update_across_chunk_boundaries_matches_naive(monkeypatch, rows
     H, W, K = 11, 37, 3
     z, free, R = _random_case(rng, H, W, K, p_free=0.85)
     free[0, 0] = free[H - 1, W - 1] = True
-    expect = naive_initial(z, free)
-    for _ in range(4):
-        expect = naive_relax_step(expect, free, R)
-    res = relax(z, free, R, n_iter=4, tol=0.0)
-    np.testing.assert_allclose(res.p, expect, rtol=1e-12, atol=1e-12)
-
-
-@pytest.mark.parametrize("rows_per_chunk", [1, 2, 7])
-def test_freeze_across_chunk_boundaries_matches_naive(monkeypatch, rows_per_chunk):
-    # Frozen blocks keep their values in place: with chunk boundaries everywhere, the blocks
-    # that stop, wake and stop again still match the reference.
-    import topomap.relaxation as relaxation
-
-    monkeypatch.setattr(relaxation, "_ROWS_PER_CHUNK", rows_per_chunk)
-    rng = np.random.default_rng(19)
-    H, W, K = 9, 50, 3
-    free = rng.random((H, W)) < 0.95
-    free[0, :] = free[-1, :] = free[:, 0] = free[:, -1] = True  # the box is the whole map
-    z = rng.dirichlet(np.ones(K) * 0.5, size=(H, W))
-    R = np.full((K + 1, K + 1), -0.2)
-    np.fill_diagonal(R, 0.6)
-    R[K, :] = R[:, K] = 0.0
-    res = relax(z, free, R, n_iter=30, tol=0.0, freeze=0.03)
-    np.testing.assert_allclose(res.p, naive_relax_frozen(z, free, R, n_iter=30, freeze=0.03), rtol=1e-12, atol=1e-12)
+    _check_steps_match_naive(z, free, R, 4)
 
 
 def test_relaxed_field_probability_and_argmax_of_every_label():
