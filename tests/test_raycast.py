@@ -95,14 +95,19 @@ def test_very_long_rays_coarser_bins_and_wide_index_field(width):
     np.testing.assert_allclose(got[0], [(width - 0.5) * 1e-3, 1.5e-3, 0.5e-3, 1.5e-3], rtol=0, atol=ATOL)
 
 
-@pytest.mark.parametrize("seed, size, density", [(0, 30, 0.4), (1, 30, 0.4), (2, 30, 0.4), (3, 30, 0.4),
-                                                  (4, 150, 0.0004), (5, 160, 0.0002)])
-def test_quadrant_clearance_equals_brute_force(seed, size, density):
+@pytest.mark.parametrize("seed, size, density, bins, table_max", [
+    (0, 30, 0.4, 4.0, None), (1, 30, 0.4, 4.0, None), (2, 30, 0.4, 4.0, None), (3, 30, 0.4, 4.0, None),
+    (4, 150, 0.0004, 4.0, None), (5, 160, 0.0002, 4.0, None),
+    (6, 40, 0.05, 4.0, 30), (7, 150, 0.0004, 0.75, 500)])
+def test_quadrant_clearance_equals_brute_force(monkeypatch, seed, size, density, bins, table_max):
     # the distance from each free cell's square to the nearest blocking square on its
-    # (sx, sy) side, in whole quarter-cell bins, against a loop over every blocking cell;
-    # the big sparse grids have clearances beyond the 254-bin cap (63.5 cells)
-    from topomap.raycast import _quadrant_clearance
+    # (sx, sy) side, in whole bins (of 1/4 cell, or coarser), against a loop over every
+    # blocking cell; the big sparse grids have clearances beyond the 254-bin cap (63.5 cells);
+    # a short look-up table (table_max) sends the far cells through the float expression
+    import topomap.raycast as raycast
 
+    if table_max is not None:
+        monkeypatch.setattr(raycast, "_QC_TABLE_MAX", table_max)
     rng = np.random.default_rng(seed)
     h, w = (int(v) for v in rng.integers(2 if size < 100 else size - 10, size, size=2))
     padded = np.ones((h + 2, w + 2), dtype=bool)
@@ -111,8 +116,9 @@ def test_quadrant_clearance_equals_brute_force(seed, size, density):
     for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
         got = np.empty(padded.shape, dtype=np.uint8)
         # scratch full of junk (it is reused across quadrants): the kernel must overwrite it
-        work = [rng.integers(-1000, 1000, padded.shape).astype(np.int32) for _ in range(3)]
-        _quadrant_clearance(padded, sx, sy, 4.0, 1e-4, got, *work)
+        work = [rng.integers(-1000, 1000, padded.shape).astype(np.int32),
+                rng.integers(-1000, 1000, (padded.shape[1], padded.shape[0], 2)).astype(np.int32)]
+        raycast._quadrant_clearance(padded, sx, sy, bins, 1e-4, got, *work)
         for r, c in np.ndindex(*padded.shape):
             if padded[r, c]:
                 assert got[r, c] == 255
@@ -120,9 +126,11 @@ def test_quadrant_clearance_equals_brute_force(seed, size, density):
             side = blocked[(sx * (blocked[:, 1] - c) >= 0) & (sy * (blocked[:, 0] - r) >= 0)]
             gap = np.maximum(np.abs(side - [r, c]) - 1, 0)
             d = np.sqrt((gap ** 2).sum(axis=1)).min()  # the ring guarantees one on each side
-            assert got[r, c] == min(254, max(0, math.floor((d - 1e-4) * 4))), (sx, sy, r, c)
+            assert got[r, c] == min(254, max(0, math.floor((d - 1e-4) * bins))), (sx, sy, r, c)
         if size > 100:
-            assert (got == 254).any()
+            assert (got == 254).any() == (bins == 4.0)
+        if table_max is not None:
+            assert (got[~padded] > raycast._clearance_table(bins, 1e-4)[-1]).any()  # cells beyond the table
 
 
 def test_single_free_cell_stops_at_border():

@@ -90,6 +90,8 @@ _OFFSET_BITS = 32
 _BLOCKED = 255
 #: Columns per parallel task of the clearance envelope pass.
 _QC_BLOCK = 64
+#: Largest squared distance (cells²) in the clearance look-up table (4,291 at 4 bins a cell).
+_QC_TABLE_MAX = 1 << 16
 _HALF_SQRT2 = math.sqrt(0.5)
 
 
@@ -341,22 +343,35 @@ def _row_gaps(padded, sx, nxt, r_lo, r_hi):  # pragma: no cover - compiled
             nxt[r, c] = d
 
 
-def _quadrant_clearance(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val):
+def _quadrant_clearance(padded, sx, sy, bins_per_cell, eps, out, nxt, deques):
     """Square clearance towards one quadrant (see :func:`_qc_columns`): both passes, each in
     chunks on threads (the kernels release the GIL)."""
     hp, wp = padded.shape
+    table = _clearance_table(bins_per_cell, eps)
     run_chunks(lambda lo, hi: _row_gaps(padded, sx, nxt, lo, hi), hp, 64)
-    run_chunks(lambda lo, hi: _qc_columns(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val,
+    run_chunks(lambda lo, hi: _qc_columns(padded, sx, sy, bins_per_cell, eps, out, nxt, deques, table,
                                           np.empty(_QC_BLOCK, np.int64), np.empty(_QC_BLOCK, np.int64), lo, hi),
                (wp + _QC_BLOCK - 1) // _QC_BLOCK, 1)
 
 
+def _clearance_table(bins_per_cell, eps):
+    """``table[d2]``: the clearance in whole bins of a squared distance ``d2`` (cells²), for
+    ``d2 = 0 … min(ceil(cap²), _QC_TABLE_MAX)`` (``cap``: 254 bins + 2 cells, see
+    :func:`_qc_columns`), by the kernel's own float expression: a look-up instead of a square
+    root and a floor per cell."""
+    cap = (_BLOCKED - 1) / bins_per_cell + 2.0
+    d2 = np.arange(min(math.ceil(cap * cap), _QC_TABLE_MAX) + 1, dtype=np.float64)
+    v = np.floor((np.sqrt(d2) - eps) * bins_per_cell)
+    return np.clip(v, 0, _BLOCKED - 1).astype(np.uint8)
+
+
 @njit(cache=True, nogil=True)
-def _qc_columns(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val, bot, top, b_lo, b_hi):
+def _qc_columns(padded, sx, sy, bins_per_cell, eps, out, nxt, deques, table, bot, top, b_lo, b_hi):
     """Square clearance towards one quadrant, in whole bins (uint8, 255 = blocking).
 
-    ``nxt``, ``cen``, ``val``: (Hp, Wp) int32 scratch, overwritten (the caller reuses them
-    across the four quadrants: allocating 3 x 19 MB per grid cost ~20 ms on a 2050 x 2314 map).
+    ``nxt`` ((Hp, Wp) int32) and ``deques`` ((Wp, Hp, 2) int32): scratch, overwritten (the caller
+    reuses them across the four quadrants: allocating 3 x 19 MB per grid cost ~20 ms on a
+    2050 x 2314 map). ``table``: :func:`_clearance_table`.
 
     For the free cell (r, c): the distance between its closed square and the nearest
     blocking square (r', c') with ``sx (c' − c) >= 0`` and ``sy (r' − r) >= 0``, i.e. the
@@ -371,7 +386,9 @@ def _qc_columns(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val, bot, top
     ``min(g(r)², min_{k >= 1} (k − 1)² + g(r + sy k)²)`` is a lower envelope of unit
     parabolas whose centres all lie ahead of the query, which moves away from them: a
     parabola once beaten by a nearer one stays beaten, so a deque (pruned at both ends,
-    integer arithmetic throughout) answers every row of the column in amortised O(1).
+    integer arithmetic throughout) answers every row of the column in amortised O(1). The
+    squared distance is an integer, so its bins are a look-up in ``table`` (the float
+    expression beyond the table's end).
 
     ``nxt`` holds that first pass (:func:`_row_gaps` with the same ``sx``); this is the second,
     over the blocks ``b_lo .. b_hi - 1`` of ``_QC_BLOCK`` columns (the caller hands blocks to
@@ -382,8 +399,10 @@ def _qc_columns(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val, bot, top
     cap = (_BLOCKED - 1) / bins_per_cell + 2.0
     cap2 = cap * cap
     icap2 = np.int64(math.ceil(cap2))
-    # Columns in blocks, rows outer: every access runs along a row. Each column has its
-    # deque in the slots [bot[c] .. top[c]] of cen[:, c] / val[:, c].
+    n_table = table.shape[0]
+    # Columns in blocks, rows outer: every access of the grids runs along a row. Column c's
+    # deque is deques[c, bot[c] .. top[c]] (centre, value): its ends' entries side by side
+    # (~10 % less time than slots a grid row apart, 2050 x 2314 map).
     for bi in range(b_lo, b_hi):
         c0 = bi * _QC_BLOCK
         c1 = min(wp, c0 + _QC_BLOCK)
@@ -398,25 +417,36 @@ def _qc_columns(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val, bot, top
                 q = c - c0
                 b0 = bot[q]
                 t0 = top[q]
+                dq = deques[c]
+                if padded[r, c]:
+                    # its parabola (gap 0, nearest centre) beats every other one for all the
+                    # rows behind: the deque restarts with it alone (the same envelope as
+                    # pushing it; ~30 % less time on a 2050 x 2314 map, mostly unknown cells)
+                    out[r, c] = _BLOCKED
+                    dq[0, 0] = s
+                    dq[0, 1] = 0
+                    bot[q] = 0
+                    top[q] = 0
+                    continue
                 g = nxt[r, c]
                 gx = g - 1 if g > 0 else 0
-                if padded[r, c]:
-                    out[r, c] = _BLOCKED
+                while t0 > b0:
+                    a0 = dq[b0, 0] - u
+                    a1 = dq[b0 + 1, 0] - u
+                    if a1 * a1 + dq[b0 + 1, 1] <= a0 * a0 + dq[b0, 1]:
+                        b0 += 1
+                    else:
+                        break
+                best = icap2    # the cap: every squared distance from ceil(cap²) on gives 254
+                if t0 >= b0:
+                    a0 = np.int64(dq[b0, 0] - u)
+                    best = min(best, a0 * a0 + dq[b0, 1])
+                if g < far:
+                    best = min(best, np.int64(gx) * gx)
+                if best < n_table:
+                    out[r, c] = table[best]
                 else:
-                    while t0 > b0:
-                        a0 = cen[b0, c] - u
-                        a1 = cen[b0 + 1, c] - u
-                        if a1 * a1 + val[b0 + 1, c] <= a0 * a0 + val[b0, c]:
-                            b0 += 1
-                        else:
-                            break
-                    best = cap2
-                    if t0 >= b0:
-                        a0 = cen[b0, c] - u
-                        best = min(best, float(a0 * a0 + val[b0, c]))
-                    if g < far:
-                        best = min(best, float(gx * gx))
-                    v = math.floor((math.sqrt(best) - eps) * bins_per_cell)
+                    v = math.floor((math.sqrt(min(cap2, float(best))) - eps) * bins_per_cell)
                     out[r, c] = min(max(v, 0), _BLOCKED - 1)
                 # this row joins the envelope for the rows behind it (a gap beyond the cap
                 # never matters)
@@ -426,17 +456,17 @@ def _qc_columns(padded, sx, sy, bins_per_cell, eps, out, nxt, cen, val, bot, top
                         # drop the top b if the new parabola overtakes it no later than b
                         # overtakes the one below it, p: x(b, new) >= x(p, b), crossings
                         # x(far, near) = (far² − near² + f_far − f_near) / (2 (far − near))
-                        pb = np.int64(cen[t0 - 1, c])
-                        fb = np.int64(val[t0 - 1, c])
-                        b = np.int64(cen[t0, c])
-                        vb = np.int64(val[t0, c])
+                        pb = np.int64(dq[t0 - 1, 0])
+                        fb = np.int64(dq[t0 - 1, 1])
+                        b = np.int64(dq[t0, 0])
+                        vb = np.int64(dq[t0, 1])
                         if (b * b - s * s + vb - f) * (pb - b) >= (pb * pb - b * b + fb - vb) * (b - s):
                             t0 -= 1
                         else:
                             break
                     t0 += 1
-                    cen[t0, c] = s
-                    val[t0, c] = f
+                    dq[t0, 0] = s
+                    dq[t0, 1] = f
                 bot[q] = b0
                 top[q] = t0
 
@@ -473,7 +503,7 @@ class _Prepared:
         # pass exact grid corners, where the tie rule makes them touch side cells behind.
         quads = ((1, 1), (1, -1), (-1, 1), (-1, -1))
         grids = np.empty((len(quads) + 1, hp, wp), dtype=np.uint8)
-        work = tuple(np.empty((hp, wp), np.int32) for _ in range(3))
+        work = (np.empty((hp, wp), np.int32), np.empty((wp, hp, 2), np.int32))
         for g, (qx, qy) in enumerate(quads):
             _quadrant_clearance(padded, qx, qy, S, _CLEARANCE_EPS, grids[g], *work)
         del work
