@@ -263,3 +263,26 @@ def test_console_build_pauses_the_collector_for_its_first_map_only(room_map, tmp
                          text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stderr.strip().splitlines()[-1] == "collector [] True True"
+
+
+def test_console_command_sets_one_blas_thread_unless_given(room_map, tmp_path):
+    # topomap.cli.blas_settings: before numpy is imported (OpenBLAS reads it at load), and a
+    # user's own value stays.
+    import os
+    import subprocess
+    import sys
+
+    code = ("import atexit, os, sys\n"
+            "from topomap.cli import console_main\n"
+            "assert 'numpy' not in sys.modules\n"
+            "atexit.register(lambda: print('blas', os.environ.get('OPENBLAS_NUM_THREADS'), file=sys.stderr))\n"
+            "sys.argv[0] = 'topomap'\n"
+            "console_main()\n")
+    for given, want in ((None, "1"), ("2", "2")):
+        env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+        if given:
+            env["OPENBLAS_NUM_THREADS"] = given
+        out = subprocess.run([sys.executable, "-c", code, "info", str(room_map)], capture_output=True, text=True,
+                             timeout=120, env=env)
+        assert out.returncode == 0, out.stderr
+        assert out.stderr.strip().splitlines()[-1] == f"blas {want}"

@@ -95,10 +95,24 @@ def console_main() -> None:
 
     _notice.stream = sys.stderr
     compile_settings(os.environ)
+    blas_settings(os.environ)
     pause_collector()
     code = main()
     exit_now(code)
     sys.exit(code)
+
+
+def blas_settings(environ) -> None:
+    """One OpenBLAS thread (``OPENBLAS_NUM_THREADS``, the BLAS of numpy's and scipy's wheels),
+    unless the user set a number. OpenBLAS starts its thread pool when numpy is imported, ~0.03-0.06
+    s of every command (``import numpy`` 0.086-0.094 s against 0.114-0.161 s, 4 runs each); a
+    build makes no BLAS call worth a thread (its kernels are numba's; numpy's ``dot`` only on
+    short vectors: ring orientations, the alignment histogram), nor do train and track. The whole
+    build command on a 44 x 34 map (fixed costs only; 15 runs alternating, load 3.7-3.9): CPU
+    median 0.98 against 1.04 s, wall 1.38 against 1.50 s. Set before numpy is imported (the
+    command's modules do not import it); child processes (the compile helper, ``-j`` workers,
+    a local Dask cluster) inherit it. ``import topomap`` leaves a program's environment alone."""
+    environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
 #: Whether :func:`pause_collector` has paused Python's cyclic garbage collector.
