@@ -286,3 +286,32 @@ def test_console_command_sets_one_blas_thread_unless_given(room_map, tmp_path):
                              timeout=120, env=env)
         assert out.returncode == 0, out.stderr
         assert out.stderr.strip().splitlines()[-1] == f"blas {want}"
+
+
+def test_first_compile_resumes_the_collector(monkeypatch):
+    # A cold numba cache: topomap._notice.compiling (the first compile of a topomap kernel)
+    # calls on_compile, which the console command sets to resume_collector (compiling makes
+    # cyclic garbage: the demo's cold build peaked at 426 MB with the collector paused).
+    import gc
+    import io
+
+    import topomap.cli as cli
+    from topomap import _notice
+
+    calls = []
+    monkeypatch.setattr(_notice, "stream", io.StringIO())
+    monkeypatch.setattr(_notice, "start_helper", False)
+    monkeypatch.setattr(_notice, "_said", False)
+    monkeypatch.setattr(_notice, "on_compile", lambda: calls.append(gc.isenabled()) or cli.resume_collector())
+    monkeypatch.setattr(cli, "_collector_paused", False)
+    was = gc.isenabled()
+    try:
+        cli.pause_collector()
+        assert not gc.isenabled()
+        _notice.compiling()
+        _notice.compiling()  # once per process
+        assert calls == [False] and gc.isenabled()
+        assert _notice.stream.getvalue() == _notice.MESSAGE + "\n"
+    finally:
+        gc.unfreeze()
+        (gc.enable if was else gc.disable)()

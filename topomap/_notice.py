@@ -18,6 +18,10 @@ MESSAGE = "topomap: compiling kernels for first use (one-time; later runs load t
 #: Start :mod:`topomap._warm`'s helper process at the first compile (a serial CLI build sets it).
 start_helper = False
 
+#: Called (no arguments) at the first compile, before the notice: the console command resumes
+#: Python's garbage collector there (compiling makes cyclic garbage; ``topomap.cli.pause_collector``).
+on_compile = None
+
 _said = False
 
 
@@ -27,6 +31,8 @@ def compiling() -> None:
     if _said or (stream is None and not start_helper):
         return
     _said = True
+    if on_compile is not None:
+        on_compile()
     if start_helper:
         from topomap import _warm
 

@@ -94,6 +94,7 @@ def console_main() -> None:
     from topomap import _notice
 
     _notice.stream = sys.stderr
+    _notice.on_compile = resume_collector  # a cold cache: compiling makes cyclic garbage
     compile_settings(os.environ)
     blas_settings(os.environ)
     pause_collector()
@@ -127,8 +128,10 @@ def pause_collector() -> None:
     passes over their objects again and again while it does: 230 young, 21 middle and 2 full
     collections, 0.10-0.18 s of the office_c command (``gc.callbacks``, 3 runs, load 2.6-3.3),
     while the garbage in reference cycles a build leaves is ~1,300 objects (``gc.collect()``
-    after it). Only the console command does this; :func:`main` and the library leave the
-    collector alone."""
+    after it). Not while kernels compile (a cold numba cache): numba's compiler makes cyclic
+    garbage, and the first compile resumes the collector (``topomap._notice.on_compile``; the
+    demo's cold build in one process peaked at 426 MB without it, 272 MB with it). Only the
+    console command does this; :func:`main` and the library leave the collector alone."""
     import gc
 
     global _collector_paused
@@ -141,8 +144,8 @@ def resume_collector() -> None:
     """Resume the collector :func:`pause_collector` paused, with everything alive now frozen
     (``gc.freeze``: the modules, kernels and model stay for the whole process; no collection
     passes over them again). Called when a command other than ``build`` starts, and by
-    ``build`` after each map, so that a long batch (or train, track, ...) collects its cycles
-    as usual."""
+    ``build`` after each map and at its first compile, so that a long batch (or train, track,
+    ..., or compiling) collects its cycles as usual."""
     import gc
 
     global _collector_paused
