@@ -107,20 +107,23 @@ def _fill_level(z, state, free, s, margin, min_neighbours, todo, nbr_r, nbr_c, l
     rows run on threads (:func:`topomap._jit.run_chunks`) with the same result as one pass.
     ``nbr_r, nbr_c``: (4,) int64 scratch of the chunk."""
     H, W, K = z.shape
-    s2 = 2 * s
     for r in range(lo, hi):
         rr = r * s
+        # rr and cc are multiples of s (a power of two): on the stride-2s lattice when the
+        # bit s is clear (a mask, not two integer modulos per cell)
+        odd_r = (rr & s) != 0
         for cc in range(0, W, s):
-            if not free[rr, cc] or (rr % s2 == 0 and cc % s2 == 0):
+            odd_c = (cc & s) != 0
+            if not free[rr, cc] or not (odd_r or odd_c):
                 continue
             n = 0
-            if rr % s2 != 0 and cc % s2 != 0:  # diagonal: four neighbours
+            if odd_r and odd_c:  # diagonal: four neighbours
                 for dr in (-s, s):
                     for dc in (-s, s):
                         nbr_r[n] = rr + dr
                         nbr_c[n] = cc + dc
                         n += 1
-            elif rr % s2 != 0:  # same column
+            elif odd_r:  # same column
                 nbr_r[0] = rr - s
                 nbr_c[0] = cc
                 nbr_r[1] = rr + s
@@ -202,8 +205,13 @@ def refine_lattice(
     state = np.zeros((H, W), dtype=np.uint8)
     n_free = max(int(free.sum()), 1)
 
-    def compute(mask):
-        rows, cols = np.nonzero(mask)
+    def compute(mask, stride):
+        # mask's cells on the stride's lattice in row-major order (as np.nonzero of the whole
+        # mask gives them when it is False elsewhere), read from those rows and columns alone
+        rows, cols = np.nonzero(mask[::stride, ::stride])
+        if stride > 1:
+            rows *= stride
+            cols *= stride
         if len(rows):
             z[rows, cols] = exact(rows, cols)
             state[rows, cols] = EXACT
@@ -212,14 +220,14 @@ def refine_lattice(
 
     levels = int(levels)
     if levels <= 0:
-        compute(free)
+        compute(free, 1)
         return z, state
-    compute(lattice_cells(free, 2 ** levels))
+    compute(free, 2 ** levels)
     for level in range(levels - 1, -1, -1):
         s = 2 ** level
         todo = np.zeros((H, W), dtype=np.bool_)
         run_chunks(lambda lo, hi: _fill_level(z, state, free, s, float(margin), int(min_neighbours), todo,
                                               np.empty(4, np.int64), np.empty(4, np.int64), lo, hi),
                    (H + s - 1) // s, 64)
-        compute(todo)
+        compute(todo, s)  # _fill_level marks only cells of the stride-s lattice
     return z, state

@@ -343,12 +343,14 @@ def _row_gaps(padded, sx, nxt, r_lo, r_hi):  # pragma: no cover - compiled
             nxt[r, c] = d
 
 
-def _quadrant_clearance(padded, sx, sy, bins_per_cell, eps, out, nxt, deques):
+def _quadrant_clearance(padded, sx, sy, bins_per_cell, eps, out, nxt, deques, row_gaps=True):
     """Square clearance towards one quadrant (see :func:`_qc_columns`): both passes, each in
-    chunks on threads (the kernels release the GIL)."""
+    chunks on threads (the kernels release the GIL). ``row_gaps=False``: ``nxt`` already holds
+    the first pass of this ``sx`` (the quadrant before had the same ``sx``)."""
     hp, wp = padded.shape
     table = _clearance_table(bins_per_cell, eps)
-    run_chunks(lambda lo, hi: _row_gaps(padded, sx, nxt, lo, hi), hp, 64)
+    if row_gaps:
+        run_chunks(lambda lo, hi: _row_gaps(padded, sx, nxt, lo, hi), hp, 64)
     run_chunks(lambda lo, hi: _qc_columns(padded, sx, sy, bins_per_cell, eps, out, nxt, deques, table,
                                           np.empty(_QC_BLOCK, np.int64), np.empty(_QC_BLOCK, np.int64), lo, hi),
                (wp + _QC_BLOCK - 1) // _QC_BLOCK, 1)
@@ -504,8 +506,9 @@ class _Prepared:
         quads = ((1, 1), (1, -1), (-1, 1), (-1, -1))
         grids = np.empty((len(quads) + 1, hp, wp), dtype=np.uint8)
         work = (np.empty((hp, wp), np.int32), np.empty((wp, hp, 2), np.int32))
-        for g, (qx, qy) in enumerate(quads):
-            _quadrant_clearance(padded, qx, qy, S, _CLEARANCE_EPS, grids[g], *work)
+        for g, (qx, qy) in enumerate(quads):  # the quadrants of one sx share the row pass
+            _quadrant_clearance(padded, qx, qy, S, _CLEARANCE_EPS, grids[g], *work,
+                                row_gaps=g == 0 or quads[g - 1][0] != qx)
         del work
         np.minimum.reduce(grids[:len(quads)], out=grids[len(quads)])
         self.clearances = grids.reshape(len(quads) + 1, hp * wp)
