@@ -17,14 +17,12 @@ from __future__ import annotations
 from typing import Any, Hashable, Iterator
 
 
-class _NodeView:
-    """``G.nodes``: iterate, ``len``, ``in``, ``G.nodes[n]`` (the attribute dict),
-    ``G.nodes(data=True)`` ((node, attributes) pairs)."""
+class _OverNodes:
+    """Iterate, ``len`` and ``in`` over the nodes of ``self._node`` (node → attributes), in
+    insertion order: for the graph and its ``nodes`` view alike."""
 
-    __slots__ = ("_node",)
-
-    def __init__(self, node: dict) -> None:
-        self._node = node
+    __slots__ = ()
+    _node: dict
 
     def __iter__(self) -> Iterator:
         return iter(self._node)
@@ -34,6 +32,16 @@ class _NodeView:
 
     def __contains__(self, n) -> bool:
         return n in self._node
+
+
+class _NodeView(_OverNodes):
+    """``G.nodes``: iterate, ``len``, ``in``, ``G.nodes[n]`` (the attribute dict),
+    ``G.nodes(data=True)`` ((node, attributes) pairs)."""
+
+    __slots__ = ("_node",)
+
+    def __init__(self, node: dict) -> None:
+        self._node = node
 
     def __getitem__(self, n) -> dict:
         return self._node[n]
@@ -86,7 +94,7 @@ class _DegreeView:
         return len(nbrs) + (n in nbrs)
 
 
-class Graph:
+class Graph(_OverNodes):
     """An undirected graph: ``graph`` (its attributes), ``nodes``, ``edges``, ``adj``,
     ``degree``, ``add_node``, ``add_edge``, ``has_edge``, ``remove_node``,
     ``number_of_nodes``, ``number_of_edges``, as in ``networkx.Graph``."""
@@ -111,15 +119,6 @@ class Graph:
     @property
     def degree(self) -> _DegreeView:
         return _DegreeView(self._adj)
-
-    def __iter__(self) -> Iterator:
-        return iter(self._node)
-
-    def __len__(self) -> int:
-        return len(self._node)
-
-    def __contains__(self, n) -> bool:
-        return n in self._node
 
     def is_directed(self) -> bool:
         return False
