@@ -100,18 +100,28 @@ def _margin_class(z, r, c, k):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _fill_level(z, state, free, s, margin, min_neighbours, todo, nbr_r, nbr_c, lo, hi):  # pragma: no cover - compiled
+def _fill_level(z, state, free, s, margin, min_neighbours, todo, nbr_r, nbr_c, votes, lo, hi):  # pragma: no cover - compiled
     """Decide the cells new at stride ``s`` on lattice rows ``lo..hi`` (row ``r`` is map row
     ``r * s``): fill z from the stride-2s lattice (state FILLED) or mark them ``todo`` (to be
     computed exactly). Reads only stride-2s cells and writes only its own rows, so chunks of
     rows run on threads (:func:`topomap._jit.run_chunks`) with the same result as one pass.
-    ``nbr_r, nbr_c``: (4,) int64 scratch of the chunk."""
+    ``nbr_r, nbr_c``: (4,) int64, ``votes``: (2, W) int64 scratch of the chunk."""
     H, W, K = z.shape
     for r in range(lo, hi):
         rr = r * s
         # rr and cc are multiples of s (a power of two): on the stride-2s lattice when the
         # bit s is clear (a mask, not two integer modulos per cell)
         odd_r = (rr & s) != 0
+        # The votes of the stride-2s cells this row reads (rows rr -+ s, or rr itself), once
+        # per row: votes[0 / 1, b] = the most likely class of the cell of the row above / below
+        # (or rr), -1 below the margin; each is read by up to three new cells of the row.
+        for vi in range(2 if odd_r else 1):
+            a = rr + (2 * vi - 1) * s if odd_r else rr
+            if a < H:
+                for b in range(0, W, 2 * s):
+                    if free[a, b]:
+                        k, mg = _margin_class(z, a, b, K)
+                        votes[vi, b] = -1 if mg < margin else k
         for cc in range(0, W, s):
             odd_c = (cc & s) != 0
             if not free[rr, cc] or not (odd_r or odd_c):
@@ -146,8 +156,8 @@ def _fill_level(z, state, free, s, margin, min_neighbours, todo, nbr_r, nbr_c, l
                 if not _box_free(free, rr, cc, a, b):
                     ok = False  # free, but behind a wall: the space may change
                     break
-                k, mg = _margin_class(z, a, b, K)
-                if mg < margin or (cls >= 0 and k != cls):
+                k = votes[1 if a > rr else 0, b]
+                if k < 0 or (cls >= 0 and k != cls):
                     ok = False
                     break
                 cls = k
@@ -227,7 +237,8 @@ def refine_lattice(
         s = 2 ** level
         todo = np.zeros((H, W), dtype=np.bool_)
         run_chunks(lambda lo, hi: _fill_level(z, state, free, s, float(margin), int(min_neighbours), todo,
-                                              np.empty(4, np.int64), np.empty(4, np.int64), lo, hi),
+                                              np.empty(4, np.int64), np.empty(4, np.int64),
+                                              np.empty((2, W), np.int64), lo, hi),
                    (H + s - 1) // s, 64)
         compute(todo, s)  # _fill_level marks only cells of the stride-s lattice
     return z, state
