@@ -117,6 +117,25 @@ def test_run_beside_returns_raises_and_runs_its_chunks_on_its_own_thread(three_t
         _jit.run_beside(bad).result()
 
 
+def test_beside_when_warm_runs_on_its_own_thread_only_when_warm_and_asked(monkeypatch):
+    # Warm (no kernel compiled yet in the process) and asked: run_beside's thread; cold, or not
+    # asked: nothing runs until .result(), which calls fn on the caller's thread.
+    calls = []
+
+    def work():
+        calls.append(threading.current_thread().name)
+        return 7
+
+    for cold, when, thread in ((False, True, "topomap-beside"), (True, True, None), (False, False, None)):
+        monkeypatch.setattr(_jit, "compiled_any", lambda cold=cold: cold)
+        calls.clear()
+        job = _jit.beside_when_warm(work, when)
+        if thread is None:
+            assert calls == []  # not started
+        assert job.result() == 7
+        assert calls == [thread or threading.current_thread().name]
+
+
 def _njit_options(fn: ast.FunctionDef) -> dict | None:
     """The keyword options of ``fn``'s ``@njit(...)`` decorator ({} for a bare ``@njit``), or None."""
     for dec in fn.decorator_list:

@@ -47,7 +47,7 @@ from numba.core import event
 
 from topomap import _notice
 
-__all__ = ["compiled_any", "njit", "num_threads", "prange", "run_beside", "run_chunks"]
+__all__ = ["beside_when_warm", "compiled_any", "njit", "num_threads", "prange", "run_beside", "run_chunks"]
 
 
 def njit(*args, inner: bool = False, **options):
@@ -199,6 +199,28 @@ _compiled = False
 def compiled_any() -> bool:
     """True once this process has compiled one of topomap's kernels (numba's compile event)."""
     return _compiled
+
+
+class _Inline:
+    """A call :func:`beside_when_warm` did not start: :meth:`result` makes it, there and then."""
+
+    def __init__(self, fn) -> None:
+        self._fn = fn
+
+    def result(self):
+        return self._fn()
+
+
+def beside_when_warm(fn, when: bool = True):
+    """:func:`run_beside` of ``fn`` when ``when`` and numba's cache has been warm so far in this
+    process (:func:`compiled_any` false); otherwise ``fn()`` runs at ``.result()``, on the
+    caller's thread, where the caller would have run it. On a cold cache ``fn``'s kernels
+    would compile on that thread beside the ones the stage compiles meanwhile, while the
+    compile helper (:mod:`topomap._warm`) already keeps the other core busy. Either way
+    ``.result()`` is ``fn()``'s value (the work is the same, only when it runs changes)."""
+    if when and not compiled_any():
+        return Beside(fn)
+    return _Inline(fn)
 
 
 class _CompileListener(event.Listener):

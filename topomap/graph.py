@@ -863,9 +863,9 @@ def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
     # where the centroid is not, e.g. an L-shaped corridor). Its two passes over the map (nogil
     # kernels) run on a thread of their own while this one traces the outlines (on a cold numba
     # cache, where they compile, one after the other).
-    from topomap._jit import compiled_any, run_beside
+    from topomap._jit import beside_when_warm
 
-    inner_job = run_beside(lambda: interior_points(ids, mean_r, mean_c)) if n and not compiled_any() else None
+    inner_job = beside_when_warm(lambda: interior_points(ids, mean_r, mean_c), n > 0)
     tol = float(outline_tolerance_m) / res
     # Outlines on each region's bbox slice; all simplified in one batch.
     ids32 = np.ascontiguousarray(ids, dtype=np.int32)
@@ -873,7 +873,7 @@ def build_graph(regions: Regions, labels, *, classes, confidence, resolution,
     found = [i for i, ring in enumerate(rings) if ring is not None]
     for i, ring in zip(found, _approximate_polygons([rings[i] for i in found], tol)):
         rings[i] = ring
-    inner = inner_job.result() if inner_job is not None else interior_points(ids, mean_r, mean_c)
+    inner = inner_job.result()
     px_, py_ = _world(to_world, inner[:, 0], inner[:, 1])
 
     if graph_class is None:

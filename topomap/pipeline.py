@@ -183,16 +183,16 @@ def build(grid: Grid, model, config: Config, *, doors_as_edges: bool = False, mo
     attrs["align"] = align_summary(config.map.align, angle, estimate)
     # The node id raster depends only on which regions stay nodes (graph_nodes): on a thread of
     # its own while the graph is built (warm cache; checked against the graph's nodes).
-    from topomap._jit import compiled_any, run_beside
+    from topomap._jit import beside_when_warm
 
     nodes = graph_nodes(regions, model.classes, doors_as_edges=doors_as_edges)
-    early = None if compiled_any() else run_beside(lambda: segments_of_nodes(regions.ids, nodes))
+    early = beside_when_warm(lambda: segments_of_nodes(regions.ids, nodes))
     graph = build_graph(
         regions, labels, classes=model.classes, confidence=out["conf"], resolution=grid.resolution,
         to_world=grid.cell_to_world, doors_as_edges=doors_as_edges, graph_attrs=attrs, graph_class=graph_class,
     )
-    segments = early.result() if early is not None else None
-    if segments is None or sorted(int(v) for v in graph.nodes) != nodes.tolist():
+    segments = early.result()
+    if sorted(int(v) for v in graph.nodes) != nodes.tolist():
         segments = node_segments(regions.ids, graph)
     seconds["graph"] = time.perf_counter() - t
     tell("graph", 1.0)
@@ -213,7 +213,7 @@ def _segment(grid: Grid, model, config: Config, tell, seconds: dict) -> dict:
         # The doors' geometry depends on the walls alone: on a thread of its own while the map
         # is classified and relaxed, whose passes leave part of the two cores idle (not on a cold
         # numba cache, where the second process compiles the door kernels: topomap._warm).
-        from topomap._jit import compiled_any, run_beside
+        from topomap._jit import beside_when_warm
         from topomap.doors import door_geometry
 
         blocking = grid.blocking(unknown_blocks=config.map.unknown_blocks_beams)
@@ -223,17 +223,16 @@ def _segment(grid: Grid, model, config: Config, tell, seconds: dict) -> dict:
         def geometry_here():
             return door_geometry(blocking, resolution=grid.resolution, **geometry_settings)
 
-        early = run_beside(geometry_here) if settings["n_directions"] == 0 and not compiled_any() else None
+        early = beside_when_warm(geometry_here, settings["n_directions"] == 0)
     region_classes = config.region_classes.enabled and model.region_classifier is not None
-    free_dist = None
     if region_classes:
         # The region features' distances to the walls depend on the free cells alone (the
         # regions cover them exactly): beside the classification too (~45 ms serial on the
         # 2050 x 2314 benchmark map), on a warm cache.
-        from topomap._jit import compiled_any, run_beside
+        from topomap._jit import beside_when_warm
         from topomap.region_classes import free_distance
 
-        free_dist = None if compiled_any() else run_beside(lambda: free_distance(free))
+        free_dist = beside_when_warm(lambda: free_distance(free))
     t = time.perf_counter()
     z = classify_cells(grid, model, config, progress=lambda f: tell("classify", f))
     seconds["classify"] = time.perf_counter() - t
@@ -268,7 +267,7 @@ def _segment(grid: Grid, model, config: Config, tell, seconds: dict) -> dict:
         # then the correction runs again (small pieces a door cut off rejoin their space).
         door_class = model.classes.index(DOOR_CLASS)
         td = time.perf_counter()
-        geometry = early.result() if early is not None else geometry_here()
+        geometry = early.result()
         door = detect_doors(blocking, labels, resolution=grid.resolution, door_label=door_class, geometry=geometry,
                             **settings) & free
         seconds["doors"] = time.perf_counter() - td
@@ -295,7 +294,7 @@ def _segment(grid: Grid, model, config: Config, tell, seconds: dict) -> dict:
 
         t = time.perf_counter()
         labels = apply_region_classes(regions, labels, z, model.region_classifier, resolution=grid.resolution,
-                                      free_dist=free_dist.result() if free_dist is not None else None)
+                                      free_dist=free_dist.result())
         if not np.array_equal(labels, corrected):
             regions = find_regions(labels) if config.region_classes.merge else relabel_regions(regions, labels)
         if not config.region_classes.merge and config.region_classes.merge_open_m > 0:

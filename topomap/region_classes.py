@@ -253,15 +253,15 @@ def region_features(regions, z: np.ndarray, *, classes, resolution: float,
         dfree = np.ascontiguousarray(free_dist, dtype=np.float64)
         if dfree.shape != ids.shape:
             raise ValueError(f"free_dist {dfree.shape} and the regions {ids.shape} must have the same shape")
-    from topomap._jit import compiled_any, run_beside
+    from topomap._jit import beside_when_warm
 
     # The regions' own distances (one serial nogil pass over the map) on a thread of their own
     # while this one labels the spaces (on a cold numba cache, where it compiles: here).
-    dreg_job = None if compiled_any() else run_beside(lambda: _region_distance(ids))
+    dreg_job = beside_when_warm(lambda: _region_distance(ids))
     # The space of a region: its 8-connected component of non-doorway cells (columns at the end).
     is_door = label == door
     space, n_space = label_mask(np.r_[False, ~is_door][ids])
-    dreg = dreg_job.result() if dreg_job is not None else _region_distance(ids)
+    dreg = dreg_job.result()
     vote, raw = np.zeros((n, k)), np.zeros((n, k))
     dist = np.zeros((n, 4))  # sum and max of dfree, sum and max of dreg
     moments = np.zeros((n, 5))  # sum of rows, of cols; central sums rr, cc, rc
