@@ -49,7 +49,7 @@ import numpy as np
 
 from topomap._jit import njit, run_chunks
 
-__all__ = ["refine_lattice", "lattice_cells", "lattice_levels", "EXACT", "FILLED"]
+__all__ = ["refine_lattice", "lattice_levels", "EXACT", "FILLED"]
 
 #: ``state`` values: computed exactly by the classifier / filled from the coarser lattice.
 EXACT = 1
@@ -61,13 +61,6 @@ def lattice_levels(spacing_m: float, resolution: float) -> int:
     if not spacing_m > 0 or not resolution > 0:
         return 0
     return max(0, int(math.floor(math.log2(spacing_m / resolution) + 1e-9)))
-
-
-def lattice_cells(free: np.ndarray, stride: int) -> np.ndarray:
-    """``(H, W) bool``: free cells on the lattice of every ``stride``-th row and column."""
-    on = np.zeros(free.shape, dtype=bool)
-    on[::stride, ::stride] = True
-    return on & free
 
 
 @njit(cache=True, inner=True)
